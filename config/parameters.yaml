@@ -1,0 +1,98 @@
+# Every parameter of parachute_sim: its default, unit, allowed values and meaning.
+#
+# This is the one place where defaults and ranges are defined. The physics core and the command line
+# read it directly; the ROS node declares each parameter from it (descriptor, range, read_only);
+# config/parachute_sim.yaml is the matching ROS parameters file (test/test_config.py checks that the
+# two agree).
+#
+# Keys of an entry: default, unit, description, and either min/max (numbers, inclusive) or choices.
+# `group: physics` parameters define the model (parachute_sim.parameters.Parameters).
+
+physics:
+  load_mass:
+    default: 100.0
+    unit: kg
+    min: 1.0
+    max: 5000.0
+    description: "Mass of the suspended load m_l (the report's W_l = 100 kp is m_l = 100 kg)."
+  apparent_mass:
+    default: 100.0
+    unit: kg
+    min: 0.1
+    max: 10000.0
+    description: >-
+      Apparent (added) air mass of the canopy m_c at sea-level density rho0 = 1.225 kg/m^3; scaled with
+      rho/rho0 at other densities (constant apparent volume). mu_c = m_c / m_l.
+  line_length:
+    default: 9.1
+    unit: m
+    min: 0.5
+    max: 100.0
+    description: "Distance s from the load point L to the canopy centre C along the suspension lines."
+  canopy_radius:
+    default: 3.0
+    unit: m
+    min: 0.1
+    max: 50.0
+    description: "Radius R of the inflated canopy; reference area S = pi R^2, reference length 2R."
+  inertia_radius_sq:
+    default: 0.344
+    unit: m^2
+    min: 0.0
+    max: 100.0
+    description: "Square of the canopy's radius of inertia i_c^2 about its centre C (I_c = m_c i_c^2)."
+  porosity:
+    default: 0.096
+    unit: "1"
+    min: 0.0
+    max: 1.0
+    description: >-
+      Effective porosity eta of the canopy cloth. Selects a shipped coefficient table (0, 0.042 or
+      0.096); with coefficients_file set it only labels the user's table.
+  atmosphere:
+    default: constant
+    unit: ""
+    choices: [constant, isa]
+    description: >-
+      'constant': density air_density throughout; 'isa': ICAO standard atmosphere density at the
+      load's current altitude (starting at altitude).
+  air_density:
+    default: 1.225
+    unit: kg/m^3
+    min: 0.001
+    max: 5.0
+    description: "Air density rho used when atmosphere is 'constant'."
+  altitude:
+    default: 1000.0
+    unit: m
+    min: 0.0
+    max: 20000.0
+    description: >-
+      Initial altitude of the load above the ground (the ground is at sea level). The load's altitude
+      is altitude - x'; ground contact when it reaches 0. With atmosphere 'isa' it sets the density.
+  gravity:
+    default: 9.81
+    unit: m/s^2
+    min: 0.1
+    max: 100.0
+    description: "Acceleration due to gravity g."
+  gamma0:
+    default: 0.25
+    unit: rad
+    min: -1.5
+    max: 1.5
+    description: >-
+      Initial deflection gamma0 of the parachute axis from the vertical, applied as a gamma kick to
+      the steady descent (the report's 0.25 rad = 14.3 deg).
+  omega0:
+    default: 0.0
+    unit: rad/s
+    min: -10.0
+    max: 10.0
+    description: "Initial angular velocity omega of the parachute axis."
+  coefficients_file:
+    default: ""
+    unit: ""
+    description: >-
+      Path of a user coefficient table (CSV, see config/coefficients/README.md). Empty: the shipped
+      table for porosity.

@@ -1,0 +1,246 @@
+"""Aerodynamic coefficients of the canopy as functions of its angle of attack alpha_c.
+
+A coefficient table gives, for alpha >= 0, the canopy's drag C_D, lift C_L and its own moment about the
+canopy centre C_M_C (report Fig. 4, (A.8), (A.10)). The table is mirrored with the right symmetry (C_D
+even, C_L and C_M_C odd in alpha) and interpolated by a cubic spline (C2, so the integrators keep their
+order). The moment about the load point L, which enters the moment equation (A.13), is computed for the
+current line length s (see :func:`moment_about_load_point`).
+
+Table files are CSV (see ``config/coefficients/README.md``)::
+
+    # comment lines start with '#'; 'key: value' comments are metadata (porosity: 0.096)
+    alpha_deg,C_D,C_L,C_M_C        (or alpha in rad as the first column)
+    0,0.80,0,0
+    ...
+"""
+
+from __future__ import annotations
+
+import bisect
+import csv
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from .parameters import config_dir, shipped_porosities
+#: A table must reach at least this angle of attack (rad), 30 deg.
+MIN_ALPHA_RANGE = math.radians(30.0)
+REQUIRED_COLUMNS = ("C_D", "C_L", "C_M_C")
+
+
+class CoefficientTableError(ValueError):
+    """A coefficient table that cannot be used; the message names the file, the line and the problem."""
+
+    def __init__(self, path, line: int | None, problem: str):
+        where = f"{path}:{line}" if line else f"{path}"
+        super().__init__(f"coefficient table {where}: {problem}")
+        self.path, self.line, self.problem = str(path), line, problem
+
+
+def shipped_table_path(porosity: float) -> Path:
+    """Path of the shipped table for ``porosity`` (one of :func:`shipped_porosities`)."""
+    for eta in shipped_porosities():
+        if abs(porosity - eta) < 1e-9:
+            return config_dir() / "coefficients" / f"porosity_{eta:.3f}.csv"
+    raise ValueError(
+        f"no shipped coefficient table for porosity {porosity:g}; shipped: "
+        + ", ".join(f"{p:g}" for p in shipped_porosities()) + " (or set coefficients_file)")
+
+
+@dataclass(frozen=True)
+class CoefficientTable:
+    """Canopy coefficients against angle of attack, with symmetric cubic-spline interpolation.
+
+    ``alpha`` (rad, from 0 to ``alpha_max``), ``C_D``, ``C_L``, ``C_M_C`` are the table's rows.
+    Beyond ``alpha_max`` the end values are held (the caller is told via :meth:`in_range`).
+    """
+
+    alpha: np.ndarray
+    C_D: np.ndarray
+    C_L: np.ndarray
+    C_M_C: np.ndarray
+    source: str = ""
+    metadata: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        a = np.asarray(self.alpha, float)
+        full = np.concatenate([-a[:0:-1], a])
+        cols = np.stack([self.C_D, self.C_L, self.C_M_C], axis=1)
+        signs = np.array([1.0, -1.0, -1.0])            # even, odd, odd
+        full_cols = np.concatenate([cols[:0:-1] * signs, cols], axis=0)
+        spline = CubicSpline(full, full_cols, axis=0, bc_type="not-a-knot")
+        n = len(a) - 1
+        # right half of the piecewise polynomial: intervals [a_i, a_i+1], coefficients c[k, i, j]
+        c = spline.c[:, n:, :]
+        object.__setattr__(self, "_spline", spline)
+        object.__setattr__(self, "_knots", [float(x) for x in a])
+        object.__setattr__(self, "_poly", [tuple(tuple(float(v) for v in c[:, i, j]) for j in range(3))
+                                           for i in range(n)])
+        object.__setattr__(self, "_c", np.ascontiguousarray(c))
+        object.__setattr__(self, "_knots_np", a.copy())
+
+    @property
+    def alpha_max(self) -> float:
+        """Largest tabulated angle of attack in rad (the table covers [-alpha_max, alpha_max])."""
+        return float(self.alpha[-1])
+
+    @property
+    def C_D0(self) -> float:
+        """Drag coefficient at alpha = 0 (steady descent)."""
+        return float(self.C_D[0])
+
+    @property
+    def porosity(self) -> float | None:
+        """Effective porosity stated in the file's metadata, if any."""
+        p = self.metadata.get("porosity")
+        return float(p) if p is not None else None
+
+    def in_range(self, alpha_c: float) -> bool:
+        """True when |alpha_c| lies within the tabulated range."""
+        return abs(alpha_c) <= self.alpha_max
+
+    def __call__(self, alpha_c: float) -> tuple[float, float, float]:
+        """(C_D, C_L, C_M_C) at one angle of attack alpha_c in rad (fast scalar path)."""
+        a = -alpha_c if alpha_c < 0.0 else alpha_c
+        knots = self._knots
+        if a >= knots[-1]:
+            i = len(knots) - 2
+            d = knots[-1] - knots[i]
+        else:
+            i = bisect.bisect_right(knots, a) - 1
+            d = a - knots[i]
+        (d0, d1, d2, d3), (l0, l1, l2, l3), (m0, m1, m2, m3) = self._poly[i]
+        cd = ((d0 * d + d1) * d + d2) * d + d3
+        cl = ((l0 * d + l1) * d + l2) * d + l3
+        cm = ((m0 * d + m1) * d + m2) * d + m3
+        if alpha_c < 0.0:
+            return cd, -cl, -cm
+        return cd, cl, cm
+
+    def evaluate(self, alpha_c) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(C_D, C_L, C_M_C) for an array of angles of attack (rad); vectorised."""
+        alpha_c = np.asarray(alpha_c, float)
+        a = np.minimum(np.abs(alpha_c), self.alpha_max)
+        knots = self._knots_np
+        i = np.clip(np.searchsorted(knots, a, side="right") - 1, 0, len(knots) - 2)
+        d = a - knots[i]
+        c = self._c[:, i, :]                       # (4, ..., 3)
+        vals = ((c[0] * d[..., None] + c[1]) * d[..., None] + c[2]) * d[..., None] + c[3]
+        sign = np.where(alpha_c < 0.0, -1.0, 1.0)
+        return vals[..., 0], vals[..., 1] * sign, vals[..., 2] * sign
+
+    @classmethod
+    def load(cls, path) -> "CoefficientTable":
+        """Read and check a table file; raises :class:`CoefficientTableError`."""
+        return load_table(path)
+
+    @classmethod
+    def shipped(cls, porosity: float) -> "CoefficientTable":
+        """The shipped (reconstructed) table for ``porosity``."""
+        return _load_shipped(shipped_table_path(porosity))
+
+
+def moment_about_load_point(C_D, C_L, C_M_C, alpha_c, line_length: float, canopy_radius: float):
+    """Moment coefficient about the load point L, in the report's convention (A.13).
+
+    C_M,L = C_M,C + (s / 2R) (C_D sin alpha_c - C_L cos alpha_c): the canopy's own moment plus the
+    moment of its aerodynamic force about L. Positive for positive alpha_c is restoring.
+    Works on floats and on numpy arrays.
+    """
+    lever = line_length / (2.0 * canopy_radius)
+    return C_M_C + lever * (C_D * np.sin(alpha_c) - C_L * np.cos(alpha_c))
+
+
+_shipped_cache: dict[Path, CoefficientTable] = {}
+
+
+def _load_shipped(path: Path) -> CoefficientTable:
+    if path not in _shipped_cache:
+        _shipped_cache[path] = load_table(path)
+    return _shipped_cache[path]
+
+
+def load_table(path) -> CoefficientTable:
+    """Parse and validate a coefficient table file (see the module docstring)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CoefficientTableError(path, None, f"cannot read the file ({exc})") from None
+    metadata: dict[str, str] = {}
+    rows: list[tuple[int, list[str]]] = []
+    header: list[str] | None = None
+    header_line = 0
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        stripped = line.strip()
+        if not stripped:
+            continue
+        if stripped.startswith("#"):
+            key, sep, value = stripped[1:].partition(":")
+            if sep and key.strip() and " " not in key.strip():
+                metadata[key.strip()] = value.strip()
+            continue
+        fields = next(csv.reader([stripped]))
+        fields = [f.strip() for f in fields]
+        if header is None:
+            header, header_line = fields, lineno
+        else:
+            rows.append((lineno, fields))
+    if header is None:
+        raise CoefficientTableError(path, None, "no header line (expected alpha_deg,C_D,C_L,C_M_C)")
+    if header[0] not in ("alpha", "alpha_deg"):
+        raise CoefficientTableError(
+            path, header_line, f"first column must be 'alpha' (rad) or 'alpha_deg', got {header[0]!r}")
+    for col in REQUIRED_COLUMNS:
+        if col not in header:
+            raise CoefficientTableError(path, header_line, f"missing column {col!r} "
+                                        f"(required: {header[0]},{','.join(REQUIRED_COLUMNS)})")
+    if len(set(header)) != len(header):
+        raise CoefficientTableError(path, header_line, "duplicate column name in the header")
+    index = [header.index(c) for c in (header[0],) + REQUIRED_COLUMNS]
+    data = []
+    for lineno, fields in rows:
+        if len(fields) != len(header):
+            raise CoefficientTableError(
+                path, lineno, f"expected {len(header)} values, got {len(fields)}")
+        values = []
+        for i in index:
+            try:
+                v = float(fields[i])
+            except ValueError:
+                raise CoefficientTableError(
+                    path, lineno, f"{header[i]} = {fields[i]!r} is not a number") from None
+            if not math.isfinite(v):
+                raise CoefficientTableError(path, lineno, f"{header[i]} = {fields[i]} is not finite")
+            values.append(v)
+        data.append((lineno, values))
+    if len(data) < 4:
+        raise CoefficientTableError(path, None, f"needs at least 4 rows of data, got {len(data)}")
+    to_rad = math.radians if header[0] == "alpha_deg" else float
+    alpha = [to_rad(v[0]) for _, v in data]
+    if alpha[0] != 0.0:
+        raise CoefficientTableError(path, data[0][0], "the first row must be alpha = 0 "
+                                    "(the table is mirrored to negative alpha)")
+    for k in range(1, len(alpha)):
+        if alpha[k] == alpha[k - 1]:
+            raise CoefficientTableError(path, data[k][0], f"duplicate alpha {data[k][1][0]:g}")
+        if alpha[k] < alpha[k - 1]:
+            raise CoefficientTableError(
+                path, data[k][0], f"alpha {data[k][1][0]:g} is not sorted (rows must increase in alpha)")
+    if alpha[-1] < MIN_ALPHA_RANGE - 1e-12:
+        raise CoefficientTableError(
+            path, data[-1][0], f"alpha range too small: the table ends at {math.degrees(alpha[-1]):g} deg, "
+            f"it must reach at least {math.degrees(MIN_ALPHA_RANGE):g} deg")
+    C_D0, C_L0, C_M0 = data[0][1][1:]
+    if C_D0 <= 0.0:
+        raise CoefficientTableError(path, data[0][0], f"C_D at alpha = 0 must be positive, got {C_D0:g}")
+    for name, v in (("C_L", C_L0), ("C_M_C", C_M0)):
+        if abs(v) > 1e-12:
+            raise CoefficientTableError(
+                path, data[0][0], f"{name} at alpha = 0 must be 0 ({name} is odd in alpha), got {v:g}")
+    cols = np.array([v[1:] for _, v in data])
+    return CoefficientTable(alpha=np.array(alpha), C_D=cols[:, 0], C_L=cols[:, 1], C_M_C=cols[:, 2],
+                            source=str(path), metadata=metadata)

@@ -1,0 +1,179 @@
+"""Command line: ``parachute-sim simulate | coefficients | ...``.
+
+Every subcommand is a thin layer over the library; bad input ends with exit status 2 and one line on
+stderr that names the parameter and what is allowed, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+import numpy as np
+
+from .aerodynamics import CoefficientTableError, moment_about_load_point
+from .dynamics import OUTPUT_NAMES, load_coefficients
+from .parameters import ParameterError, Parameters, parameter_specs, parse_assignments
+from .simulator import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEP, simulate
+
+PROG = "parachute-sim"
+
+
+class UsageError(Exception):
+    """Bad command-line input: reported as one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):          # one line, no usage dump
+        raise UsageError(message)
+
+
+def _positive(upper: float = math.inf):
+    def convert(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not a number; expected a positive number") from None
+        if not (0.0 < value <= upper) or not math.isfinite(value):
+            raise argparse.ArgumentTypeError(
+                f"{text} is out of range; expected a finite number in (0, {upper:g}]")
+        return value
+    return convert
+
+
+def _param_help() -> str:
+    lines = ["parameters (-p NAME=VALUE):"]
+    for s in parameter_specs().values():
+        if s.group == "physics":
+            lines.append(f"  {s.name} = {s.default!r} [{s.unit}]: {s.allowed()}")
+    return "\n".join(lines)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``parachute-sim``."""
+    parser = _Parser(prog=PROG, description="Non-linear parachute dynamics after Ludwig & Heins "
+                     "(AGARD Report 444, 1963).", formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def add_params(p):
+        p.add_argument("-p", "--param", action="append", metavar="NAME=VALUE", default=[],
+                       help="set a model parameter (repeatable); see the list below")
+
+    sim = sub.add_parser("simulate", help="integrate one run, write the 15 quantities as CSV",
+                         epilog=_param_help(), formatter_class=argparse.RawDescriptionHelpFormatter)
+    sim.add_argument("--duration", type=_positive(1e6), default=60.0,
+                     help="simulated time in s (default 60)")
+    sim.add_argument("--output-dt", type=_positive(1e3), default=0.1,
+                     help="output step in s (default 0.1)")
+    sim.add_argument("--csv", default="-", help="output CSV file ('-' = standard output)")
+    sim.add_argument("--method", choices=("adaptive", "rk4"), default="adaptive",
+                     help="adaptive DOP853 (default) or the node's fixed-step RK4")
+    sim.add_argument("--integration-step", type=_positive(1.0),
+                     default=DEFAULT_STEP, help=f"RK4 step in s (default {DEFAULT_STEP})")
+    sim.add_argument("--rtol", type=_positive(1e-2), default=DEFAULT_RTOL,
+                     help=f"adaptive relative tolerance (default {DEFAULT_RTOL:g})")
+    sim.add_argument("--atol", type=_positive(1.0), default=DEFAULT_ATOL,
+                     help=f"adaptive absolute tolerance (default {DEFAULT_ATOL:g})")
+    add_params(sim)
+
+    co = sub.add_parser("coefficients", help="tabulate C_D, C_L and C_M about the load point",
+                        epilog=_param_help(), formatter_class=argparse.RawDescriptionHelpFormatter)
+    co.add_argument("--alpha-step", type=_positive(1.0), default=0.01,
+                    help="alpha step in rad (default 0.01)")
+    co.add_argument("--csv", default="-", help="output CSV file ('-' = standard output)")
+    add_params(co)
+
+    demo = sub.add_parser("demo", help="the default drop: simulate, analyse, write CSV (and figures)")
+    demo.add_argument("--out", default="out/demo", help="output directory (default out/demo)")
+    demo.add_argument("--duration", type=_positive(1e6), default=60.0,
+                      help="simulated time in s (default 60)")
+    add_params(demo)
+    return parser
+
+
+def _open_out(path: str):
+    if path == "-":
+        return sys.stdout
+    try:
+        return open(path, "w", encoding="utf-8", newline="")
+    except OSError as exc:
+        raise UsageError(f"--csv: cannot write {path!r}: {exc.strerror}") from None
+
+
+def write_csv(path: str, header, rows: np.ndarray) -> None:
+    """Write ``rows`` under ``header`` (comma-separated, 12 significant digits)."""
+    out = _open_out(path)
+    try:
+        out.write(",".join(header) + "\n")
+        for row in rows:
+            out.write(",".join(f"{v:.12g}" for v in row) + "\n")
+    finally:
+        if out is not sys.stdout:
+            out.close()
+
+
+def cmd_simulate(args) -> int:
+    params = Parameters.create(parse_assignments(args.param))
+    result = simulate(params, args.duration, args.output_dt, method=args.method,
+                      integration_step=args.integration_step, rtol=args.rtol, atol=args.atol)
+    write_csv(args.csv, OUTPUT_NAMES, result.table)
+    if result.ground_contact is not None:
+        print(f"{PROG}: ground contact at t = {result.ground_contact:.6f} s", file=sys.stderr)
+    return 0
+
+
+def cmd_coefficients(args) -> int:
+    params = Parameters.create(parse_assignments(args.param))
+    table = load_coefficients(params)
+    n = int(math.floor(table.alpha_max / args.alpha_step + 1e-9))
+    alpha = np.arange(-n, n + 1) * args.alpha_step
+    C_D, C_L, C_M_C = table.evaluate(alpha)
+    C_M = moment_about_load_point(C_D, C_L, C_M_C, alpha, params.line_length, params.canopy_radius)
+    write_csv(args.csv, ("alpha", "C_D", "C_L", "C_M"), np.column_stack([alpha, C_D, C_L, C_M]))
+    return 0
+
+
+def cmd_demo(args) -> int:
+    from pathlib import Path
+
+    from .analysis import oscillations
+    params = Parameters.create(parse_assignments(args.param))
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"--out: cannot create {str(out)!r}: {exc.strerror}") from None
+    result = simulate(params, args.duration, 0.02)
+    write_csv(str(out / "run.csv"), OUTPUT_NAMES, result.table)
+    osc = oscillations(result["t"], result["gamma"])
+    print(f"demo drop: {args.duration:g} s, porosity {params.porosity:g}, load {params.load_mass:g} kg, "
+          f"line length {params.line_length:g} m, gamma0 {params.gamma0:g} rad")
+    print(f"steady descent v0 = {result['v'][0]:.3f} m/s; {len(osc)} oscillations of gamma")
+    print("   t_m [s]    T [s]   k [1/s]  amplitude [rad]")
+    for row in zip(osc.t_m, osc.period, osc.damping, osc.amplitude):
+        print("  {:8.2f} {:8.3f} {:9.4f} {:12.4f}".format(*row))
+    print(f"wrote {out / 'run.csv'}")
+    return 0
+
+
+COMMANDS = {"simulate": cmd_simulate, "coefficients": cmd_coefficients, "demo": cmd_demo}
+
+
+def main(argv=None) -> int:
+    """Entry point of ``parachute-sim``; returns the exit status."""
+    try:
+        args = build_parser().parse_args(argv)
+        return COMMANDS[args.command](args)
+    except (UsageError, ParameterError, CoefficientTableError, ValueError) as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        return 0
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,211 @@
+"""Non-linear planar equations of motion of a parachute and its load (Ludwig & Heins, AGARD 444, App. 1).
+
+The system: load point L with mass m_l (weight, no aerodynamic force); canopy centre C at distance s
+from L on the parachute axis, with apparent mass m_c (inertial, not heavy) and moment of inertia
+I_c = m_c i_c^2 about C; the canopy carries the aerodynamic force (drag D, lift L) and moment.
+
+Body axes (report Fig. 1): x along the parachute axis from the canopy towards the load, y normal to it;
+gamma is the angle of the axis from the vertical, omega = d gamma / dt. In earth axes (x' down,
+y' horizontal): e_x = (cos gamma, -sin gamma), e_y = (-sin gamma, -cos gamma), so that
+d e_x / dt = omega e_y and d e_y / dt = -omega e_x.
+
+Equations (derived from Newton-Euler, checked against the report's (A.11)-(A.14); the summary form
+(A.26)-(A.29) of the report has transcription errors and is not used):
+
+    (A.11)  (m_l + m_c)(dv_x/dt - omega v_y) + m_c s omega^2 = m_l g cos gamma + F_x
+    (A.12)  (m_l + m_c)(dv_y/dt + omega v_x) - m_c s domega/dt = -m_l g sin gamma + F_y
+    (A.13)  m_c (i_c^2 + s^2) domega/dt - m_c s (dv_y/dt + omega v_x) = M_L
+    (A.14)  dgamma/dt = omega
+    (A.15)  dx'/dt = v cos beta  = v_x cos gamma - v_y sin gamma
+    (A.16)  dy'/dt = -v sin beta = -v_x sin gamma - v_y cos gamma
+
+with q = rho/2 v_c^2, F_x = -q S (C_D cos alpha_c + C_L sin alpha_c), F_y = q S (C_D sin alpha_c -
+C_L cos alpha_c) (A.8, A.10) and M_L = -q S 2R C_M,L, the aerodynamic moment about L with C_M,L the
+moment coefficient about the load point (:func:`~parachute_sim.aerodynamics.moment_about_load_point`).
+(A.12) and (A.13) are solved together for dv_y/dt and domega/dt; the determinant is m_c m_l N with
+N = (1 + mu_c) i_c^2 + s^2, as in (A.29).
+
+Symbols:
+
+=========  ==============  =======  ===========================================================
+report     code            unit     meaning
+=========  ==============  =======  ===========================================================
+v_x, v_y   v_x, v_y        m/s      load velocity in body axes
+omega      omega           rad/s    angular velocity of the parachute axis
+gamma      gamma           rad      axis angle from the vertical
+x', y'     x, y            m        load position in earth axes (x' down, y' horizontal), 0 at t=0
+v_cy       v_cy            m/s      canopy velocity normal to the axis, v_y - s omega (A.17)
+v_c, v     v_c, v          m/s      canopy and load speed (A.18, A.19)
+alpha_c    alpha_c         rad      canopy angle of attack, -arctan(v_cy / v_x) (A.20)
+alpha      alpha           rad      load angle of attack, -arctan(v_y / v_x) (A.21)
+beta_c     beta_c          rad      canopy velocity angle from the vertical, gamma - alpha_c (A.22)
+beta       beta            rad      load velocity angle from the vertical, gamma - alpha (A.23)
+x'_c, y'_c x_c, y_c        m        canopy centre position (A.24, A.25)
+=========  ==============  =======  ===========================================================
+
+The angles of attack use atan2, which equals the report's arctan while v_x > 0 and stays defined
+beyond.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .aerodynamics import CoefficientTable, CoefficientTableError
+from .atmosphere import isa_density, isa_density_scalar
+from .parameters import RHO0, ParameterError, Parameters
+
+#: Integrated state, in this order.
+STATE_NAMES = ("v_x", "v_y", "omega", "gamma", "x", "y")
+#: The report's 15 output quantities, preceded by time: the CSV and ROS ``~/state`` contract.
+OUTPUT_NAMES = ("t", "v", "v_x", "v_y", "gamma", "omega", "beta", "alpha", "x", "y",
+                "v_c", "v_cy", "alpha_c", "beta_c", "x_c", "y_c")
+#: Units of :data:`OUTPUT_NAMES`.
+OUTPUT_UNITS = {"t": "s", "v": "m/s", "v_x": "m/s", "v_y": "m/s", "gamma": "rad", "omega": "rad/s",
+                "beta": "rad", "alpha": "rad", "x": "m", "y": "m", "v_c": "m/s", "v_cy": "m/s",
+                "alpha_c": "rad", "beta_c": "rad", "x_c": "m", "y_c": "m"}
+
+
+def load_coefficients(params: Parameters) -> CoefficientTable:
+    """The coefficient table selected by ``params`` (user file, or the shipped one for its porosity).
+
+    A user table that cannot be used raises :class:`ParameterError` for ``coefficients_file``, with
+    the file, line and problem.
+    """
+    if params.coefficients_file:
+        try:
+            return CoefficientTable.load(params.coefficients_file)
+        except CoefficientTableError as exc:
+            raise ParameterError("coefficients_file", str(exc)) from None
+    return CoefficientTable.shipped(params.porosity)
+
+
+def kick(state, delta_gamma: float, delta_omega: float = 0.0):
+    """A gamma kick: rotate the system about the load point by ``delta_gamma`` (rad).
+
+    The load's position and earth-frame velocity are unchanged, so the body components turn by
+    -delta_gamma: v_x' = v_x cos d + v_y sin d, v_y' = -v_x sin d + v_y cos d. ``delta_omega`` (rad/s)
+    is added to omega. Returns a new state tuple (same order as :data:`STATE_NAMES`).
+    """
+    v_x, v_y, omega, gamma, x, y = state
+    c, s = math.cos(delta_gamma), math.sin(delta_gamma)
+    return (v_x * c + v_y * s, -v_x * s + v_y * c, omega + delta_omega, gamma + delta_gamma, x, y)
+
+
+class ParachuteModel:
+    """The equations of motion for one parameter set: derivative, outputs, equilibrium.
+
+    Everything that does not change during a run is computed here once, so that :meth:`rhs` only
+    does the arithmetic of the equations.
+    """
+
+    def __init__(self, params: Parameters, table: CoefficientTable | None = None):
+        self.params = params
+        self.table = table if table is not None else load_coefficients(params)
+        p = params
+        self.m_l = p.load_mass
+        self.s = p.line_length
+        self.S = p.reference_area
+        self.two_R = 2.0 * p.canopy_radius
+        self.i2 = p.inertia_radius_sq
+        self.g = p.gravity
+        self.isa = p.atmosphere == "isa"
+        self.altitude0 = p.altitude
+
+    # -- atmosphere -------------------------------------------------------------------------------
+
+    def density(self, x: float) -> float:
+        """Air density rho in kg/m^3 with the load at depth x' (m) below its start."""
+        if self.isa:
+            return isa_density_scalar(self.altitude0 - x)
+        return self.params.air_density
+
+    def apparent_mass(self, rho: float) -> float:
+        """Apparent mass m_c in kg at density rho: constant apparent volume, m_c = (rho/rho0) m_c0."""
+        return self.params.apparent_mass * rho / RHO0
+
+    # -- the equations ----------------------------------------------------------------------------
+
+    def rhs(self, state) -> tuple:
+        """Time derivative of the state (v_x, v_y, omega, gamma, x, y); floats in, tuple out."""
+        v_x, v_y, omega, gamma, x, _ = state
+        s = self.s
+        rho = self.density(x)
+        m_l = self.m_l
+        m_c = self.params.apparent_mass * rho / RHO0
+        v_cy = v_y - s * omega                                   # (A.17)
+        v_c2 = v_x * v_x + v_cy * v_cy
+        v_c = math.sqrt(v_c2)                                    # (A.18)
+        alpha_c = math.atan2(-v_cy, v_x)                         # (A.20)
+        C_D, C_L, C_M_C = self.table(alpha_c)
+        if v_c > 0.0:
+            cos_a, sin_a = v_x / v_c, -v_cy / v_c
+        else:
+            cos_a, sin_a = 1.0, 0.0
+        qS = 0.5 * rho * v_c2 * self.S
+        F_x = -qS * (C_D * cos_a + C_L * sin_a)                  # (A.8), (A.10)
+        F_y = qS * (C_D * sin_a - C_L * cos_a)
+        M_L = -qS * self.two_R * C_M_C - s * F_y                 # moment about L, sense of omega
+        sin_g, cos_g = math.sin(gamma), math.cos(gamma)
+        m = m_l + m_c
+        a_x = (m_l * self.g * cos_g + F_x - m_c * s * omega * omega) / m     # (A.11)
+        b1 = -m_l * self.g * sin_g + F_y                                     # (A.12) right side
+        j = m_c * (self.i2 + s * s)
+        det = m * j - (m_c * s) ** 2                                         # = m_c m_l N
+        a_y = (j * b1 + m_c * s * M_L) / det                                 # dv_y/dt + omega v_x
+        domega = (m * M_L + m_c * s * b1) / det                              # (A.13)
+        return (a_x + omega * v_y, a_y - omega * v_x, domega, omega,
+                v_x * cos_g - v_y * sin_g, -v_x * sin_g - v_y * cos_g)
+
+    def derivatives(self, t: float, y: np.ndarray) -> np.ndarray:
+        """``rhs`` in the form scipy's ``solve_ivp`` expects."""
+        return np.array(self.rhs(y.tolist()))
+
+    # -- equilibrium and initial state ------------------------------------------------------------
+
+    def steady_descent_velocity(self) -> float:
+        """v0 = sqrt(2 W_l / (rho S C_D0)) in m/s at the initial density."""
+        rho = self.density(0.0)
+        return math.sqrt(2.0 * self.m_l * self.g / (rho * self.S * self.table.C_D0))
+
+    def steady_state(self) -> tuple:
+        """Steady vertical descent at v0 with gamma = omega = 0 (an exact equilibrium of (A.11)-(A.14))."""
+        return (self.steady_descent_velocity(), 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def initial_state(self) -> tuple:
+        """The report's initial state: steady descent deflected by gamma0 (v = v0, gamma = gamma0,
+        beta = 0, so alpha = gamma0), with omega = omega0."""
+        return kick(self.steady_state(), self.params.gamma0, self.params.omega0)
+
+    # -- the 15 quantities ------------------------------------------------------------------------
+
+    def outputs(self, t, states) -> np.ndarray:
+        """The 16 columns of :data:`OUTPUT_NAMES` for times ``t`` (n,) and states (n, 6)."""
+        t = np.atleast_1d(np.asarray(t, float))
+        y = np.atleast_2d(np.asarray(states, float))
+        v_x, v_y, omega, gamma, x, yy = y.T
+        s = self.s
+        v = np.hypot(v_x, v_y)                                   # (A.19)
+        v_cy = v_y - s * omega                                   # (A.17)
+        v_c = np.hypot(v_x, v_cy)                                # (A.18)
+        alpha_c = np.arctan2(-v_cy, v_x)                         # (A.20)
+        alpha = np.arctan2(-v_y, v_x)                            # (A.21)
+        beta_c = gamma - alpha_c                                 # (A.22)
+        beta = gamma - alpha                                     # (A.23)
+        x_c = x - s * np.cos(gamma)                              # (A.24)
+        y_c = yy + s * np.sin(gamma)                             # (A.25)
+        return np.column_stack([t, v, v_x, v_y, gamma, omega, beta, alpha, x, yy,
+                                v_c, v_cy, alpha_c, beta_c, x_c, y_c])
+
+    def altitude_of(self, x):
+        """Load altitude above the ground in m for depth x' (float or array)."""
+        return self.altitude0 - np.asarray(x) if not isinstance(x, float) else self.altitude0 - x
+
+    def density_profile(self, x):
+        """Vectorised :meth:`density` (kg/m^3) for an array of x' (m)."""
+        x = np.asarray(x, float)
+        if self.isa:
+            return isa_density(self.altitude0 - x)
+        return np.full_like(x, self.params.air_density)

@@ -1,0 +1,213 @@
+"""Model parameters of the parachute-load system, in SI units.
+
+The defaults, units and allowed ranges are data: ``config/parameters.yaml``. This module reads that file
+once, checks values against it and holds a validated, immutable parameter set (:class:`Parameters`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+#: Sea-level standard density rho0 in kg/m^3 (ICAO); apparent mass is given at this density.
+RHO0 = 1.225
+
+
+class ParameterError(ValueError):
+    """A parameter value that is refused; ``name`` is the parameter, the message says what is allowed."""
+
+    def __init__(self, name: str, message: str):
+        super().__init__(f"parameter '{name}': {message}")
+        self.name = name
+
+
+def config_dir() -> Path:
+    """Directory holding the package's data (``parameters.yaml``, coefficient tables).
+
+    Looked up, in order: ``$PARACHUTE_SIM_CONFIG_DIR``; the source tree (``../config`` beside this
+    package); ``share/parachute_sim/config`` under a parent of this package (a pip or colcon install).
+    """
+    env = os.environ.get("PARACHUTE_SIM_CONFIG_DIR")
+    candidates = [Path(env)] if env else []
+    here = Path(__file__).resolve().parent
+    candidates.append(here.parent / "config")
+    candidates += [p / "share" / "parachute_sim" / "config" for p in here.parents]
+    for c in candidates:
+        if (c / "parameters.yaml").is_file():
+            return c
+    raise FileNotFoundError(
+        "parachute_sim: cannot find config/parameters.yaml (set PARACHUTE_SIM_CONFIG_DIR)")
+
+
+@dataclasses.dataclass(frozen=True)
+class ParameterSpec:
+    """Definition of one parameter as written in ``config/parameters.yaml``."""
+
+    name: str
+    default: Any
+    unit: str
+    description: str
+    group: str
+    min: float | None = None
+    max: float | None = None
+    choices: tuple | None = None
+
+    @property
+    def kind(self) -> type:
+        """Python type of the value: float or str."""
+        return type(self.default)
+
+    def allowed(self) -> str:
+        """Human-readable statement of the allowed values."""
+        if self.choices is not None:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.min is not None:
+            unit = f" {self.unit}" if self.unit and self.unit != "1" else ""
+            return f"a finite number in [{self.min:g}, {self.max:g}]{unit}"
+        return "a string"
+
+    def coerce(self, value: Any) -> Any:
+        """Return ``value`` converted to this parameter's type, or raise :class:`ParameterError`."""
+        if self.kind is float:
+            if isinstance(value, bool):
+                raise ParameterError(self.name, f"got a boolean; expected {self.allowed()}")
+            if isinstance(value, str):
+                try:
+                    value = float(value.strip())
+                except ValueError:
+                    raise ParameterError(
+                        self.name, f"{value!r} is not a number; expected {self.allowed()}") from None
+            if not isinstance(value, (int, float)):
+                raise ParameterError(
+                    self.name, f"got {type(value).__name__}; expected {self.allowed()}")
+            value = float(value)
+            if not math.isfinite(value):
+                raise ParameterError(self.name, f"{value} is not finite; expected {self.allowed()}")
+            if not (self.min <= value <= self.max):
+                raise ParameterError(self.name, f"{value:g} is out of range; expected {self.allowed()}")
+            return value
+        if not isinstance(value, str):
+            raise ParameterError(self.name, f"got {type(value).__name__}; expected {self.allowed()}")
+        if self.choices is not None and value not in self.choices:
+            raise ParameterError(self.name, f"{value!r} is not allowed; expected {self.allowed()}")
+        return value
+
+
+@lru_cache(maxsize=1)
+def parameter_specs() -> dict[str, ParameterSpec]:
+    """All parameter definitions from ``config/parameters.yaml``, by name."""
+    with open(config_dir() / "parameters.yaml", encoding="utf-8") as f:
+        data = yaml.safe_load(f)
+    specs = {}
+    for group, entries in data.items():
+        for name, e in entries.items():
+            choices = tuple(e["choices"]) if "choices" in e else None
+            specs[name] = ParameterSpec(
+                name=name, default=e["default"], unit=str(e.get("unit", "")),
+                description=" ".join(str(e["description"]).split()), group=group,
+                min=e.get("min"), max=e.get("max"), choices=choices)
+    return specs
+
+
+@lru_cache(maxsize=1)
+def shipped_porosities() -> tuple[float, ...]:
+    """Effective porosities with a shipped table (``config/coefficients/porosity_*.csv``)."""
+    files = (config_dir() / "coefficients").glob("porosity_*.csv")
+    return tuple(sorted(float(f.stem.split("_", 1)[1]) for f in files))
+
+
+@dataclasses.dataclass(frozen=True)
+class Parameters:
+    """A validated parameter set of the model (SI units, radians). Build with :meth:`create`.
+
+    ========================  =========  ======  ===================================================
+    field                     report     unit    meaning
+    ========================  =========  ======  ===================================================
+    load_mass                 m_l        kg      mass of the load (W_l = m_l g)
+    apparent_mass             m_c0       kg      apparent air mass at rho0 = 1.225 kg/m^3
+    line_length               s          m       load point L to canopy centre C
+    canopy_radius             R          m       inflated canopy radius, S = pi R^2
+    inertia_radius_sq         i_c^2      m^2     canopy radius of inertia squared, about C
+    porosity                  eta        1       effective porosity (selects the shipped table)
+    atmosphere                                   'constant' or 'isa'
+    air_density               rho        kg/m^3  density for 'constant'
+    altitude                             m       initial load altitude above ground (sea level)
+    gravity                   g          m/s^2
+    gamma0                    gamma_0    rad     initial deflection
+    omega0                               rad/s   initial angular velocity
+    coefficients_file                            user coefficient table ('' = shipped)
+    ========================  =========  ======  ===================================================
+    """
+
+    load_mass: float
+    apparent_mass: float
+    line_length: float
+    canopy_radius: float
+    inertia_radius_sq: float
+    porosity: float
+    atmosphere: str
+    air_density: float
+    altitude: float
+    gravity: float
+    gamma0: float
+    omega0: float
+    coefficients_file: str
+
+    @classmethod
+    def create(cls, values: Mapping[str, Any] | None = None, **kwargs: Any) -> "Parameters":
+        """Defaults from ``config/parameters.yaml`` updated with ``values`` and ``kwargs``.
+
+        Raises :class:`ParameterError` naming the first unknown or invalid parameter.
+        """
+        specs = parameter_specs()
+        merged = {n: s.default for n, s in specs.items() if s.group == "physics"}
+        return cls._validated(merged, {**(values or {}), **kwargs})
+
+    def replace(self, **changes: Any) -> "Parameters":
+        """A copy with ``changes`` applied and validated (this object is unchanged)."""
+        return self._validated(dataclasses.asdict(self), changes)
+
+    @classmethod
+    def _validated(cls, base: dict, changes: Mapping[str, Any]) -> "Parameters":
+        specs = parameter_specs()
+        out = dict(base)
+        for name, value in changes.items():
+            spec = specs.get(name)
+            if spec is None or spec.group != "physics":
+                known = ", ".join(n for n, s in specs.items() if s.group == "physics")
+                raise ParameterError(name, f"unknown parameter; known parameters: {known}")
+            out[name] = spec.coerce(value)
+        if not out["coefficients_file"]:
+            shipped = shipped_porosities()
+            if not any(abs(out["porosity"] - eta) < 1e-9 for eta in shipped):
+                raise ParameterError("porosity", f"{out['porosity']:g} has no shipped coefficient "
+                                     f"table; expected one of {', '.join(f'{e:g}' for e in shipped)}"
+                                     " (or set coefficients_file to a table of your own)")
+        return cls(**out)
+
+    def as_dict(self) -> dict[str, Any]:
+        """The parameters as a plain dictionary."""
+        return dataclasses.asdict(self)
+
+    @property
+    def reference_area(self) -> float:
+        """S = pi R^2 in m^2."""
+        return math.pi * self.canopy_radius ** 2
+
+
+def parse_assignments(items: list[str] | None) -> dict[str, str]:
+    """Parse ``NAME=VALUE`` strings (command line ``-p``) into a dict; values stay strings."""
+    out = {}
+    for item in items or []:
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise ParameterError(item, "expected NAME=VALUE")
+        out[name] = value
+    return out

@@ -1,0 +1,857 @@
+"""MCAP recorder that writes files the way rosbag2's MCAP storage plugin does.
+
+The simulator serializes every ROS 2 message once (``rclpy.serialization``)
+and hands the same CDR bytes to the publisher and to :class:`McapRecorder`.
+The resulting ``.mcap`` file matches what ``ros2 bag record -s mcap`` (Jazzy)
+produces:
+
+* header profile ``ros2``;
+* one schema per message type, name ``pkg/msg/Type``, encoding ``ros2msg``,
+  data = the full ``.msg`` text with all dependencies, concatenated exactly
+  like rosbag2's ``MessageDefinitionCache::get_full_text`` (IDL fallback with
+  encoding ``ros2idl`` if no ``.msg`` file exists);
+* one channel per topic, message encoding ``cdr``, metadata
+  ``offered_qos_profiles`` (rosbag2 v9 QoS YAML) and ``topic_type_hash``
+  (``RIHS01_...`` from the installed type description ``.json``);
+* a ``rosbag2`` metadata record with key ``serialized_metadata`` (the
+  BagMetadata YAML, version 9) written at close, like
+  ``MCAPStorage::update_metadata``;
+* chunked, uncompressed by default, chunk size 768 KiB (mcap-cpp default used
+  by rosbag2), with message indexes, chunk indexes, statistics, repeated
+  schemas/channels and summary offsets.
+
+Deliberate difference: chunk CRCs are written (rosbag2 sets ``noChunkCRC``);
+every reader accepts both, and the CRC lets :func:`read_messages` reject a
+torn chunk in a truncated file.
+
+The module needs only the standard library and ``mcap`` (``ament_index_python``
+is used when available to locate message definitions, otherwise
+``AMENT_PREFIX_PATH`` is scanned).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import re
+import struct
+import threading
+import time
+import warnings
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Dict, Iterable, Iterator, List, NamedTuple, Optional, Sequence, Tuple, Union
+
+from mcap.data_stream import ReadDataStream, RecordBuilder
+from mcap.exceptions import McapError
+from mcap.opcode import Opcode
+from mcap.reader import make_reader
+from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Schema
+from mcap.stream_reader import breakup_chunk
+from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
+
+__all__ = [
+    "DEFAULT_CHUNK_SIZE",
+    "McapRecorder",
+    "QosDescription",
+    "RecordedMessage",
+    "RecorderError",
+    "Recording",
+    "TruncatedRecording",
+    "message_definition",
+    "read_messages",
+    "render_qos_profiles",
+    "type_description_hash",
+]
+
+#: mcap-cpp's default chunk size, which rosbag2's MCAP plugin uses unchanged.
+DEFAULT_CHUNK_SIZE = 768 * 1024
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+_FOOTER_RECORD_LEN = 1 + 8 + 20  # opcode + length + (summary_start, offset_start, crc)
+_SEPARATOR = "=" * 80 + "\n"
+
+# RMW_DURATION_INFINITE as rosbag2 (Jazzy, Fast DDS) writes it.
+INFINITE_DURATION = (9223372036, 854775807)
+
+
+class RecorderError(OSError):
+    """Recording file cannot be created, written or read.
+
+    ``path`` is the recording file; the underlying ``OSError`` (with its
+    errno) is chained as ``__cause__`` when there is one.  ``errno`` and
+    ``filename`` are left unset on purpose so that ``str()`` is exactly the
+    message.
+    """
+
+    def __init__(self, message: str, path: Optional[str] = None):
+        super().__init__(message)
+        self.path = path
+
+    @property
+    def cause_errno(self) -> Optional[int]:
+        cause = self.__cause__
+        return getattr(cause, "errno", None)
+
+
+class TruncatedRecording(UserWarning):
+    """Emitted by :func:`read_messages` for a file without summary/index
+    (writer killed or failed); its messages are read by a linear scan."""
+
+
+# --------------------------------------------------------------------------
+# QoS
+# --------------------------------------------------------------------------
+
+_RELIABILITY = ("reliable", "best_effort", "system_default", "best_available", "unknown")
+_DURABILITY = ("volatile", "transient_local", "system_default", "best_available", "unknown")
+_HISTORY = ("keep_last", "keep_all", "system_default", "unknown")
+_LIVELINESS = ("automatic", "manual_by_topic", "system_default", "best_available", "unknown")
+
+
+@dataclass(frozen=True)
+class QosDescription:
+    """Offered QoS of one publisher, as recorded in ``offered_qos_profiles``.
+
+    Values use rmw's string names (rosbag2 metadata version 9).
+    Durations are ``(sec, nsec)``; the default is RMW_DURATION_INFINITE,
+    which is what Fast DDS reports for an unset deadline/lifespan/lease.
+    """
+
+    reliability: str = "reliable"
+    durability: str = "volatile"
+    history: str = "keep_last"
+    depth: int = 10
+    liveliness: str = "automatic"
+    deadline: Tuple[int, int] = INFINITE_DURATION
+    lifespan: Tuple[int, int] = INFINITE_DURATION
+    liveliness_lease_duration: Tuple[int, int] = INFINITE_DURATION
+    avoid_ros_namespace_conventions: bool = False
+
+    def __post_init__(self):
+        for name, allowed in (("reliability", _RELIABILITY), ("durability", _DURABILITY),
+                              ("history", _HISTORY), ("liveliness", _LIVELINESS)):
+            value = getattr(self, name)
+            if value not in allowed:
+                raise ValueError(f"QoS {name} must be one of {allowed}, got {value!r}")
+        if not isinstance(self.depth, int) or isinstance(self.depth, bool) or self.depth < 0:
+            raise ValueError(f"QoS depth must be a non-negative int, got {self.depth!r}")
+        for name in ("deadline", "lifespan", "liveliness_lease_duration"):
+            sec, nsec = getattr(self, name)
+            if sec < 0 or nsec < 0:
+                raise ValueError(f"QoS {name} must be non-negative, got {(sec, nsec)!r}")
+
+    def yaml_lines(self) -> List[str]:
+        """The mapping in rosbag2's key order (``convert<Rosbag2QoS>::encode``)."""
+        lines = [
+            f"history: {self.history}",
+            f"depth: {self.depth}",
+            f"reliability: {self.reliability}",
+            f"durability: {self.durability}",
+        ]
+        for name in ("deadline", "lifespan"):
+            sec, nsec = getattr(self, name)
+            lines += [f"{name}:", f"  sec: {int(sec)}", f"  nsec: {int(nsec)}"]
+        lines.append(f"liveliness: {self.liveliness}")
+        sec, nsec = self.liveliness_lease_duration
+        lines += ["liveliness_lease_duration:", f"  sec: {int(sec)}", f"  nsec: {int(nsec)}"]
+        lines.append("avoid_ros_namespace_conventions: "
+                     + ("true" if self.avoid_ros_namespace_conventions else "false"))
+        return lines
+
+
+def _yaml_sequence(items: Sequence[List[str]], indent: int) -> List[str]:
+    pad = " " * indent
+    out = []
+    for lines in items:
+        for i, line in enumerate(lines):
+            out.append(pad + ("- " if i == 0 else "  ") + line)
+    return out
+
+
+def render_qos_profiles(profiles: Sequence[QosDescription]) -> str:
+    """Channel metadata ``offered_qos_profiles``: YAML list like
+    ``rosbag2_storage::serialize_rclcpp_qos_vector`` (yaml-cpp Dump, no
+    trailing newline)."""
+    if not profiles:
+        return "[]"
+    return "\n".join(_yaml_sequence([p.yaml_lines() for p in profiles], 0))
+
+
+# --------------------------------------------------------------------------
+# Message definitions (rosbag2_storage_mcap/src/message_definition_cache.cpp)
+# --------------------------------------------------------------------------
+
+_PACKAGE_TYPENAME_RE = re.compile(
+    r"^([a-zA-Z][a-zA-Z0-9_]*)/((?:msg|srv)/)?([a-zA-Z][a-zA-Z0-9_]*)$")
+_MSG_FIELD_TYPE_RE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
+_IDL_FIELD_TYPE_RE = re.compile(r'(?:^|\n)#include\s+(?:"|<)([a-zA-Z0-9_/]+)\.idl(?:"|>)')
+_PRIMITIVE_TYPES = frozenset([
+    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
+    "int32", "uint32", "int64", "uint64", "string"])
+
+
+class _DefinitionNotFound(LookupError):
+    pass
+
+
+def _split_type(type_name: str) -> Tuple[str, str, str]:
+    m = _PACKAGE_TYPENAME_RE.match(type_name)
+    if not m:
+        raise ValueError(f"message type {type_name!r} is not of the form pkg/msg/Type")
+    return m.group(1), (m.group(2) or "msg/").rstrip("/"), m.group(3)
+
+
+@lru_cache(maxsize=None)
+def _share_dir(package: str) -> Optional[str]:
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+    except ImportError:
+        pass
+    else:
+        try:
+            return get_package_share_directory(package, print_warning=False)
+        except (PackageNotFoundError, ValueError, LookupError):
+            pass
+    # Fallback: scan AMENT_PREFIX_PATH for <prefix>/share/<package>.
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if prefix and os.path.isdir(os.path.join(prefix, "share", package)):
+            return os.path.join(prefix, "share", package)
+    return None
+
+
+def _interface_file(type_name: str, ext: str) -> str:
+    package, namespace, name = _split_type(type_name)
+    share = _share_dir(package)
+    if share is None:
+        raise _DefinitionNotFound(f"package {package!r} not found (AMENT_PREFIX_PATH?)")
+    path = os.path.join(share, namespace, name + ext)
+    if not os.path.isfile(path):
+        raise _DefinitionNotFound(f"{path} does not exist")
+    return path
+
+
+@lru_cache(maxsize=None)
+def _load_spec(fmt: str, type_name: str) -> Tuple[str, Tuple[str, ...]]:
+    """(text, sorted dependencies) of one .msg/.idl file, parsed as rosbag2 does."""
+    path = _interface_file(type_name, ".msg" if fmt == "msg" else ".idl")
+    with open(path, "r", encoding="utf-8", newline="") as f:
+        text = f.read()
+    package = _split_type(type_name)[0]
+    deps = set()
+    if fmt == "msg":
+        for m in _MSG_FIELD_TYPE_RE.finditer(text):
+            t = m.group(1)
+            if t in _PRIMITIVE_TYPES:
+                continue
+            deps.add(t if "/" in t else f"{package}/{t}")
+    else:
+        deps.update(m.group(1) for m in _IDL_FIELD_TYPE_RE.finditer(text))
+    return text, tuple(sorted(deps))  # std::set<std::string> order
+
+
+def _full_text(fmt: str, root: str) -> str:
+    seen = set()
+    label = "MSG: " if fmt == "msg" else "IDL: "
+
+    def append(name: str, depth: int) -> str:
+        if depth <= 0:
+            raise ValueError(f"max recursion depth reached resolving definition of {root}")
+        text, deps = _load_spec(fmt, name)
+        result = text
+        for dep in deps:
+            if dep not in seen:
+                seen.add(dep)
+                result += "\n" + _SEPARATOR + label + dep + "\n" + append(dep, depth - 1)
+        return result
+
+    if fmt == "msg":
+        return append(root, 50)
+    return _SEPARATOR + label + root + "\n" + append(root, 50)
+
+
+@lru_cache(maxsize=None)
+def message_definition(msg_type: str) -> Tuple[str, str]:
+    """``(schema_encoding, full_text)`` for ``msg_type`` exactly as rosbag2
+    stores it: ``('ros2msg', text)``, or ``('ros2idl', text)`` when only an
+    ``.idl`` is installed.  Raises ``ValueError`` if nothing is found."""
+    try:
+        return "ros2msg", _full_text("msg", msg_type)
+    except _DefinitionNotFound as msg_err:
+        try:
+            return "ros2idl", _full_text("idl", msg_type)
+        except _DefinitionNotFound:
+            raise ValueError(f"no message definition found for {msg_type!r}: {msg_err}") from None
+
+
+@lru_cache(maxsize=None)
+def type_description_hash(msg_type: str) -> str:
+    """``RIHS01_<sha256>`` from the installed ``<Type>.json``, or '' if absent."""
+    package, namespace, name = _split_type(msg_type)
+    full = f"{package}/{namespace}/{name}"
+    try:
+        path = _interface_file(msg_type, ".json")
+        with open(path, "r", encoding="utf-8") as f:
+            desc = json.load(f)
+    except (_DefinitionNotFound, OSError, ValueError):
+        return ""
+    for entry in desc.get("type_hashes", []):
+        if entry.get("type_name") == full:
+            return str(entry.get("hash_string", ""))
+    return ""
+
+
+# --------------------------------------------------------------------------
+# Writer
+# --------------------------------------------------------------------------
+
+class _FileSink:
+    """Unbuffered file stream for mcap.Writer that knows which bytes are on disk.
+
+    ``committed`` is the offset after the last write() call that completed;
+    mcap.Writer only ever writes whole records (or the magic) per call, so it
+    is always a record boundary.
+    """
+
+    def __init__(self, fd: int):
+        self.fd = fd
+        self.pos = 0
+        self.committed = 0
+
+    def write(self, data) -> int:
+        view = memoryview(data)
+        while view:
+            n = os.write(self.fd, view)
+            self.pos += n
+            view = view[n:]
+        self.committed = self.pos
+        return len(data)
+
+    def tell(self) -> int:
+        return self.pos
+
+    def flush(self) -> None:
+        pass  # os.write() already handed the bytes to the kernel
+
+    def seekable(self) -> bool:
+        return False
+
+
+_COMPRESSION = {
+    None: CompressionType.NONE, "": CompressionType.NONE, "none": CompressionType.NONE,
+    "zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
+}
+
+
+def _yaml_str(value: str) -> str:
+    if value and re.fullmatch(r"[A-Za-z_/][A-Za-z0-9_/.\-]*", value) and value.lower() not in (
+            "true", "false", "yes", "no", "on", "off", "null", "y", "n"):
+        return value
+    return json.dumps(value)  # a JSON string is a valid double-quoted YAML scalar
+
+
+class _Topic(NamedTuple):
+    name: str
+    msg_type: str
+    qos: Tuple[QosDescription, ...]
+    type_hash: str
+
+
+class McapRecorder:
+    """Writes ROS 2 messages to an MCAP file in rosbag2's format (profile
+    'ros2', ros2msg schemas, cdr).
+
+    Thread-safe.  ``counts`` maps topic -> messages accepted by :meth:`write`;
+    ``dropped`` counts messages refused after a failure or after close;
+    ``lost`` counts accepted messages that were still buffered in memory when
+    storage failed.  After a storage failure the file is cut back to the last
+    complete record and terminated with DataEnd + Footer (no summary) when the
+    disk allows it, so it stays readable by :func:`read_messages`, mcap and
+    rosbags.
+    """
+
+    def __init__(self, path: Union[str, os.PathLike], *, flush_period: float = 1.0,
+                 chunk_size: int = DEFAULT_CHUNK_SIZE, compression: Optional[str] = None,
+                 overwrite: bool = True):
+        self.path = os.fspath(path)
+        comp_key = compression.lower() if isinstance(compression, str) else compression
+        if comp_key not in _COMPRESSION:
+            raise ValueError(f"compression must be None, 'zstd' or 'lz4', got {compression!r}")
+        if flush_period < 0:
+            raise ValueError("flush_period must be >= 0")
+        self.flush_period = float(flush_period)
+        self.counts: Dict[str, int] = {}
+        self.dropped = 0
+        self.lost = 0
+        self.error: Optional[RecorderError] = None
+        self._lock = threading.RLock()
+        self._closed = False
+        self._topics: Dict[int, _Topic] = {}
+        self._channel_by_topic: Dict[str, int] = {}
+        self._schema_by_type: Dict[str, int] = {}
+        self._pending = 0  # messages accepted since the last successful flush
+        self._last_log_time = 0
+        self._start_time: Optional[int] = None
+        self._end_time = 0
+        self._finish_boundary: Optional[int] = None
+
+        flags = os.O_WRONLY | os.O_CREAT | getattr(os, "O_CLOEXEC", 0)
+        flags |= os.O_TRUNC if overwrite else os.O_EXCL
+        try:
+            self._fd: Optional[int] = os.open(self.path, flags, 0o644)
+        except OSError as exc:
+            raise RecorderError(
+                f"cannot create recording file {self.path!r}: {exc.strerror or exc}",
+                self.path) from exc
+        self._sink = _FileSink(self._fd)
+        try:
+            self._writer = Writer(self._sink, chunk_size=int(chunk_size),
+                                  compression=_COMPRESSION[comp_key])
+            self._writer.start(profile="ros2",
+                               library=f"parachute_sim.recorder; {LIBRARY_IDENTIFIER}")
+        except OSError as exc:
+            os.close(self._fd)
+            self._fd = None
+            raise RecorderError(
+                f"cannot write recording file {self.path!r}: {exc.strerror or exc}",
+                self.path) from exc
+        except Exception as exc:  # e.g. UnsupportedCompressionError
+            os.close(self._fd)
+            self._fd = None
+            raise RecorderError(f"cannot start recording {self.path!r}: {exc}", self.path) from exc
+        self._last_flush = time.monotonic()
+
+    # -- state ---------------------------------------------------------------
+
+    @property
+    def failed(self) -> bool:
+        return self.error is not None
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    @property
+    def message_count(self) -> int:
+        return sum(self.counts.values())
+
+    # -- topics --------------------------------------------------------------
+
+    def add_topic(self, topic: str, msg_type: str,
+                  qos: Union[QosDescription, Sequence[QosDescription], None] = None) -> int:
+        """Register ``topic`` (schema once per type, one channel per topic).
+
+        ``qos`` is the offered QoS of the topic's publisher (a list for several
+        publishers); ``None`` means :class:`QosDescription` defaults.  Adding
+        the same topic again with the same type returns the existing id.
+        """
+        package, namespace, name = _split_type(msg_type)
+        msg_type = f"{package}/{namespace}/{name}"
+        if qos is None:
+            profiles: Tuple[QosDescription, ...] = (QosDescription(),)
+        elif isinstance(qos, QosDescription):
+            profiles = (qos,)
+        else:
+            profiles = tuple(qos)
+        with self._lock:
+            if topic in self._channel_by_topic:
+                cid = self._channel_by_topic[topic]
+                if self._topics[cid].msg_type != msg_type:
+                    raise ValueError(f"topic {topic!r} already registered with type "
+                                     f"{self._topics[cid].msg_type!r}, not {msg_type!r}")
+                return cid
+            if self._closed:
+                raise RecorderError(f"recording {self.path!r} is closed", self.path)
+            if self.failed:
+                # Storage is gone: hand out an id whose messages are dropped.
+                cid = max(self._topics, default=0) + 1
+                self._topics[cid] = _Topic(topic, msg_type, profiles, "")
+                self._channel_by_topic[topic] = cid
+                self.counts[topic] = 0
+                return cid
+            encoding, text = message_definition(msg_type)
+            type_hash = type_description_hash(msg_type)
+            try:
+                schema_id = self._schema_by_type.get(msg_type)
+                if schema_id is None:
+                    schema_id = self._writer.register_schema(
+                        name=msg_type, encoding=encoding, data=text.encode("utf-8"))
+                    self._schema_by_type[msg_type] = schema_id
+                cid = self._writer.register_channel(
+                    topic=topic, message_encoding="cdr", schema_id=schema_id,
+                    metadata={"offered_qos_profiles": render_qos_profiles(profiles),
+                              "topic_type_hash": type_hash})
+            except OSError as exc:  # a chunk may be finalized here
+                raise self._fail(exc, "registering topic " + topic) from exc
+            self._topics[cid] = _Topic(topic, msg_type, profiles, type_hash)
+            self._channel_by_topic[topic] = cid
+            self.counts[topic] = 0
+            return cid
+
+    # -- writing -------------------------------------------------------------
+
+    def write(self, channel_id: int, data: bytes, log_time_ns: int,
+              publish_time_ns: Optional[int] = None) -> None:
+        """Write one CDR-serialized message.
+
+        Raises :class:`RecorderError` once when storage fails; afterwards (and
+        after close) messages are silently dropped and counted in ``dropped``.
+        Raises ``ValueError`` for an unknown channel or a log time that is
+        negative or earlier than the previous one.
+        """
+        with self._lock:
+            if self._closed or self.failed:
+                self.dropped += 1
+                return
+            topic = self._topics.get(channel_id)
+            if topic is None:
+                raise ValueError(f"unknown channel id {channel_id!r}")
+            log_time_ns = int(log_time_ns)
+            if log_time_ns < 0:
+                raise ValueError(f"log time must be >= 0, got {log_time_ns}")
+            if log_time_ns < self._last_log_time:
+                raise ValueError(f"log time went backwards on {topic.name}: {log_time_ns} < "
+                                 f"{self._last_log_time}")
+            pub = log_time_ns if publish_time_ns is None else int(publish_time_ns)
+            if not isinstance(data, bytes):
+                data = bytes(data)
+            count = self.counts[topic.name] + 1
+            self.counts[topic.name] = count
+            self._pending += 1
+            self._last_log_time = log_time_ns
+            if self._start_time is None:
+                self._start_time = log_time_ns
+            self._end_time = log_time_ns
+            try:
+                # sequence: per-topic counter (newer rosbag2 stores the publisher's
+                # sequence number here; older ones wrote 0).
+                self._writer.add_message(channel_id=channel_id, log_time=log_time_ns, data=data,
+                                         publish_time=pub, sequence=count & 0xFFFFFFFF)
+                if self._writer_chunk_empty():
+                    self._pending = 0  # add_message finalized the chunk (chunk_size reached)
+            except OSError as exc:
+                raise self._fail(exc, f"writing a message on {topic.name}") from exc
+            if time.monotonic() - self._last_flush >= self.flush_period:
+                self._flush_locked()
+
+    def _writer_chunk_empty(self) -> bool:
+        # mcap.Writer has no public accessor for the open chunk; a chunk that was
+        # just finalized leaves the (name-mangled) chunk builder empty.
+        builder = getattr(self._writer, "_Writer__chunk_builder", None)
+        return builder is not None and builder.num_messages == 0
+
+    def flush(self) -> None:
+        """Finish the open chunk and hand everything to the OS (no fsync)."""
+        with self._lock:
+            if not (self._closed or self.failed):
+                self._flush_locked()
+
+    def _flush_locked(self) -> None:
+        try:
+            # Writer.flush() (public in mcap 1.6.0) finalizes the open chunk and its
+            # message indexes, writes them and flushes the stream.
+            self._writer.flush()
+        except OSError as exc:
+            raise self._fail(exc, "flushing") from exc
+        self._pending = 0
+        self._last_flush = time.monotonic()
+        self._check_not_deleted()
+
+    def _check_not_deleted(self) -> None:
+        try:
+            nlink = os.fstat(self._fd).st_nlink
+        except OSError as exc:
+            raise self._fail(exc, "checking") from exc
+        if nlink == 0:
+            raise self._fail(None, "checking", f"recording file {self.path!r} was deleted "
+                             "while recording; nothing more will be written")
+
+    def _fail(self, exc: Optional[BaseException], doing: str,
+              message: Optional[str] = None) -> RecorderError:
+        """Enter the failed state, salvage the file, return the error to raise."""
+        if message is None:
+            reason = getattr(exc, "strerror", None) or str(exc)
+            message = f"recording to {self.path!r} failed while {doing}: {reason}"
+        err = RecorderError(message, self.path)
+        if exc is not None:
+            err.__cause__ = exc
+        self.error = err
+        self.lost += self._pending
+        self._pending = 0
+        fd, self._fd = self._fd, None
+        if fd is not None:
+            try:
+                if os.fstat(fd).st_nlink > 0:
+                    self._salvage(fd)
+            except OSError:
+                pass
+            finally:
+                os.close(fd)
+        return err
+
+    def _salvage(self, fd: int) -> None:
+        """Cut the file back to the last complete record and terminate it with
+        DataEnd + Footer(no summary) + magic: a valid, summary-less MCAP."""
+        boundary = self._sink.committed
+        if self._finish_boundary is not None:
+            boundary = min(boundary, self._finish_boundary)
+        os.ftruncate(fd, boundary)
+        rb = RecordBuilder()
+        DataEnd(data_section_crc=0).write(rb)
+        Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(rb)
+        tail = rb.end() + MCAP_MAGIC
+        try:
+            written = os.pwrite(fd, tail, boundary)
+            if written != len(tail):
+                raise OSError("short write")
+        except OSError:
+            os.ftruncate(fd, boundary)  # leave a clean truncated stream instead
+
+    # -- closing -------------------------------------------------------------
+
+    def _bag_metadata_yaml(self) -> str:
+        """BagMetadata (version 9) as rosbag2 serializes it into the 'rosbag2'
+        metadata record (``YAML::convert<BagMetadata>::encode``)."""
+        count = self.message_count
+        start = self._start_time if self._start_time is not None else 2 ** 63 - 1
+        duration = (self._end_time - self._start_time) if self._start_time is not None else 0
+        fname = os.path.basename(self.path)
+        lines = [
+            "version: 9",
+            "storage_identifier: mcap",
+            "duration:",
+            f"  nanoseconds: {duration}",
+            "starting_time:",
+            f"  nanoseconds_since_epoch: {start}",
+            f"message_count: {count}",
+            "topics_with_message_count:" if self._topics else "topics_with_message_count: []",
+        ]
+        items = []
+        for cid in sorted(self._topics):
+            t = self._topics[cid]
+            item = [
+                "topic_metadata:",
+                f"  name: {_yaml_str(t.name)}",
+                f"  type: {_yaml_str(t.msg_type)}",
+                "  serialization_format: cdr",
+                "  offered_qos_profiles:" if t.qos else "  offered_qos_profiles: []",
+            ]
+            item += _yaml_sequence([q.yaml_lines() for q in t.qos], 4)
+            item += [f"  type_description_hash: {_yaml_str(t.type_hash)}",
+                     f"message_count: {self.counts[t.name]}"]
+            items.append(item)
+        lines += _yaml_sequence(items, 2)
+        lines += [
+            'compression_format: ""',
+            'compression_mode: ""',
+            "relative_file_paths:",
+            f"  - {_yaml_str(fname)}",
+            "files:",
+        ]
+        lines += _yaml_sequence([[
+            f"path: {_yaml_str(fname)}",
+            "starting_time:",
+            f"  nanoseconds_since_epoch: {start}",
+            "duration:",
+            f"  nanoseconds: {duration}",
+            f"message_count: {count}",
+        ]], 2)
+        lines += ["custom_data: ~",
+                  f'ros_distro: {_yaml_str(os.environ.get("ROS_DISTRO") or "jazzy")}']
+        return "\n".join(lines)
+
+    def close(self) -> None:
+        """Write the rosbag2 metadata record, summary and index; idempotent.
+
+        Raises :class:`RecorderError` if this final write fails (the file is
+        then salvaged like for any other storage failure).
+        """
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            if self.failed:
+                return
+            try:
+                self._writer.flush()
+                self._writer.add_metadata("rosbag2",
+                                          {"serialized_metadata": self._bag_metadata_yaml()})
+                self._finish_boundary = self._sink.committed
+                self._writer.finish()
+            except OSError as exc:
+                raise self._fail(exc, "closing") from exc
+            fd, self._fd = self._fd, None
+            try:
+                if os.fstat(fd).st_nlink == 0:
+                    self.error = RecorderError(
+                        f"recording file {self.path!r} was deleted while recording", self.path)
+                    raise self.error
+            finally:
+                os.close(fd)
+
+    def __enter__(self) -> "McapRecorder":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        state = "failed" if self.failed else "closed" if self._closed else "open"
+        return f"<McapRecorder {self.path!r} {state} messages={self.message_count}>"
+
+
+# --------------------------------------------------------------------------
+# Reader
+# --------------------------------------------------------------------------
+
+class RecordedMessage(NamedTuple):
+    topic: str
+    msg_type: str
+    log_time_ns: int
+    data: bytes
+
+
+class Recording:
+    """Iterable of :class:`RecordedMessage` returned by :func:`read_messages`.
+
+    ``truncated`` is True when the file has no usable summary/index (writer
+    killed or failed before close); then messages are read by a linear scan
+    that stops at the first incomplete or corrupt record.  ``has_footer``
+    tells whether the file ends with a valid footer; after iterating,
+    ``stopped_reason`` says why a linear scan stopped early (None if it reached
+    the end of the data) and ``message_count`` how many messages were yielded.
+    """
+
+    def __init__(self, path: str, topics: Optional[Iterable[str]] = None):
+        self.path = os.fspath(path)
+        if isinstance(topics, str):
+            topics = [topics]
+        self.topics = None if topics is None else frozenset(topics)
+        self.stopped_reason: Optional[str] = None
+        self.message_count = 0
+        try:
+            with open(self.path, "rb") as f:
+                head = f.read(len(MCAP_MAGIC))
+                size = os.fstat(f.fileno()).st_size
+                footer = None
+                if size >= 2 * len(MCAP_MAGIC) + _FOOTER_RECORD_LEN:
+                    f.seek(size - len(MCAP_MAGIC) - _FOOTER_RECORD_LEN)
+                    footer = f.read()
+        except OSError as exc:
+            raise RecorderError(f"cannot read recording {self.path!r}: {exc.strerror or exc}",
+                                self.path) from exc
+        if head != MCAP_MAGIC:
+            raise RecorderError(f"{self.path!r} is not an MCAP file", self.path)
+        self.has_footer = bool(footer and footer.endswith(MCAP_MAGIC)
+                               and footer[:9] == struct.pack("<BQ", Opcode.FOOTER, 20))
+        summary_start = struct.unpack_from("<Q", footer, 9)[0] if self.has_footer else 0
+        self.has_summary = summary_start != 0
+        if self.has_summary:
+            try:
+                with open(self.path, "rb") as f:
+                    summary = make_reader(f, validate_crcs=True).get_summary()
+                self.has_summary = summary is not None and bool(summary.chunk_indexes)
+            except (McapError, struct.error, ValueError, KeyError, EOFError) as exc:
+                self.has_summary = False
+                self.stopped_reason = f"unreadable summary: {exc!r}"
+        self.truncated = not self.has_summary
+        if self.truncated:
+            warnings.warn(TruncatedRecording(
+                f"{self.path}: no summary/index (recording was not closed); reading "
+                "messages sequentially"), stacklevel=3)
+
+    def __iter__(self) -> Iterator[RecordedMessage]:
+        self.message_count = 0
+        gen = self._iter_linear() if self.truncated else self._iter_indexed()
+        for item in gen:
+            self.message_count += 1
+            yield item
+
+    def _iter_indexed(self) -> Iterator[RecordedMessage]:
+        with open(self.path, "rb") as f:
+            reader = make_reader(f, validate_crcs=True)
+            try:
+                for schema, channel, message in reader.iter_messages(
+                        topics=None if self.topics is None else list(self.topics),
+                        log_time_order=True):
+                    yield RecordedMessage(channel.topic, schema.name if schema else "",
+                                          message.log_time, message.data)
+            except (McapError, ValueError, struct.error) as exc:
+                raise RecorderError(f"{self.path!r} is corrupt: {exc}", self.path) from exc
+
+    def _iter_linear(self) -> Iterator[RecordedMessage]:
+        schemas: Dict[int, Schema] = {}
+        channels: Dict[int, Channel] = {}
+        wanted = self.topics
+
+        def handle(record) -> Optional[RecordedMessage]:
+            if isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                channels[record.id] = record
+            elif isinstance(record, Message):
+                channel = channels.get(record.channel_id)
+                if channel is None:
+                    return None
+                if wanted is not None and channel.topic not in wanted:
+                    return None
+                schema = schemas.get(channel.schema_id)
+                return RecordedMessage(channel.topic, schema.name if schema else "",
+                                       record.log_time, record.data)
+            return None
+
+        with open(self.path, "rb") as f:
+            size = os.fstat(f.fileno()).st_size
+            pos = f.seek(len(MCAP_MAGIC))
+            while True:
+                head = f.read(9)
+                if len(head) < 9:
+                    if head or not self.has_footer:
+                        self.stopped_reason = f"file ends inside a record header at {pos}"
+                    break
+                opcode, length = struct.unpack("<BQ", head)
+                if length > size - pos - 9:
+                    self.stopped_reason = (f"incomplete record (opcode 0x{opcode:02x}) at offset "
+                                           f"{pos}: {length} bytes announced")
+                    break
+                body = f.read(length)
+                if len(body) != length:
+                    self.stopped_reason = f"file ends inside record at offset {pos}"
+                    break
+                if opcode in (Opcode.DATA_END, Opcode.FOOTER):
+                    break
+                stream = ReadDataStream(io.BytesIO(body))
+                try:
+                    if opcode == Opcode.SCHEMA:
+                        records = [Schema.read(stream)]
+                    elif opcode == Opcode.CHANNEL:
+                        records = [Channel.read(stream)]
+                    elif opcode == Opcode.MESSAGE:
+                        records = [Message.read(stream, length)]
+                    elif opcode == Opcode.CHUNK:
+                        records = breakup_chunk(Chunk.read(stream), validate_crc=True)
+                    else:
+                        records = []
+                except Exception as exc:  # noqa: BLE001 - torn/corrupt record: stop here
+                    self.stopped_reason = (
+                        f"corrupt record (opcode 0x{opcode:02x}) at {pos}: {exc!r}")
+                    break
+                for record in records:
+                    item = handle(record)
+                    if item is not None:
+                        yield item
+                pos += 9 + length
+
+
+def read_messages(path: Union[str, os.PathLike],
+                  topics: Optional[Iterable[str]] = None) -> Recording:
+    """Messages of an MCAP recording as ``(topic, msg_type, log_time_ns, data)``.
+
+    Uses the index when the file was closed properly (log-time order);
+    otherwise (SIGKILLed or failed writer) reads sequentially as far as the
+    data is complete, sets ``.truncated`` on the returned :class:`Recording`
+    and emits a :class:`TruncatedRecording` warning.  Raises
+    :class:`RecorderError` for a missing or non-MCAP file.
+    """
+    return Recording(os.fspath(path), topics)

@@ -1,0 +1,202 @@
+"""Integration of the equations of motion: a fixed-step stepper and an adaptive batch run.
+
+* :class:`Simulator` steps the model with classic 4th-order Runge-Kutta at a fixed ``integration_step``
+  (what the ROS node uses in real time), applies gamma kicks and parameter changes at step
+  boundaries and detects ground contact.
+* :func:`simulate` integrates one run with scipy's adaptive DOP853 (default) or with the fixed-step
+  stepper and returns the 15 quantities at a regular output step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .dynamics import OUTPUT_NAMES, ParachuteModel, kick
+from .parameters import Parameters
+
+#: Default fixed integration step in s (see BENCHMARKS.md for the accuracy against the reference).
+DEFAULT_STEP = 0.005
+#: Default tolerances of the adaptive method.
+DEFAULT_RTOL = 1e-10
+DEFAULT_ATOL = 1e-10
+
+
+def rk4_step(rhs, y, h: float):
+    """One classic Runge-Kutta step of size ``h`` for ``dy/dt = rhs(y)`` on tuples of floats."""
+    k1 = rhs(y)
+    k2 = rhs([a + 0.5 * h * b for a, b in zip(y, k1)])
+    k3 = rhs([a + 0.5 * h * b for a, b in zip(y, k2)])
+    k4 = rhs([a + h * b for a, b in zip(y, k3)])
+    h6 = h / 6.0
+    return tuple(a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+                 for a, b1, b2, b3, b4 in zip(y, k1, k2, k3, k4))
+
+
+class GammaLimitError(ValueError):
+    """A gamma kick that would take |gamma| to pi/2 or beyond."""
+
+
+@dataclass
+class Simulator:
+    """Fixed-step stepper: ``t`` (s), ``state`` (tuple, see :data:`~parachute_sim.dynamics.STATE_NAMES`).
+
+    ``step(duration)`` advances by whole integration steps; ``ground_contact`` holds the contact
+    time once the load has reached the ground (the state is then at contact and stepping stops).
+    """
+
+    params: Parameters
+    integration_step: float = DEFAULT_STEP
+    model: ParachuteModel = field(init=False)
+    t: float = field(init=False, default=0.0)
+    state: tuple = field(init=False)
+    ground_contact: float | None = field(init=False, default=None)
+
+    def __post_init__(self):
+        if not (self.integration_step > 0.0 and math.isfinite(self.integration_step)):
+            raise ValueError(f"integration_step must be a positive number of seconds, "
+                             f"got {self.integration_step}")
+        self.model = ParachuteModel(self.params)
+        self.state = self.model.initial_state()
+
+    def reset(self, t: float = 0.0) -> None:
+        """Restart from the initial state (steady descent deflected by gamma0) at time ``t``."""
+        self.t = t
+        self.state = self.model.initial_state()
+        self.ground_contact = None
+
+    def set_params(self, params: Parameters) -> None:
+        """Change the parameters, keeping the current state (applies from the next step)."""
+        self.model = ParachuteModel(params)
+        self.params = params
+
+    def apply_gust(self, delta_gamma: float, delta_omega: float = 0.0) -> None:
+        """A gamma kick about the load point (see :func:`~parachute_sim.dynamics.kick`).
+
+        Raises :class:`GammaLimitError` and changes nothing when |gamma + delta_gamma| >= pi/2.
+        """
+        new_gamma = self.state[3] + delta_gamma
+        if not (abs(new_gamma) < 0.5 * math.pi):
+            raise GammaLimitError(
+                f"kick of {delta_gamma:g} rad would take gamma to {new_gamma:g} rad; "
+                f"|gamma| must stay below pi/2 = {0.5 * math.pi:.6f} rad")
+        self.state = kick(self.state, delta_gamma, delta_omega)
+
+    @property
+    def altitude(self) -> float:
+        """Altitude of the load above the ground in m."""
+        return self.model.altitude0 - self.state[4]
+
+    def step(self, duration: float | None = None) -> int:
+        """Advance by ``duration`` s (default one integration step), in whole integration steps.
+
+        Returns the number of steps taken; stops early at ground contact.
+        """
+        h = self.integration_step
+        n = 1 if duration is None else max(1, int(round(duration / h)))
+        rhs = self.model.rhs
+        altitude0 = self.model.altitude0
+        y, t = self.state, self.t
+        for i in range(n):
+            if self.ground_contact is not None:
+                return i
+            y_new = rk4_step(rhs, y, h)
+            if altitude0 - y_new[4] <= 0.0 < altitude0 - y[4]:
+                self.t, self.state = self._locate_contact(y, t, h)
+                self.ground_contact = self.t
+                return i + 1
+            y, t = y_new, t + h
+            self.state, self.t = y, t
+        return n
+
+    def _locate_contact(self, y0, t0: float, h: float):
+        """Ground contact within the step from (t0, y0): secant search on the step fraction."""
+        rhs, altitude0 = self.model.rhs, self.model.altitude0
+        lo, hi = 0.0, h
+        f_lo = altitude0 - y0[4]
+        f_hi = altitude0 - rk4_step(rhs, y0, h)[4]
+        for _ in range(60):
+            mid = hi - f_hi * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (lo + hi)
+            if not (lo < mid < hi):
+                mid = 0.5 * (lo + hi)
+            f_mid = altitude0 - rk4_step(rhs, y0, mid)[4]
+            if f_mid > 0.0:
+                lo, f_lo = mid, f_mid
+            else:
+                hi, f_hi = mid, f_mid
+            if hi - lo < 1e-12 or abs(f_mid) < 1e-12:
+                break
+        return t0 + hi, rk4_step(rhs, y0, hi)
+
+
+@dataclass
+class SimulationResult:
+    """Output of :func:`simulate`: ``table`` (n, 16) with the columns of :data:`OUTPUT_NAMES`."""
+
+    table: np.ndarray
+    params: Parameters
+    ground_contact: float | None
+    method: str
+
+    def column(self, name: str) -> np.ndarray:
+        """One output column by name."""
+        return self.table[:, OUTPUT_NAMES.index(name)]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.column(name)
+
+
+def output_times(duration: float, output_dt: float) -> np.ndarray:
+    """Output instants 0, dt, 2 dt, ... up to ``duration`` inclusive (within 1e-9 of a step)."""
+    n = int(math.floor(duration / output_dt + 1e-9))
+    return np.arange(n + 1) * output_dt
+
+
+def simulate(params: Parameters, duration: float = 60.0, output_dt: float = 0.1,
+             method: str = "adaptive", integration_step: float = DEFAULT_STEP,
+             rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL) -> SimulationResult:
+    """Integrate one run from the report's initial state for ``duration`` s.
+
+    ``method`` is 'adaptive' (scipy DOP853 with ``rtol``/``atol``) or 'rk4' (the node's fixed-step
+    stepper at ``integration_step``; ``output_dt`` must then be a multiple of it). The run ends
+    early at ground contact, with a last row at the contact time.
+    """
+    if not (duration > 0 and math.isfinite(duration)):
+        raise ValueError(f"duration must be a positive number of seconds, got {duration}")
+    if not (output_dt > 0 and math.isfinite(output_dt)):
+        raise ValueError(f"output_dt must be a positive number of seconds, got {output_dt}")
+    times = output_times(duration, output_dt)
+    if method == "adaptive":
+        model = ParachuteModel(params)
+
+        def ground(t, y):
+            return model.altitude0 - y[4]
+        ground.terminal, ground.direction = True, -1
+        sol = solve_ivp(model.derivatives, (0.0, times[-1]), np.array(model.initial_state()),
+                        method="DOP853", rtol=rtol, atol=atol, dense_output=True, events=ground)
+        if sol.status == -1:
+            raise RuntimeError(f"integration failed: {sol.message}")
+        contact = float(sol.t_events[0][0]) if len(sol.t_events[0]) else None
+        if contact is not None:
+            times = np.append(times[times < contact], contact)
+        states = sol.sol(times).T
+        return SimulationResult(model.outputs(times, states), params, contact, method)
+    if method == "rk4":
+        sim = Simulator(params, integration_step)
+        per_output = output_dt / integration_step
+        if abs(per_output - round(per_output)) > 1e-9 * per_output:
+            raise ValueError(f"output_dt ({output_dt}) must be a multiple of integration_step "
+                             f"({integration_step}) for method 'rk4'")
+        rows_t, rows_y = [0.0], [sim.state]
+        for k in range(1, len(times)):
+            target = k * output_dt
+            sim.step(target - sim.t)
+            rows_t.append(sim.t)
+            rows_y.append(sim.state)
+            if sim.ground_contact is not None:
+                break
+        return SimulationResult(sim.model.outputs(rows_t, rows_y), params, sim.ground_contact, method)
+    raise ValueError(f"method must be 'adaptive' or 'rk4', got {method!r}")

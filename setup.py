@@ -1,0 +1,30 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "parachute_sim"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*", "bench", "tools"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/config/coefficients",
+         glob("config/coefficients/*.csv") + glob("config/coefficients/*.md")),
+    ],
+    install_requires=["setuptools", "numpy", "scipy", "PyYAML", "mcap", "mcap-ros2-support"],
+    extras_require={"test": ["pytest", "hypothesis", "rosbags"], "plots": ["matplotlib"]},
+    zip_safe=True,
+    maintainer="parachute_sim maintainers",
+    maintainer_email="parachute-sim@example.org",
+    description="Non-linear parachute dynamics after Ludwig & Heins (AGARD 444) as a ROS 2 node.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "parachute-sim = parachute_sim.cli:main",
+        ],
+    },
+)

@@ -1,0 +1,45 @@
+"""The package builds with colcon as on a ROS 2 install; the parameter files agree."""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from parachute_sim.parameters import parameter_specs
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.skipif(shutil.which("colcon", path=str(Path(sys.executable).parent)) is None,
+                    reason="colcon is not installed in this environment")
+def test_colcon_build_installs_executables_and_ament_index_entry():
+    exes = ["parachute-sim"]
+    if (REPO / "parachute_sim" / "node.py").exists():
+        exes.append("parachute_sim_node")
+    r = subprocess.run(["bash", str(REPO / ".ci" / "colcon_check.sh"), sys.prefix],
+                       capture_output=True, text=True, timeout=600,
+                       env={**os.environ, "COLCON_EXECUTABLES": " ".join(exes)})
+    assert r.returncode == 0, r.stdout + r.stderr
+    for exe in exes:
+        assert f"ok   install/parachute_sim/lib/parachute_sim/{exe}" in r.stdout
+
+
+def test_every_parameter_has_unit_description_and_valid_default():
+    for spec in parameter_specs().values():
+        assert spec.description and spec.unit is not None
+        assert spec.coerce(spec.default) == spec.default
+
+
+def test_ros_parameters_file_matches_the_spec():
+    path = REPO / "config" / "parachute_sim.yaml"
+    if not path.exists():
+        pytest.skip("config/parachute_sim.yaml comes with the node")
+    data = yaml.safe_load(path.read_text())["/**"]["ros__parameters"]
+    specs = parameter_specs()
+    assert set(data) == set(specs)
+    for name, value in data.items():
+        assert value == specs[name].default, name

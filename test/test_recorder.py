@@ -1,0 +1,546 @@
+"""Tests for parachute_sim.recorder (real files, real readers, no mocks).
+
+Run with AMENT_PREFIX_PATH pointing at the ROS install (message definitions).
+"""
+
+import errno
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+import warnings
+from pathlib import Path
+
+import pytest
+import yaml
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from parachute_sim.recorder import (
+    McapRecorder,
+    QosDescription,
+    RecorderError,
+    TruncatedRecording,
+    message_definition,
+    read_messages,
+    render_qos_profiles,
+    type_description_hash,
+)
+
+REPO = Path(__file__).resolve().parents[1]
+
+pytestmark = pytest.mark.filterwarnings("ignore::parachute_sim.recorder.TruncatedRecording")
+
+
+def _share(pkg):
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if prefix and (Path(prefix) / "share" / pkg).is_dir():
+            return Path(prefix) / "share" / pkg
+    pytest.skip(f"{pkg} not installed / AMENT_PREFIX_PATH not set")
+
+
+# ---------------------------------------------------------------- fixtures
+
+def _sample_messages():
+    """[(topic, type, [python message objects])] for six message types."""
+    from builtin_interfaces.msg import Time
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from geometry_msgs.msg import PoseStamped, TwistStamped
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+
+    def pose(i):
+        m = PoseStamped()
+        m.header.stamp = Time(sec=i, nanosec=500 + i)
+        m.header.frame_id = "map"
+        m.pose.position.x = 1.5 * i
+        m.pose.position.z = -100.0 - i
+        m.pose.orientation.w = 1.0
+        return m
+
+    def twist(i):
+        m = TwistStamped()
+        m.header.stamp = Time(sec=i, nanosec=0)
+        m.header.frame_id = "base_link"
+        m.twist.linear.z = -5.0 * i
+        m.twist.angular.y = 0.25
+        return m
+
+    def arr(i):
+        m = Float64MultiArray()
+        m.layout.dim = [MultiArrayDimension(label="state", size=3, stride=3)]
+        m.data = [float(i), float(i) * 2, float(i) * 3]
+        return m
+
+    def diag(i):
+        m = DiagnosticArray()
+        m.header.stamp = Time(sec=i, nanosec=0)
+        m.status = [DiagnosticStatus(level=DiagnosticStatus.WARN, name="recorder",
+                                     message=f"status {i}", hardware_id="sim",
+                                     values=[KeyValue(key="i", value=str(i))])]
+        return m
+
+    return [
+        ("/pose", "geometry_msgs/msg/PoseStamped", [pose(i) for i in range(7)]),
+        ("/twist", "geometry_msgs/msg/TwistStamped", [twist(i) for i in range(5)]),
+        ("/state", "std_msgs/msg/Float64MultiArray", [arr(i) for i in range(4)]),
+        ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", [diag(i) for i in range(3)]),
+        ("/clock", "rosgraph_msgs/msg/Clock", [Clock(clock=Time(sec=i, nanosec=7))
+                                               for i in range(6)]),
+        ("/chatter", "std_msgs/msg/String", [String(data=f"hello {i}") for i in range(2)]),
+    ]
+
+
+def _write_sample(path, **kwargs):
+    from rclpy.serialization import serialize_message
+    samples = _sample_messages()
+    qos = {"/clock": QosDescription(reliability="best_effort", depth=1),
+           "/diagnostics": QosDescription(durability="transient_local", history="keep_all",
+                                          depth=0)}
+    with McapRecorder(path, **kwargs) as rec:
+        ids = {t: rec.add_topic(t, ty, qos.get(t)) for t, ty, _ in samples}
+        # interleave topics, strictly increasing log time starting at 0
+        t_ns = 0
+        for i in range(max(len(m) for _, _, m in samples)):
+            for topic, _, msgs in samples:
+                if i < len(msgs):
+                    rec.write(ids[topic], serialize_message(msgs[i]), t_ns)
+                    t_ns += 1_000_000
+        counts = dict(rec.counts)
+    return samples, counts
+
+
+def _check_pose(m, i):
+    assert m.header.stamp.sec == i and m.header.stamp.nanosec == 500 + i
+    assert m.header.frame_id == "map"
+    assert m.pose.position.x == 1.5 * i and m.pose.position.z == -100.0 - i
+    assert m.pose.orientation.w == 1.0
+
+
+def _check(topic, m, i):
+    if topic == "/pose":
+        _check_pose(m, i)
+    elif topic == "/twist":
+        assert m.header.frame_id == "base_link" and m.twist.linear.z == -5.0 * i
+        assert m.twist.angular.y == 0.25
+    elif topic == "/state":
+        assert list(m.data) == [float(i), 2.0 * i, 3.0 * i]
+        assert m.layout.dim[0].label == "state" and m.layout.dim[0].size == 3
+    elif topic == "/diagnostics":
+        st = m.status[0]
+        assert st.name == "recorder" and st.message == f"status {i}"
+        assert st.values[0].key == "i" and st.values[0].value == str(i)
+        assert int.from_bytes(bytes([st.level]) if isinstance(st.level, int) else st.level,
+                              "little") == 1
+    elif topic == "/clock":
+        assert m.clock.sec == i and m.clock.nanosec == 7
+    elif topic == "/chatter":
+        assert m.data == f"hello {i}"
+    else:
+        raise AssertionError(topic)
+
+
+# ---------------------------------------------------------------- round trip
+
+@pytest.mark.parametrize("compression", [None, "zstd", "lz4"])
+def test_roundtrip_mcap_reader(tmp_path, compression):
+    path = tmp_path / "run.mcap"
+    samples, counts = _write_sample(path, compression=compression, chunk_size=512)
+    expected = {t: len(m) for t, _, m in samples}
+    assert counts == expected
+
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+        assert summary is not None and len(summary.chunk_indexes) > 1
+        types = {t: ty for t, ty, _ in samples}
+        for ch in summary.channels.values():
+            assert ch.message_encoding == "cdr"
+            schema = summary.schemas[ch.schema_id]
+            assert schema.encoding == "ros2msg"
+            assert schema.name == types[ch.topic]
+            assert ch.metadata["topic_type_hash"].startswith("RIHS01_")
+            assert ch.metadata["topic_type_hash"] == type_description_hash(schema.name)
+            qos = yaml.safe_load(ch.metadata["offered_qos_profiles"])
+            assert isinstance(qos, list) and len(qos) == 1
+            assert set(qos[0]) == {
+                "history", "depth", "reliability", "durability", "deadline", "lifespan",
+                "liveliness", "liveliness_lease_duration", "avoid_ros_namespace_conventions"}
+        # one schema per type although several topics could share one
+        assert len(summary.schemas) == len({ty for _, ty, _ in samples})
+        stats = {summary.channels[c].topic: n
+                 for c, n in summary.statistics.channel_message_counts.items()}
+        assert stats == expected
+
+        seen = {t: 0 for t in expected}
+        last = -1
+        for schema, channel, message, decoded in reader.iter_decoded_messages(
+                log_time_order=True):
+            assert message.log_time > last
+            last = message.log_time
+            _check(channel.topic, decoded, seen[channel.topic])
+            seen[channel.topic] += 1
+        assert seen == expected
+
+        # rosbag2's embedded BagMetadata (read back by `ros2 bag info/play`)
+        meta = [m for m in reader.iter_metadata() if m.name == "rosbag2"]
+        assert len(meta) == 1
+        bag = yaml.safe_load(meta[0].metadata["serialized_metadata"])
+        assert bag["version"] == 9 and bag["storage_identifier"] == "mcap"
+        assert bag["message_count"] == sum(expected.values())
+        assert bag["starting_time"]["nanoseconds_since_epoch"] == 0
+        assert bag["relative_file_paths"] == ["run.mcap"]
+        assert {t["topic_metadata"]["name"]: t["message_count"]
+                for t in bag["topics_with_message_count"]} == expected
+        for t in bag["topics_with_message_count"]:
+            assert t["topic_metadata"]["serialization_format"] == "cdr"
+            assert t["topic_metadata"]["type_description_hash"].startswith("RIHS01_")
+
+    # read_messages on a clean file: indexed path, not truncated
+    recording = read_messages(path)
+    assert not recording.truncated and recording.has_footer
+    got = list(recording)
+    assert len(got) == sum(expected.values())
+    assert got[0].topic == "/pose" and got[0].msg_type == "geometry_msgs/msg/PoseStamped"
+    assert got[0].log_time_ns == 0
+    assert [m.topic for m in read_messages(path, topics=["/clock"])] == ["/clock"] * 6
+
+
+def test_roundtrip_rosbags(tmp_path):
+    from rosbags.highlevel import AnyReader
+    from rosbags.interfaces import QosDurability, QosReliability
+
+    path = tmp_path / "run.mcap"
+    samples, counts = _write_sample(path)
+    expected = {t: len(m) for t, _, m in samples}
+    # rosbags opens a bare .mcap file (rosbags.rosbag2.Reader picks the mcap
+    # storage by suffix) and builds its types from the embedded ros2msg schemas.
+    with AnyReader([path]) as reader:
+        conns = {c.topic: c for c in reader.connections}
+        assert set(conns) == set(expected)
+        assert {t: c.msgcount for t, c in conns.items()} == expected
+        assert conns["/pose"].msgtype == "geometry_msgs/msg/PoseStamped"
+        clock_qos = conns["/clock"].ext.offered_qos_profiles[0]
+        assert clock_qos.reliability == QosReliability.BEST_EFFORT
+        assert clock_qos.depth == 1
+        diag_qos = conns["/diagnostics"].ext.offered_qos_profiles[0]
+        assert diag_qos.durability == QosDurability.TRANSIENT_LOCAL
+        assert conns["/pose"].ext.offered_qos_profiles[0].reliability == QosReliability.RELIABLE
+        seen = {t: 0 for t in expected}
+        for conn, timestamp, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            _check(conn.topic, msg, seen[conn.topic])
+            seen[conn.topic] += 1
+    assert seen == expected
+
+
+# ---------------------------------------------------------------- schema / qos
+
+def test_schema_text_matches_rosbag2_layout():
+    enc, text = message_definition("geometry_msgs/msg/PoseStamped")
+    assert enc == "ros2msg"
+    sep = "=" * 80
+    root = (_share("geometry_msgs") / "msg" / "PoseStamped.msg").read_text()
+    assert text.startswith(root)
+    # rosbag2: text + for each new dependency (sorted, depth first)
+    # "\n" + 80*'=' + "\nMSG: pkg/Type\n" + its text
+    headers = [line for line in text.splitlines() if line.startswith("MSG: ")]
+    assert headers == ["MSG: geometry_msgs/Pose", "MSG: geometry_msgs/Point",
+                       "MSG: geometry_msgs/Quaternion", "MSG: std_msgs/Header",
+                       "MSG: builtin_interfaces/Time"]
+    assert text.count(sep + "\n") == 5
+    assert f"\n\n{sep}\nMSG: std_msgs/Header\n" in text
+    header_msg = (_share("std_msgs") / "msg" / "Header.msg").read_text()
+    assert f"MSG: std_msgs/Header\n{header_msg}\n{sep}" in text
+    # primitive-only type: no separators at all
+    assert message_definition("std_msgs/msg/String")[1] == \
+        (_share("std_msgs") / "msg" / "String.msg").read_text()
+
+    h = type_description_hash("geometry_msgs/msg/PoseStamped")
+    assert h.startswith("RIHS01_") and len(h) == len("RIHS01_") + 64
+    desc = json.loads((_share("geometry_msgs") / "msg" / "PoseStamped.json").read_text())
+    assert h in [x["hash_string"] for x in desc["type_hashes"]]
+    with pytest.raises(ValueError):
+        message_definition("no_such_pkg/msg/Nothing")
+
+
+def test_qos_yaml_is_complete():
+    text = render_qos_profiles([QosDescription()])
+    assert text == textwrap.dedent("""\
+        - history: keep_last
+          depth: 10
+          reliability: reliable
+          durability: volatile
+          deadline:
+            sec: 9223372036
+            nsec: 854775807
+          lifespan:
+            sec: 9223372036
+            nsec: 854775807
+          liveliness: automatic
+          liveliness_lease_duration:
+            sec: 9223372036
+            nsec: 854775807
+          avoid_ros_namespace_conventions: false""")
+    from rosbags.rosbag2.metadata import parse_qos  # raises KeyError on partial dicts
+    (q,) = parse_qos(render_qos_profiles([QosDescription(reliability="best_effort",
+                                                         history="keep_all", depth=0)]))
+    assert q.reliability.name == "BEST_EFFORT" and q.history.name == "KEEP_ALL"
+    with pytest.raises(ValueError):
+        QosDescription(reliability="sometimes")
+
+
+# ---------------------------------------------------------------- API edges
+
+@pytest.mark.parametrize("bad", ["missing_dir/sub/x.mcap", "/proc/x.mcap", "."])
+def test_unwritable_path_fails_at_construction(tmp_path, bad):
+    path = str(tmp_path / bad) if not bad.startswith("/") else bad
+    if bad == ".":
+        path = str(tmp_path)  # a directory
+    with pytest.raises(RecorderError) as info:
+        McapRecorder(path)
+    assert path in str(info.value)
+    assert isinstance(info.value, OSError)
+    assert info.value.path == path
+
+
+def test_not_mcap_and_missing_file(tmp_path):
+    p = tmp_path / "notes.mcap"
+    p.write_text("definitely not an mcap file\n" * 10)
+    with pytest.raises(RecorderError, match="is not an MCAP file"):
+        read_messages(p)
+    empty = tmp_path / "empty.mcap"
+    empty.write_bytes(b"")
+    with pytest.raises(RecorderError, match="is not an MCAP file"):
+        read_messages(empty)
+    with pytest.raises(RecorderError):
+        read_messages(tmp_path / "nope.mcap")
+
+
+def test_api_contract(tmp_path):
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+    path = tmp_path / "a.mcap"
+    rec = McapRecorder(path)
+    c = rec.add_topic("/chatter", "std_msgs/msg/String")
+    assert rec.add_topic("/chatter", "std_msgs/msg/String") == c
+    assert rec.add_topic("/other", "std_msgs/String") != c  # short form accepted
+    with pytest.raises(ValueError):
+        rec.add_topic("/chatter", "std_msgs/msg/Float64")
+    data = serialize_message(String(data="x"))
+    rec.write(c, data, 0)
+    rec.write(c, memoryview(data), 0)  # equal log times are fine
+    with pytest.raises(ValueError):
+        rec.write(c, data, -1)
+    with pytest.raises(ValueError):
+        rec.write(99, data, 10)
+    rec.write(c, data, 10, publish_time_ns=5)
+    with pytest.raises(ValueError):
+        rec.write(c, data, 9)  # log time went backwards
+    rec.close()
+    rec.close()  # idempotent
+    rec.write(c, data, 20)  # after close: dropped, no exception
+    assert rec.dropped == 1 and rec.counts == {"/chatter": 3, "/other": 0}
+    msgs = list(read_messages(path))
+    assert [m.log_time_ns for m in msgs] == [0, 0, 10]
+    with open(path, "rb") as f:
+        pub = [m.publish_time for _, _, m in make_reader(f).iter_messages()]
+    assert pub == [0, 0, 5]
+
+
+def test_flush_period_makes_data_visible_before_close(tmp_path):
+    path = tmp_path / "live.mcap"
+    rec = McapRecorder(path, flush_period=0.0)
+    c = rec.add_topic("/chatter", "std_msgs/msg/String")
+    rec.write(c, b"\x00\x01\x00\x00\x02\x00\x00\x00a\x00", 0)
+    with pytest.warns(TruncatedRecording):
+        live = read_messages(path)
+    assert live.truncated and not live.has_footer
+    assert [m.log_time_ns for m in live] == [0]
+    rec.close()
+    assert not read_messages(path).truncated
+
+
+def test_import_without_rclpy_and_ament_index():
+    code = textwrap.dedent("""
+        import sys
+        sys.modules['rclpy'] = None
+        sys.modules['ament_index_python'] = None
+        sys.modules['ament_index_python.packages'] = None
+        from parachute_sim.recorder import message_definition, type_description_hash
+        enc, text = message_definition('geometry_msgs/msg/PoseStamped')
+        assert 'MSG: std_msgs/Header' in text
+        assert type_description_hash('std_msgs/msg/String').startswith('RIHS01_')
+        assert 'rclpy' not in [m for m in sys.modules if sys.modules[m] is not None]
+        print('ok')
+    """)
+    out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True,
+                         text=True, timeout=30)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "ok"
+
+
+# ---------------------------------------------------------------- crash safety
+
+CHILD = textwrap.dedent("""
+    import sys, time
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+    from parachute_sim.recorder import McapRecorder
+    rec = McapRecorder(sys.argv[1], flush_period=0.2)
+    c = rec.add_topic('/chatter', 'std_msgs/msg/String')
+    print('READY', time.monotonic(), flush=True)
+    i = 0
+    deadline = time.monotonic() + 15.0   # safety net; the parent kills us at ~2 s
+    while time.monotonic() < deadline:
+        rec.write(c, serialize_message(String(data='msg %06d' % i)), i * 1_000_000)
+        i += 1
+        print(i, time.monotonic(), flush=True)
+        time.sleep(0.002)
+""")
+
+
+def test_sigkill_leaves_readable_prefix(tmp_path):
+    path = tmp_path / "killed.mcap"
+    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    child = subprocess.Popen([sys.executable, "-c", CHILD, str(path)], cwd=REPO, env=env,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    progress = []  # (messages written, child's monotonic time)
+    try:
+        first = child.stdout.readline().split()
+        assert first and first[0] == "READY", child.stderr.read()
+        t_start = float(first[1])
+        while True:
+            line = child.stdout.readline()
+            assert line, child.stderr.read()
+            n, t = line.split()
+            progress.append((int(n), float(t)))
+            if float(t) - t_start >= 2.0:
+                break
+        child.send_signal(signal.SIGKILL)
+        kill_time = time.monotonic()
+        rest, _ = child.communicate(timeout=10)
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+    for line in rest.splitlines():
+        n, t = line.split()
+        progress.append((int(n), float(t)))
+    assert child.returncode == -signal.SIGKILL
+    required = max((n for n, t in progress if t <= kill_time - 1.0), default=0)
+    written = progress[-1][0]
+    assert required > 100  # the child wrote steadily for > 1 s
+
+    with pytest.warns(TruncatedRecording):
+        recording = read_messages(path)
+    assert recording.truncated and not recording.has_footer
+    got = list(recording)
+    assert required <= len(got) <= written
+    assert [m.data for m in got] == [
+        _string_cdr("msg %06d" % i) for i in range(len(got))]
+    assert [m.log_time_ns for m in got] == [i * 1_000_000 for i in range(len(got))]
+    assert all(m.topic == "/chatter" and m.msg_type == "std_msgs/msg/String" for m in got)
+
+
+def test_truncated_at_any_offset_reads_a_prefix(tmp_path):
+    full = tmp_path / "full.mcap"
+    _write_sample(full, chunk_size=256)
+    data = full.read_bytes()
+    reference = list(read_messages(full))
+    cut_file = tmp_path / "cut.mcap"
+    previous = 0
+    step = max(1, len(data) // 300)
+    for cut in list(range(8, len(data), step)) + [len(data) - 1]:
+        cut_file.write_bytes(data[:cut])
+        recording = read_messages(cut_file)
+        assert recording.truncated
+        got = list(recording)
+        assert got == reference[:len(got)], cut
+        assert len(got) >= previous  # more bytes never yield fewer messages
+        previous = len(got)
+    assert previous == len(reference)  # only the summary was cut away
+
+
+def _string_cdr(s):
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+    return serialize_message(String(data=s))
+
+
+# ---------------------------------------------------------------- storage faults
+
+@pytest.fixture
+def tiny_fs(tmp_path):
+    mnt = tmp_path / "tiny"
+    mnt.mkdir()
+    try:
+        r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)],
+                           capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        pytest.skip(f"cannot mount a tmpfs: {exc}")
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a size-limited tmpfs (needs root): {r.stderr.strip()}")
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], capture_output=True, timeout=10)
+
+
+def test_enospc_raises_then_drops_and_keeps_file_readable(tiny_fs):
+    from rosbags.highlevel import AnyReader
+    path = tiny_fs / "full.mcap"
+    rec = McapRecorder(path, chunk_size=4096, flush_period=3600)
+    c = rec.add_topic("/chatter", "std_msgs/msg/String")
+    payloads = [_string_cdr(f"{i:06d}" + "x" * 1000) for i in range(200)]
+    error = None
+    for i, data in enumerate(payloads):
+        try:
+            rec.write(c, data, i)
+        except RecorderError as exc:
+            error = exc
+            break
+    assert error is not None, "tmpfs of 64 KiB never filled up"
+    assert str(path) in str(error) and "No space left" in str(error)
+    assert error.cause_errno == errno.ENOSPC
+    assert rec.failed and rec.error is error
+    accepted = rec.counts["/chatter"]
+    # failed state: no more exceptions, messages are counted as dropped
+    for j in range(5):
+        rec.write(c, payloads[0], 10_000 + j)
+    rec.flush()
+    rec.close()
+    rec.close()
+    assert rec.dropped == 5 and rec.counts["/chatter"] == accepted and rec.lost > 0
+
+    recording = read_messages(path)
+    assert recording.truncated  # no summary
+    got = list(recording)
+    assert accepted - rec.lost <= len(got) <= accepted
+    assert [m.data for m in got] == payloads[:len(got)]
+    assert recording.stopped_reason is None or not recording.has_footer
+    if recording.has_footer:  # salvage wrote DataEnd+Footer: every reader copes
+        with open(path, "rb") as f:
+            assert len(list(make_reader(f, validate_crcs=True).iter_messages())) == len(got)
+        with AnyReader([path]) as reader:
+            assert sum(1 for _ in reader.messages()) == len(got)
+
+
+def test_deleted_file_is_reported(tmp_path):
+    path = tmp_path / "gone.mcap"
+    rec = McapRecorder(path, flush_period=3600)
+    c = rec.add_topic("/chatter", "std_msgs/msg/String")
+    rec.write(c, _string_cdr("a"), 0)
+    os.unlink(path)
+    rec.write(c, _string_cdr("b"), 1)  # still buffered: nothing noticed yet
+    with pytest.raises(RecorderError, match="deleted"):
+        rec.flush()
+    assert rec.failed
+    rec.write(c, _string_cdr("c"), 2)
+    assert rec.dropped == 1
+    rec.close()
+    assert not path.exists()
