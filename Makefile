@@ -18,6 +18,9 @@ $(STAMP): requirements.txt requirements-dev.txt constraints.txt setup.py
 	$(VENV)/bin/pip install -q "setuptools<80" wheel
 	$(VENV)/bin/pip install -q -r requirements-dev.txt -c constraints.txt
 	$(VENV)/bin/pip install -q --no-deps --no-build-isolation -e .
+	@# setup.cfg puts the executables in lib/parachute_sim (where `ros2 run` looks); link them
+	@# into the environment's bin/ too, so that they are on PATH once it is activated
+	for f in $(VENV)/lib/parachute_sim/*; do ln -sf "$$(realpath "$$f")" $(VENV)/bin/; done
 	touch $(STAMP)
 
 demo: $(STAMP)

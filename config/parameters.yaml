@@ -96,3 +96,76 @@ physics:
     description: >-
       Path of a user coefficient table (CSV, see config/coefficients/README.md). Empty: the shipped
       table for porosity.
+
+# Parameters of the ROS node only (parachute_sim_node). `read_only: true`: set at start only.
+node:
+  real_time_factor:
+    default: 1.0
+    unit: "1"
+    min: 0.0
+    max: 10000.0
+    description: >-
+      Simulation seconds per wall-clock second: 1 real time, > 1 accelerated, 0 as fast as possible.
+  publish_rate:
+    default: 50.0
+    unit: Hz
+    min: 0.1
+    max: 1000.0
+    description: >-
+      Publish rate in Hz of simulation time; the publish period must be a whole number of
+      integration steps.
+  integration_step:
+    default: 0.005
+    unit: s
+    min: 0.0001
+    max: 0.1
+    description: "Fixed RK4 integration step in s of simulation time."
+  duration:
+    default: 0.0
+    unit: s
+    min: 0.0
+    max: 10000000.0
+    description: "Simulation time after which the node ends the run and exits; 0 = no limit."
+  auto_reset:
+    default: false
+    unit: ""
+    description: "At ground contact restart from steady descent (true) or end the run and exit (false)."
+  publish_clock:
+    default: true
+    unit: ""
+    read_only: true
+    description: "Publish the simulation time on /clock (for nodes with use_sim_time:=true)."
+  frame_id:
+    default: world
+    unit: ""
+    description: "frame_id of the published poses and twists (REP 103, ENU; motion in the x-z plane)."
+  diagnostics_rate:
+    default: 1.0
+    unit: Hz
+    min: 0.01
+    max: 100.0
+    description: "Rate of /diagnostics in Hz of simulation time."
+  gust.delta_gamma:
+    default: 0.25
+    unit: rad
+    min: -1.5
+    max: 1.5
+    description: "Gamma kick Delta gamma applied by the ~/apply_gust service."
+  gust.delta_omega:
+    default: 0.0
+    unit: rad/s
+    min: -10.0
+    max: 10.0
+    description: "Angular velocity kick Delta omega applied by the ~/apply_gust service."
+  record:
+    default: true
+    unit: ""
+    read_only: true
+    description: "Record every published topic to an MCAP file."
+  record_path:
+    default: ""
+    unit: ""
+    read_only: true
+    description: >-
+      MCAP file to record to; empty: a new file parachute_sim_YYYYmmdd_HHMMSS.mcap in the working
+      directory.

@@ -199,6 +199,17 @@ class ParachuteModel:
         return np.column_stack([t, v, v_x, v_y, gamma, omega, beta, alpha, x, yy,
                                 v_c, v_cy, alpha_c, beta_c, x_c, y_c])
 
+    def output_row(self, t: float, state) -> tuple:
+        """The 16 values of :data:`OUTPUT_NAMES` for one state (floats, no numpy; for the node)."""
+        v_x, v_y, omega, gamma, x, y = state
+        s = self.s
+        v_cy = v_y - s * omega
+        alpha = math.atan2(-v_y, v_x)
+        alpha_c = math.atan2(-v_cy, v_x)
+        return (t, math.hypot(v_x, v_y), v_x, v_y, gamma, omega, gamma - alpha, alpha, x, y,
+                math.hypot(v_x, v_cy), v_cy, alpha_c, gamma - alpha_c,
+                x - s * math.cos(gamma), y + s * math.sin(gamma))
+
     def altitude_of(self, x):
         """Load altitude above the ground in m for depth x' (float or array)."""
         return self.altitude0 - np.asarray(x) if not isinstance(x, float) else self.altitude0 - x

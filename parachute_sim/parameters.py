@@ -57,10 +57,11 @@ class ParameterSpec:
     min: float | None = None
     max: float | None = None
     choices: tuple | None = None
+    read_only: bool = False
 
     @property
     def kind(self) -> type:
-        """Python type of the value: float or str."""
+        """Python type of the value: float, bool or str."""
         return type(self.default)
 
     def allowed(self) -> str:
@@ -70,6 +71,8 @@ class ParameterSpec:
         if self.min is not None:
             unit = f" {self.unit}" if self.unit and self.unit != "1" else ""
             return f"a finite number in [{self.min:g}, {self.max:g}]{unit}"
+        if self.kind is bool:
+            return "true or false"
         return "a string"
 
     def coerce(self, value: Any) -> Any:
@@ -92,6 +95,12 @@ class ParameterSpec:
             if not (self.min <= value <= self.max):
                 raise ParameterError(self.name, f"{value:g} is out of range; expected {self.allowed()}")
             return value
+        if self.kind is bool:
+            if isinstance(value, str) and value.strip().lower() in ("true", "false"):
+                return value.strip().lower() == "true"
+            if not isinstance(value, bool):
+                raise ParameterError(self.name, f"{value!r} is not a boolean; expected {self.allowed()}")
+            return value
         if not isinstance(value, str):
             raise ParameterError(self.name, f"got {type(value).__name__}; expected {self.allowed()}")
         if self.choices is not None and value not in self.choices:
@@ -111,7 +120,8 @@ def parameter_specs() -> dict[str, ParameterSpec]:
             specs[name] = ParameterSpec(
                 name=name, default=e["default"], unit=str(e.get("unit", "")),
                 description=" ".join(str(e["description"]).split()), group=group,
-                min=e.get("min"), max=e.get("max"), choices=choices)
+                min=e.get("min"), max=e.get("max"), choices=choices,
+                read_only=bool(e.get("read_only", False)))
     return specs
 
 

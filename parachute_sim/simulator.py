@@ -91,12 +91,17 @@ class Simulator:
         return self.model.altitude0 - self.state[4]
 
     def step(self, duration: float | None = None) -> int:
-        """Advance by ``duration`` s (default one integration step), in whole integration steps.
+        """Advance by ``duration`` s (default one integration step) and return the steps taken.
 
-        Returns the number of steps taken; stops early at ground contact.
+        ``duration`` is split into n = ceil(duration / integration_step) equal steps, so time
+        advances by exactly ``duration`` with steps no longer than ``integration_step``. Stops
+        early at ground contact (the state is then the state at contact).
         """
         h = self.integration_step
-        n = 1 if duration is None else max(1, int(round(duration / h)))
+        n = 1
+        if duration is not None:
+            n = max(1, math.ceil(duration / h - 1e-9))
+            h = duration / n
         rhs = self.model.rhs
         altitude0 = self.model.altitude0
         y, t = self.state, self.t

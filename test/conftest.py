@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
 REPO = Path(__file__).resolve().parents[1]
 # The ROS wheels install share/<pkg> into the virtual environment: let the ament index find it.
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
@@ -22,3 +24,29 @@ def run_cli(*args, timeout=120, **kw):
 @pytest.fixture
 def cli():
     return run_cli
+
+
+@pytest.fixture
+def ros_client():
+    """An rclpy client node in the test process (own context), closed afterwards."""
+    from ros_helpers import RosClient
+    client = RosClient()
+    yield client
+    client.close()
+
+
+@pytest.fixture
+def start_node(tmp_path):
+    """Start ``parachute_sim_node`` processes; every one is stopped at the end of the test."""
+    from ros_helpers import NodeProcess
+    procs = []
+
+    def start(*ros_args, record_path="default", **kw):
+        if record_path == "default":
+            record_path = tmp_path / f"run{len(procs)}.mcap"
+        p = NodeProcess(*ros_args, record_path=record_path, cwd=kw.pop("cwd", tmp_path), **kw)
+        procs.append(p)
+        return p
+    yield start
+    for p in procs:
+        p.stop()

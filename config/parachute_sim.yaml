@@ -1,0 +1,30 @@
+# ROS 2 parameters file of parachute_sim_node: every parameter with its default.
+# Generated from config/parameters.yaml by tools/write_ros_params.py; the units and
+# allowed values are in that file (and in each parameter's descriptor).
+/**:
+  ros__parameters:
+    load_mass: 100.0  # [kg]
+    apparent_mass: 100.0  # [kg]
+    line_length: 9.1  # [m]
+    canopy_radius: 3.0  # [m]
+    inertia_radius_sq: 0.344  # [m^2]
+    porosity: 0.096  # [1]
+    atmosphere: "constant"
+    air_density: 1.225  # [kg/m^3]
+    altitude: 1000.0  # [m]
+    gravity: 9.81  # [m/s^2]
+    gamma0: 0.25  # [rad]
+    omega0: 0.0  # [rad/s]
+    coefficients_file: ""
+    real_time_factor: 1.0  # [1]
+    publish_rate: 50.0  # [Hz]
+    integration_step: 0.005  # [s]
+    duration: 0.0  # [s]
+    auto_reset: false
+    publish_clock: true
+    frame_id: "world"
+    diagnostics_rate: 1.0  # [Hz]
+    gust.delta_gamma: 0.25  # [rad]
+    gust.delta_omega: 0.0  # [rad/s]
+    record: true
+    record_path: ""

@@ -1,0 +1,124 @@
+"""Conversion of the simulation state to ROS 2 messages (and the world frame convention).
+
+World frame (REP 103, ENU), the motion in the x-z plane:
+
+* world x = the report's y' (horizontal), world z = altitude = altitude0 - x' (up), world y = 0;
+* orientation: a rotation about +y by gamma, so that the body +z axis points from the load to the
+  canopy; quaternion (x, y, z, w) = (0, sin(gamma/2), 0, cos(gamma/2));
+* twist: linear velocity in the world frame (x: dy'/dt, z: -dx'/dt), angular.y = omega.
+
+Messages are built once and refilled every tick; :meth:`StateMessages.fill` returns the serialized
+CDR bytes of each topic, so one serialization serves both the publisher and the recorder.
+"""
+
+from __future__ import annotations
+
+import math
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from .dynamics import OUTPUT_NAMES
+
+#: Message type of each state topic, relative names as published by the node.
+STATE_TOPICS = {
+    "~/load/pose": "geometry_msgs/msg/PoseStamped",
+    "~/canopy/pose": "geometry_msgs/msg/PoseStamped",
+    "~/load/twist": "geometry_msgs/msg/TwistStamped",
+    "~/canopy/twist": "geometry_msgs/msg/TwistStamped",
+    "~/state": "std_msgs/msg/Float64MultiArray",
+}
+LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN,
+          "ERROR": DiagnosticStatus.ERROR}
+
+
+def stamp(t_ns: int) -> Time:
+    """builtin_interfaces/Time from integer nanoseconds."""
+    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+
+
+def world_pose_and_velocity(row, altitude0: float):
+    """Load and canopy positions and velocities in the world frame from an output row.
+
+    Returns ((xl, zl), (xc, zc), (vxl, vzl), (vxc, vzc)).
+    """
+    (_, v, _, _, gamma, _, beta, _, x, y, v_c, _, _, beta_c, x_c, y_c) = row
+    load = (y, altitude0 - x)
+    canopy = (y_c, altitude0 - x_c)
+    # dx'/dt = v cos beta, dy'/dt = -v sin beta (A.15, A.16); the same for the canopy
+    load_vel = (-v * math.sin(beta), -v * math.cos(beta))
+    canopy_vel = (-v_c * math.sin(beta_c), -v_c * math.cos(beta_c))
+    return load, canopy, load_vel, canopy_vel
+
+
+class StateMessages:
+    """Reusable messages of the state topics and /clock; ``fill`` refills and serializes them."""
+
+    def __init__(self, frame_id: str):
+        self.load_pose, self.canopy_pose = PoseStamped(), PoseStamped()
+        self.load_twist, self.canopy_twist = TwistStamped(), TwistStamped()
+        self.state = Float64MultiArray()
+        self.state.layout.dim = [MultiArrayDimension(label=",".join(OUTPUT_NAMES),
+                                                     size=len(OUTPUT_NAMES),
+                                                     stride=len(OUTPUT_NAMES))]
+        self.clock = Clock()
+        self.set_frame_id(frame_id)
+
+    def set_frame_id(self, frame_id: str) -> None:
+        for m in (self.load_pose, self.canopy_pose, self.load_twist, self.canopy_twist):
+            m.header.frame_id = frame_id
+
+    def fill(self, t_ns: int, row, altitude0: float) -> dict[str, bytes]:
+        """Serialized messages for one output row (see :data:`OUTPUT_NAMES`), stamped ``t_ns``."""
+        st = stamp(t_ns)
+        load, canopy, load_vel, canopy_vel = world_pose_and_velocity(row, altitude0)
+        gamma, omega = row[4], row[5]
+        qy, qw = math.sin(0.5 * gamma), math.cos(0.5 * gamma)
+        out = {}
+        for name, msg, (px, pz) in (("~/load/pose", self.load_pose, load),
+                                    ("~/canopy/pose", self.canopy_pose, canopy)):
+            msg.header.stamp = st
+            p, q = msg.pose.position, msg.pose.orientation
+            p.x, p.z = px, pz
+            q.y, q.w = qy, qw
+            out[name] = serialize_message(msg)
+        for name, msg, (vx, vz) in (("~/load/twist", self.load_twist, load_vel),
+                                    ("~/canopy/twist", self.canopy_twist, canopy_vel)):
+            msg.header.stamp = st
+            msg.twist.linear.x, msg.twist.linear.z = vx, vz
+            msg.twist.angular.y = omega
+            out[name] = serialize_message(msg)
+        self.state.data = [float(v) for v in row]
+        out["~/state"] = serialize_message(self.state)
+        self.clock.clock = st
+        out["/clock"] = serialize_message(self.clock)
+        return out
+
+
+def diagnostic_array(t_ns: int, name: str, level: str, message: str, values: dict) -> DiagnosticArray:
+    """A DiagnosticArray with one status; ``values`` are formatted with 12 significant digits."""
+    status = DiagnosticStatus(level=LEVELS[level], name=name, message=message,
+                              hardware_id="parachute_sim")
+    status.values = [KeyValue(key=k, value=(f"{v:.12g}" if isinstance(v, float) else str(v)))
+                     for k, v in values.items()]
+    arr = DiagnosticArray()
+    arr.header.stamp = stamp(t_ns)
+    arr.status = [status]
+    return arr
+
+
+def event_status(t_ns: int, kind: str, message: str, level: str = "OK",
+                 values: dict | None = None) -> DiagnosticStatus:
+    """An ``~/events`` message: diagnostic_msgs/DiagnosticStatus with name = the event kind,
+    message = what happened, values = [t (s of simulation time), then details]."""
+    status = DiagnosticStatus(level=LEVELS[level], name=kind, message=message,
+                              hardware_id="parachute_sim")
+    kv = [KeyValue(key="t", value=f"{t_ns * 1e-9:.9f}")]
+    for k, v in (values or {}).items():
+        kv.append(KeyValue(key=k, value=(f"{v:.12g}" if isinstance(v, float) else str(v))))
+    status.values = kv
+    return status

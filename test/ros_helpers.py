@@ -1,0 +1,169 @@
+"""Process-level ROS helpers: start the node as its own process, talk to it over DDS on loopback.
+
+Every test session gets its own ROS_DOMAIN_ID (from the pid) and localhost-only discovery, so
+parallel runs do not cross-talk. Every process started here is stopped by the fixture that started it.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+DOMAIN_ID = str(os.getpid() % 200 + 20)
+ROS_ENV = {"ROS_DOMAIN_ID": DOMAIN_ID, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+           "ROS_LOCALHOST_ONLY": "", "AMENT_PREFIX_PATH": os.environ.get("AMENT_PREFIX_PATH",
+                                                                           sys.prefix),
+           "PYTHONUNBUFFERED": "1"}
+os.environ.update(ROS_ENV)
+
+
+def node_executable() -> list[str]:
+    """The installed executable, exactly as a user runs it (falls back to python -m)."""
+    for d in (Path(sys.prefix) / "lib" / "parachute_sim", Path(sys.prefix) / "bin"):
+        exe = d / "parachute_sim_node"
+        if exe.exists():
+            return [str(exe)]
+    return [sys.executable, "-m", "parachute_sim.node"]
+
+
+class NodeProcess:
+    """A running ``parachute_sim_node``; output collected in ``log`` (stdout+stderr)."""
+
+    def __init__(self, *ros_args: str, cwd=None, record_path=None, extra_args=()):
+        args = list(ros_args)
+        if record_path is not None:
+            args += ["-p", f"record_path:={record_path}"]
+        cmd = node_executable() + list(extra_args) + (["--ros-args", *args] if args else [])
+        self.proc = subprocess.Popen(cmd, cwd=cwd or REPO, env={**os.environ, **ROS_ENV},
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        self.lines: list[str] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            self.lines.append(line)
+
+    @property
+    def log(self) -> str:
+        return "".join(self.lines)
+
+    def wait_for_log(self, text: str, timeout: float = 20.0) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if text in self.log:
+                return True
+            if self.proc.poll() is not None:
+                time.sleep(0.2)
+                return text in self.log
+            time.sleep(0.05)
+        return False
+
+    def signal(self, signum=signal.SIGINT, timeout: float = 30.0) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signum)
+        return self.wait(timeout)
+
+    def wait(self, timeout: float = 30.0) -> int:
+        try:
+            rc = self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            rc = self.proc.wait(10)
+        self._reader.join(5)
+        return rc
+
+    def stop(self):
+        if self.proc.poll() is None:
+            self.signal(signal.SIGINT, 15)
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(10)
+
+
+class RosClient:
+    """An rclpy test node in this process, spinning in a background thread."""
+
+    def __init__(self, name="test_client"):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        try:
+            self.executor.spin()
+        except Exception:
+            pass
+
+    def subscribe(self, msg_type, topic, qos=10):
+        """Collect messages of ``topic`` into the returned list."""
+        received = []
+        self.node.create_subscription(msg_type, topic, received.append, qos)
+        return received
+
+    def call(self, srv_type, name, request=None, timeout=20.0):
+        client = self.node.create_client(srv_type, name)
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise TimeoutError(f"service {name} not available")
+        future = client.call_async(request or srv_type.Request())
+        end = time.monotonic() + timeout
+        while not future.done():
+            if time.monotonic() > end:
+                raise TimeoutError(f"service {name} did not answer")
+            time.sleep(0.005)
+        return future.result()
+
+    def set_parameters(self, node_name, params: dict, atomically=False, timeout=20.0):
+        """Set parameters through the node's standard parameter service; returns the results."""
+        from rcl_interfaces.srv import SetParameters, SetParametersAtomically
+        from rclpy.parameter import Parameter
+        msgs = [Parameter(k, value=v).to_parameter_msg() for k, v in params.items()]
+        if atomically:
+            req = SetParametersAtomically.Request(parameters=msgs)
+            return [self.call(SetParametersAtomically, f"{node_name}/set_parameters_atomically",
+                              req, timeout).result]
+        req = SetParameters.Request(parameters=msgs)
+        return self.call(SetParameters, f"{node_name}/set_parameters", req, timeout).results
+
+    def get_parameters(self, node_name, names, timeout=20.0):
+        from rcl_interfaces.srv import GetParameters
+        from rclpy.parameter import parameter_value_to_python
+        res = self.call(GetParameters, f"{node_name}/get_parameters",
+                        GetParameters.Request(names=list(names)), timeout)
+        return {n: parameter_value_to_python(v) for n, v in zip(names, res.values)}
+
+    def wait_for(self, predicate, timeout=20.0, interval=0.01):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if predicate():
+                return True
+            time.sleep(interval)
+        return predicate()
+
+    def close(self):
+        self.executor.shutdown(timeout_sec=5)
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.context)
+
+
+def cleanup_shm():
+    """Fast DDS leaves /dev/shm/fastrtps_* segments behind; remove ours (harmless otherwise)."""
+    for p in Path("/dev/shm").glob("fastrtps_*"):
+        try:
+            p.unlink()
+        except OSError:
+            pass

@@ -1,0 +1,207 @@
+"""The node as its own process, driven over DDS on loopback from a separate rclpy node."""
+
+import math
+import signal
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64, Float64MultiArray
+from std_srvs.srv import SetBool, Trigger
+
+from parachute_sim.dynamics import OUTPUT_NAMES
+from parachute_sim.parameters import Parameters
+from parachute_sim.simulator import simulate
+
+pytestmark = pytest.mark.ros
+EVENTS_QOS = QoSProfile(depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                        reliability=ReliabilityPolicy.RELIABLE)
+G = OUTPUT_NAMES.index("gamma")
+
+
+def ready(client, states, timeout=30):
+    assert client.wait_for(lambda: len(states) > 2, timeout), "no ~/state received"
+
+
+def test_topics_types_frames_and_rate(start_node, ros_client):
+    node = start_node("-p", "real_time_factor:=1.0", "-p", "frame_id:=earth")
+    c = ros_client
+    states = c.subscribe(Float64MultiArray, "/parachute_sim/state")
+    poses = c.subscribe(PoseStamped, "/parachute_sim/load/pose")
+    cposes = c.subscribe(PoseStamped, "/parachute_sim/canopy/pose")
+    twists = c.subscribe(TwistStamped, "/parachute_sim/load/twist")
+    ctwists = c.subscribe(TwistStamped, "/parachute_sim/canopy/twist")
+    clock = c.subscribe(Clock, "/clock", QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    diags = c.subscribe(DiagnosticArray, "/diagnostics")
+    ready(c, states)
+    n0, t0 = len(states), time.monotonic()
+    time.sleep(2.0)
+    rate = (len(states) - n0) / (time.monotonic() - t0)
+    assert 40 < rate < 60, rate                                   # 50 Hz in real time
+    for lst in (poses, cposes, twists, ctwists, clock):
+        assert len(lst) > 50
+    assert c.wait_for(lambda: len(diags) >= 1, 5)
+    msg = states[-1]
+    assert msg.layout.dim[0].label == ",".join(OUTPUT_NAMES) and len(msg.data) == 16
+    p, cp = poses[-1], cposes[-1]
+    assert p.header.frame_id == "earth"
+    # canopy above the load along body +z, at distance s
+    row = dict(zip(OUTPUT_NAMES, msg.data))
+    d = np.array([cp.pose.position.x - p.pose.position.x, cp.pose.position.z - p.pose.position.z])
+    assert np.hypot(*d) == pytest.approx(9.1, abs=1e-6)
+    q = p.pose.orientation
+    gamma = 2 * math.atan2(q.y, q.w)
+    assert d / 9.1 == pytest.approx([math.sin(gamma), math.cos(gamma)], abs=1e-6)
+    # stamps are simulation time; /clock follows them
+    stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in poses]
+    assert np.all(np.diff(stamps) > 0)
+    status = diags[-1].status[0]
+    assert status.name == "/parachute_sim"
+    keys = {kv.key: kv.value for kv in status.values}
+    assert set(OUTPUT_NAMES) <= set(keys) and "load_mass" in keys
+    assert node.proc.poll() is None
+
+
+def test_published_gamma_matches_the_physics_core(start_node, ros_client):
+    start_node("-p", "real_time_factor:=10.0", "-p", "load_mass:=110.0")
+    states = ros_client.subscribe(Float64MultiArray, "/parachute_sim/state", 1000)
+    assert ros_client.wait_for(lambda: states and states[-1].data[0] > 40.0, 60)
+    data = np.array([m.data for m in states])
+    ref = simulate(Parameters.create(load_mass=110.0), 40.0, 0.02)
+    t = data[:, 0]
+    sel = (t > 0) & (t <= 40.0)
+    assert sel.sum() > 500
+    gamma_ref = np.interp(t[sel], ref["t"], ref["gamma"])
+    assert np.max(np.abs(data[sel, G] - gamma_ref)) < 1e-6
+    assert np.allclose(t[sel] / 0.02, np.round(t[sel] / 0.02), atol=1e-6)
+
+
+def test_gust_service_kicks_gamma_keeping_earth_velocity(start_node, ros_client):
+    start_node("-p", "real_time_factor:=1.0", "-p", "gust.delta_gamma:=0.1")
+    c = ros_client
+    states = c.subscribe(Float64MultiArray, "/parachute_sim/state", 100)
+    events = c.subscribe(DiagnosticStatus, "/parachute_sim/events", EVENTS_QOS)
+    ready(c, states)
+    assert c.call(SetBool, "/parachute_sim/set_paused", SetBool.Request(data=True)).success
+    time.sleep(0.2)
+    before = dict(zip(OUTPUT_NAMES, states[-1].data))
+    n = len(states)
+    res = c.call(Trigger, "/parachute_sim/apply_gust")
+    assert res.success, res.message
+    assert "t = " in res.message and "gamma" in res.message
+    assert c.wait_for(lambda: len(states) > n, 5)
+    after = dict(zip(OUTPUT_NAMES, states[-1].data))
+    assert after["t"] == before["t"]
+    assert after["gamma"] == pytest.approx(before["gamma"] + 0.1, abs=1e-12)
+    assert f"{after['gamma']:.9f}" in res.message
+    for k in ("v", "x", "y"):
+        assert after[k] == pytest.approx(before[k], abs=1e-12)
+    assert after["beta"] == pytest.approx(before["beta"], abs=1e-12)   # velocity direction
+    assert c.wait_for(lambda: any(e.name == "gust" for e in events), 5)
+
+
+def test_gust_refused_beyond_half_pi_changes_nothing(start_node, ros_client):
+    start_node("-p", "real_time_factor:=1.0")
+    c = ros_client
+    states = c.subscribe(Float64MultiArray, "/parachute_sim/state", 100)
+    ready(c, states)
+    assert c.call(SetBool, "/parachute_sim/set_paused", SetBool.Request(data=True)).success
+    time.sleep(0.2)
+    before = states[-1].data
+    pub = c.node.create_publisher(Float64, "/parachute_sim/gust", 10)
+    assert c.set_parameters("/parachute_sim", {"gust.delta_gamma": 1.5})[0].successful
+    res = c.call(Trigger, "/parachute_sim/apply_gust")
+    assert not res.success and "pi/2" in res.message
+    pub.publish(Float64(data=3.0))
+    time.sleep(0.5)
+    assert list(states[-1].data) == list(before)
+
+
+def test_refused_parameters_name_the_parameter_and_change_nothing(start_node, ros_client):
+    start_node("-p", "real_time_factor:=1.0")
+    c = ros_client
+    states = c.subscribe(Float64MultiArray, "/parachute_sim/state", 100)
+    ready(c, states)
+    for name, value, expect in [("load_mass", -1.0, "load_mass"),
+                                ("load_mass", float("nan"), "load_mass"),
+                                ("load_mass", "heavy", "load_mass"),
+                                ("porosity", 0.05, "porosity"),
+                                ("coefficients_file", "/no/such.csv", "coefficients_file"),
+                                ("record", False, "record"),
+                                ("atmosphere", "mars", "atmosphere")]:
+        res = c.set_parameters("/parachute_sim", {name: value})[0]
+        assert not res.successful, (name, value)
+        assert expect in res.reason, res.reason
+    values = c.get_parameters("/parachute_sim", ["load_mass", "porosity", "atmosphere"])
+    assert values == {"load_mass": 100.0, "porosity": 0.096, "atmosphere": "constant"}
+
+
+def test_live_parameter_change_keeps_state_and_is_an_event(start_node, ros_client):
+    start_node("-p", "real_time_factor:=1.0")
+    c = ros_client
+    states = c.subscribe(Float64MultiArray, "/parachute_sim/state", 100)
+    events = c.subscribe(DiagnosticStatus, "/parachute_sim/events", EVENTS_QOS)
+    ready(c, states)
+    res = c.set_parameters("/parachute_sim", {"load_mass": 120})[0]       # an int: accepted
+    assert res.successful, res.reason
+    assert c.wait_for(lambda: any(e.name == "parameter" for e in events), 5)
+    assert c.get_parameters("/parachute_sim", ["load_mass"])["load_mass"] == 120.0
+
+
+def test_reset_pause_and_step(start_node, ros_client):
+    start_node("-p", "real_time_factor:=5.0")
+    c = ros_client
+    states = c.subscribe(Float64MultiArray, "/parachute_sim/state", 1000)
+    ready(c, states)
+    assert c.wait_for(lambda: states[-1].data[0] > 2.0, 20)
+    assert c.call(SetBool, "/parachute_sim/set_paused", SetBool.Request(data=True)).success
+    time.sleep(0.3)
+    t_paused = states[-1].data[0]
+    time.sleep(0.5)
+    assert states[-1].data[0] == t_paused
+    res = c.call(Trigger, "/parachute_sim/step")
+    assert res.success
+    assert c.wait_for(lambda: states[-1].data[0] > t_paused, 5)
+    assert states[-1].data[0] == pytest.approx(t_paused + 0.02, abs=1e-9)
+    res = c.call(Trigger, "/parachute_sim/reset")
+    assert res.success
+    assert c.wait_for(lambda: states[-1].data[G] == 0.25, 5)
+    after = states[-1].data
+    assert after[0] >= t_paused                                # time never runs backwards
+    assert after[OUTPUT_NAMES.index("x")] == 0.0
+    assert c.call(SetBool, "/parachute_sim/set_paused", SetBool.Request(data=False)).success
+    assert c.wait_for(lambda: states[-1].data[0] > after[0] + 0.5, 10)
+
+
+def test_two_nodes_side_by_side(start_node, ros_client):
+    start_node("-r", "__node:=chute_a", "-p", "publish_clock:=false")
+    start_node("-r", "__node:=chute_b", "-p", "load_mass:=140.0", "-p", "publish_clock:=false")
+    a = ros_client.subscribe(Float64MultiArray, "/chute_a/state")
+    b = ros_client.subscribe(Float64MultiArray, "/chute_b/state")
+    assert ros_client.wait_for(lambda: len(a) > 5 and len(b) > 5, 30)
+    assert a[-1].data[1] != b[-1].data[1]                      # different speeds
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_clean_shutdown_on_signal(start_node, ros_client, signum, tmp_path):
+    node = start_node("-p", "real_time_factor:=1.0")
+    states = ros_client.subscribe(Float64MultiArray, "/parachute_sim/state")
+    ready(ros_client, states)
+    rc = node.signal(signum)
+    assert rc == 0, node.log
+    assert "Traceback" not in node.log
+
+
+def test_invalid_start_parameter_is_a_clear_error(start_node):
+    node = start_node("-p", "porosity:=0.5")
+    assert node.wait(30) == 2
+    assert "porosity" in node.log and "Traceback" not in node.log
+
+
+def test_duration_ends_the_run(start_node):
+    node = start_node("-p", "real_time_factor:=0.0", "-p", "duration:=30.0")
+    assert node.wait(60) == 0, node.log
