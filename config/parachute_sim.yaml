@@ -18,7 +18,7 @@
     coefficients_file: ""
     real_time_factor: 1.0  # [1]
     publish_rate: 50.0  # [Hz]
-    integration_step: 0.005  # [s]
+    integration_step: 0.02  # [s]
     duration: 0.0  # [s]
     auto_reset: false
     publish_clock: true

@@ -112,14 +112,16 @@ node:
     min: 0.1
     max: 1000.0
     description: >-
-      Publish rate in Hz of simulation time; the publish period must be a whole number of
-      integration steps.
+      Publish rate in Hz of simulation time.
   integration_step:
-    default: 0.005
+    default: 0.02
     unit: s
     min: 0.0001
     max: 0.1
-    description: "Fixed RK4 integration step in s of simulation time."
+    description: >-
+      Longest fixed RK4 integration step in s of simulation time; each publish period is split into
+      equal steps no longer than this (0.02 s keeps gamma within 1e-8 rad of an adaptive reference
+      over 60 s; see BENCHMARKS.md).
   duration:
     default: 0.0
     unit: s

@@ -7,6 +7,7 @@ stderr that names the parameter and what is allowed, never a traceback.
 from __future__ import annotations
 
 import argparse
+import importlib
 import math
 import sys
 
@@ -18,6 +19,12 @@ from .parameters import ParameterError, Parameters, parameter_specs, parse_assig
 from .simulator import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEP, simulate
 
 PROG = "parachute-sim"
+#: subcommand -> (module in this package, help)
+MODULE_COMMANDS = {
+    "analyze": ("analyze", "analyse a recording (MCAP): period, damping, figures"),
+    "study": ("studies", "reproduce the report's parameter studies (CSV tables and figures)"),
+    "linearize": ("linearize", "linearised equations at steady descent against the non-linear ones"),
+}
 
 
 class UsageError(Exception):
@@ -90,6 +97,19 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--duration", type=_positive(1e6), default=60.0,
                       help="simulated time in s (default 60)")
     add_params(demo)
+
+    # Subcommands that live in their own modules: each module has add_arguments(parser) and
+    # run(args) -> exit status, and imports its heavy dependencies (matplotlib) inside run().
+    for name, (module, help_text) in MODULE_COMMANDS.items():
+        try:
+            mod = importlib.import_module(f".{module}", __package__)
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{__package__}.{module}":
+                raise
+            continue
+        p = sub.add_parser(name, help=help_text, formatter_class=argparse.RawDescriptionHelpFormatter)
+        mod.add_arguments(p)
+        p.set_defaults(run=mod.run)
     return parser
 
 
@@ -165,8 +185,10 @@ def main(argv=None) -> int:
     """Entry point of ``parachute-sim``; returns the exit status."""
     try:
         args = build_parser().parse_args(argv)
+        if hasattr(args, "run"):
+            return args.run(args)
         return COMMANDS[args.command](args)
-    except (UsageError, ParameterError, CoefficientTableError, ValueError) as exc:
+    except (UsageError, ParameterError, CoefficientTableError, ValueError, OSError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
     except BrokenPipeError:

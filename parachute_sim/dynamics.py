@@ -94,6 +94,29 @@ def kick(state, delta_gamma: float, delta_omega: float = 0.0):
     return (v_x * c + v_y * s, -v_x * s + v_y * c, omega + delta_omega, gamma + delta_gamma, x, y)
 
 
+def accelerations(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho,
+                  m_l, m_c, s, S, two_R, i2, g):
+    """dv_x/dt, dv_y/dt, domega/dt from (A.11)-(A.13): the one place where the equations live.
+
+    Pure arithmetic, so it works on floats (the node's stepper) and on numpy arrays of cases (batch
+    sweeps). With cos alpha_c = v_x / v_c and sin alpha_c = -v_cy / v_c the aerodynamic force is
+    F_x = -rho/2 S v_c (C_D v_x - C_L v_cy), F_y = -rho/2 S v_c (C_D v_cy + C_L v_x) (no division,
+    so v_c = 0 is regular); the moment about L is M_L = -rho/2 S 2R v_c^2 C_M_C - s F_y.
+    """
+    half_rho_S_vc = 0.5 * rho * S * v_c
+    F_x = -half_rho_S_vc * (C_D * v_x - C_L * v_cy)                     # (A.8), (A.10)
+    F_y = -half_rho_S_vc * (C_D * v_cy + C_L * v_x)
+    M_L = -half_rho_S_vc * v_c * two_R * C_M_C - s * F_y                # moment about L
+    m = m_l + m_c
+    a_x = (m_l * g * cos_g + F_x - m_c * s * omega * omega) / m         # (A.11)
+    b1 = -m_l * g * sin_g + F_y                                         # (A.12) right side
+    j = m_c * (i2 + s * s)
+    det = m * j - (m_c * s) ** 2                                        # = m_c m_l N (A.29)
+    a_y = (j * b1 + m_c * s * M_L) / det                                # dv_y/dt + omega v_x
+    domega = (m * M_L + m_c * s * b1) / det                             # (A.12) with (A.13)
+    return a_x + omega * v_y, a_y - omega * v_x, domega
+
+
 class ParachuteModel:
     """The equations of motion for one parameter set: derivative, outputs, equilibrium.
 
@@ -133,31 +156,15 @@ class ParachuteModel:
         v_x, v_y, omega, gamma, x, _ = state
         s = self.s
         rho = self.density(x)
-        m_l = self.m_l
-        m_c = self.params.apparent_mass * rho / RHO0
         v_cy = v_y - s * omega                                   # (A.17)
-        v_c2 = v_x * v_x + v_cy * v_cy
-        v_c = math.sqrt(v_c2)                                    # (A.18)
-        alpha_c = math.atan2(-v_cy, v_x)                         # (A.20)
-        C_D, C_L, C_M_C = self.table(alpha_c)
-        if v_c > 0.0:
-            cos_a, sin_a = v_x / v_c, -v_cy / v_c
-        else:
-            cos_a, sin_a = 1.0, 0.0
-        qS = 0.5 * rho * v_c2 * self.S
-        F_x = -qS * (C_D * cos_a + C_L * sin_a)                  # (A.8), (A.10)
-        F_y = qS * (C_D * sin_a - C_L * cos_a)
-        M_L = -qS * self.two_R * C_M_C - s * F_y                 # moment about L, sense of omega
+        v_c = math.sqrt(v_x * v_x + v_cy * v_cy)                 # (A.18)
+        C_D, C_L, C_M_C = self.table(math.atan2(-v_cy, v_x))     # alpha_c (A.20)
         sin_g, cos_g = math.sin(gamma), math.cos(gamma)
-        m = m_l + m_c
-        a_x = (m_l * self.g * cos_g + F_x - m_c * s * omega * omega) / m     # (A.11)
-        b1 = -m_l * self.g * sin_g + F_y                                     # (A.12) right side
-        j = m_c * (self.i2 + s * s)
-        det = m * j - (m_c * s) ** 2                                         # = m_c m_l N
-        a_y = (j * b1 + m_c * s * M_L) / det                                 # dv_y/dt + omega v_x
-        domega = (m * M_L + m_c * s * b1) / det                              # (A.13)
-        return (a_x + omega * v_y, a_y - omega * v_x, domega, omega,
-                v_x * cos_g - v_y * sin_g, -v_x * sin_g - v_y * cos_g)
+        dv_x, dv_y, domega = accelerations(
+            v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho,
+            self.m_l, self.params.apparent_mass * rho / RHO0, s, self.S, self.two_R, self.i2, self.g)
+        return (dv_x, dv_y, domega, omega,
+                v_x * cos_g - v_y * sin_g, -v_x * sin_g - v_y * cos_g)   # (A.14)-(A.16)
 
     def derivatives(self, t: float, y: np.ndarray) -> np.ndarray:
         """``rhs`` in the form scipy's ``solve_ivp`` expects."""

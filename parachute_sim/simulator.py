@@ -19,7 +19,7 @@ from .dynamics import OUTPUT_NAMES, ParachuteModel, kick
 from .parameters import Parameters
 
 #: Default fixed integration step in s (see BENCHMARKS.md for the accuracy against the reference).
-DEFAULT_STEP = 0.005
+DEFAULT_STEP = 0.02
 #: Default tolerances of the adaptive method.
 DEFAULT_RTOL = 1e-10
 DEFAULT_ATOL = 1e-10

@@ -80,10 +80,13 @@ def test_body_frame_equals_earth_frame_newton_euler(porosity):
                       np.array(body_to_earth(model.initial_state())), method="DOP853",
                       rtol=1e-13, atol=1e-13, t_eval=t_eval)
     mapped = np.array([body_to_earth(s) for s in body.y.T])
+    # The two formulations are the same physics, so they differ only by integration error: at
+    # rtol = atol = 1e-13 over 30 s that is ~1e-9 rad in gamma, ~1e-8 m/s in velocity, ~3e-8 m in
+    # position (it shrinks with the tolerance); the bounds below are a few times that.
     assert np.max(np.abs(mapped[:, 2] - earth.y[2])) < 1e-8          # gamma, rad
     assert np.max(np.abs(mapped[:, 5] - earth.y[5])) < 1e-8          # omega, rad/s
     assert np.max(np.abs(mapped[:, 0:2] - earth.y[0:2].T)) < 1e-6     # position, m
-    assert np.max(np.abs(mapped[:, 3:5] - earth.y[3:5].T)) < 1e-8     # velocity, m/s
+    assert np.max(np.abs(mapped[:, 3:5] - earth.y[3:5].T)) < 5e-8     # velocity, m/s
     assert np.ptp(earth.y[2]) > 0.1                                    # it did oscillate
 
 
@@ -186,10 +189,10 @@ def test_outputs_follow_the_algebraic_relations():
 
 def test_rk4_converges_at_fourth_order_to_the_adaptive_solution():
     params = Parameters.create()
-    ref = simulate(params, 20.0, 0.2, method="adaptive", rtol=1e-12, atol=1e-12)
+    ref = simulate(params, 20.0, 0.08, method="adaptive", rtol=1e-12, atol=1e-12)
     errors = []
-    for h in (0.04, 0.02, 0.01):
-        res = simulate(params, 20.0, 0.2, method="rk4", integration_step=h)
+    for h in (0.08, 0.04, 0.02):        # above the reference's own error (~1e-9)
+        res = simulate(params, 20.0, 0.08, method="rk4", integration_step=h)
         errors.append(np.max(np.abs(res["gamma"] - ref["gamma"])))
     ratios = [errors[0] / errors[1], errors[1] / errors[2]]
     assert all(12.0 < r < 20.0 for r in ratios), (errors, ratios)
