@@ -56,3 +56,61 @@ def oscillations(t, gamma) -> Oscillations:
         k = np.log(pv[:-1] / pv[1:]) / T
     return Oscillations(t_m=0.5 * (pt[:-1] + pt[1:]), period=T, damping=k,
                         amplitude=0.5 * (pv[:-1] + pv[1:]), peak_times=pt, peak_values=pv)
+
+
+def frequency_ratio(t, v, gamma) -> float:
+    """Ratio of the oscillation frequency of the speed v to that of gamma (the report finds 2).
+
+    Both from the mean interval between maxima, v's taken over the span of gamma's maxima.
+    """
+    pt, _ = local_maxima(t, gamma)
+    vt, _ = local_maxima(t, v, min_value=-np.inf)
+    if len(pt) < 2:
+        return float("nan")
+    vt = vt[(vt >= pt[0]) & (vt <= pt[-1])]
+    if len(vt) < 2:
+        return float("nan")
+    return float(np.mean(np.diff(pt)) / np.mean(np.diff(vt)))
+
+
+def summarize(table, names, events=()) -> dict:
+    """The report's figures of one run from its 16-column output table (see OUTPUT_NAMES).
+
+    Keys carry their units. ``events`` is a sequence of dicts (t_s, kind, level, message, values).
+    """
+    col = {n: np.asarray(table)[:, i] for i, n in enumerate(names)}
+    t, gamma = col["t"], col["gamma"]
+    osc = oscillations(t, gamma)
+    pt = osc.peak_times
+    if len(pt) >= 2:                          # drift over whole oscillations
+        i0, i1 = np.searchsorted(t, [pt[0], pt[-1]])
+        i1 = min(i1, len(t) - 1)
+    else:
+        i0, i1 = 0, len(t) - 1
+    span = t[i1] - t[i0]
+    drift = float((col["y"][i1] - col["y"][i0]) / span) if span > 0 else float("nan")
+    beta_max = float(np.max(np.abs(col["beta"])))
+    beta_c_max = float(np.max(np.abs(col["beta_c"])))
+    touchdown = None
+    for e in events:
+        if e.get("kind") == "ground_contact":
+            k = int(np.searchsorted(t, e["t_s"] - 1e-9))
+            k = min(k, len(t) - 1)
+            touchdown = {"t_s": float(t[k]), "v_mps": float(col["v"][k]),
+                         "v_x_mps": float(col["v_x"][k]), "v_y_mps": float(col["v_y"][k]),
+                         "y_m": float(col["y"][k])}
+    return {
+        "duration_s": float(t[-1] - t[0]) if len(t) else 0.0,
+        "samples": int(len(t)),
+        "oscillations": [
+            {"t_m_s": float(a), "period_s": float(b), "damping_per_s": float(c),
+             "amplitude_rad": float(d)}
+            for a, b, c, d in zip(osc.t_m, osc.period, osc.damping, osc.amplitude)],
+        "velocity_to_angle_frequency_ratio": float(frequency_ratio(t, col["v"], gamma)),
+        "beta_max_rad": beta_max,
+        "beta_c_max_rad": beta_c_max,
+        "beta_c_to_beta_ratio": beta_c_max / beta_max if beta_max > 0 else float("nan"),
+        "drift_velocity_mps": drift,
+        "touchdown": touchdown,
+        "events": list(events),
+    }

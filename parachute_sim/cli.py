@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import math
+import os
 import sys
 
 import numpy as np
@@ -75,6 +76,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--output-dt", type=_positive(1e3), default=0.1,
                      help="output step in s (default 0.1)")
     sim.add_argument("--csv", default="-", help="output CSV file ('-' = standard output)")
+    sim.add_argument("--mcap", metavar="PATH",
+                     help="also write the run as the node records it (MCAP, rosbag2 format)")
     sim.add_argument("--method", choices=("adaptive", "rk4"), default="adaptive",
                      help="adaptive DOP853 (default) or the node's fixed-step RK4")
     sim.add_argument("--integration-step", type=_positive(1.0),
@@ -92,7 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--csv", default="-", help="output CSV file ('-' = standard output)")
     add_params(co)
 
-    demo = sub.add_parser("demo", help="the default drop: simulate, analyse, write CSV (and figures)")
+    demo = sub.add_parser("demo", help="the default drop: fly it with the node, record, analyse, plot")
     demo.add_argument("--out", default="out/demo", help="output directory (default out/demo)")
     demo.add_argument("--duration", type=_positive(1e6), default=60.0,
                       help="simulated time in s (default 60)")
@@ -138,7 +141,11 @@ def cmd_simulate(args) -> int:
     params = Parameters.create(parse_assignments(args.param))
     result = simulate(params, args.duration, args.output_dt, method=args.method,
                       integration_step=args.integration_step, rtol=args.rtol, atol=args.atol)
-    write_csv(args.csv, OUTPUT_NAMES, result.table)
+    if args.mcap:
+        from .mcap_io import write_result_mcap
+        write_result_mcap(args.mcap, result)
+    if args.csv != "-" or not args.mcap:
+        write_csv(args.csv, OUTPUT_NAMES, result.table)
     if result.ground_contact is not None:
         print(f"{PROG}: ground contact at t = {result.ground_contact:.6f} s", file=sys.stderr)
     return 0
@@ -156,25 +163,59 @@ def cmd_coefficients(args) -> int:
 
 
 def cmd_demo(args) -> int:
+    """The default drop: the node flies it as fast as possible and records it; then the recording
+    is analysed and plotted. Without rclpy the same run is simulated and written as a batch run."""
+    import subprocess
     from pathlib import Path
 
-    from .analysis import oscillations
-    params = Parameters.create(parse_assignments(args.param))
+    from .analyze import analyze_file
+    from .plots import run_figures
+    params = parse_assignments(args.param)
+    Parameters.create(params)                              # refuse bad input before starting
     out = Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UsageError(f"--out: cannot create {str(out)!r}: {exc.strerror}") from None
-    result = simulate(params, args.duration, 0.02)
-    write_csv(str(out / "run.csv"), OUTPUT_NAMES, result.table)
-    osc = oscillations(result["t"], result["gamma"])
-    print(f"demo drop: {args.duration:g} s, porosity {params.porosity:g}, load {params.load_mass:g} kg, "
-          f"line length {params.line_length:g} m, gamma0 {params.gamma0:g} rad")
-    print(f"steady descent v0 = {result['v'][0]:.3f} m/s; {len(osc)} oscillations of gamma")
+    mcap = out / "demo.mcap"
+    try:
+        import rclpy  # noqa: F401
+        have_ros = True
+    except ImportError:
+        have_ros = False
+    if have_ros:
+        cmd = [sys.executable, "-m", "parachute_sim.node", "--ros-args",
+               "-p", "real_time_factor:=0.0", "-p", f"duration:={args.duration}",
+               "-p", f"record_path:={mcap}"]
+        for name, value in params.items():
+            cmd += ["-p", f"{name}:={value}"]
+        print(f"demo drop: parachute_sim_node at maximum speed for {args.duration:g} s of "
+              f"simulation time, recording to {mcap}")
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise UsageError(f"the node failed (exit {proc.returncode}): "
+                             f"{(proc.stderr or proc.stdout).strip().splitlines()[-1:]}")
+    else:
+        print("demo drop: rclpy is not installed; simulating as a batch run")
+        from .mcap_io import write_result_mcap
+        write_result_mcap(mcap, simulate(Parameters.create(params), args.duration, 0.02,
+                                         method="rk4"))
+    summary, run = analyze_file(mcap)
+    write_csv(str(out / "run.csv"), OUTPUT_NAMES, run.table)
+    paths = run_figures(run.columns(), out, label="demo drop")
+    import json
+    from .analyze import _clean
+    (out / "analysis.json").write_text(json.dumps(_clean(summary), indent=2) + "\n")
+    print(f"{summary['samples']} states recorded over {summary['duration_s']:.1f} s; "
+          f"{len(summary['oscillations'])} oscillations of gamma")
     print("   t_m [s]    T [s]   k [1/s]  amplitude [rad]")
-    for row in zip(osc.t_m, osc.period, osc.damping, osc.amplitude):
-        print("  {:8.2f} {:8.3f} {:9.4f} {:12.4f}".format(*row))
-    print(f"wrote {out / 'run.csv'}")
+    for o in summary["oscillations"]:
+        print(f"  {o['t_m_s']:8.2f} {o['period_s']:8.3f} {o['damping_per_s']:9.4f} "
+              f"{o['amplitude_rad']:12.4f}")
+    print(f"velocity / angle frequency ratio {summary['velocity_to_angle_frequency_ratio']:.3f}; "
+          f"max |beta_c| / max |beta| = {summary['beta_c_to_beta_ratio']:.3f}")
+    for p in [mcap, out / "run.csv", out / "analysis.json", *paths]:
+        print(f"wrote {p}")
     return 0
 
 
@@ -183,6 +224,9 @@ COMMANDS = {"simulate": cmd_simulate, "coefficients": cmd_coefficients, "demo": 
 
 def main(argv=None) -> int:
     """Entry point of ``parachute-sim``; returns the exit status."""
+    # ROS message definitions (for recordings) come from the ament index; with the pip wheels
+    # it is the virtual environment itself.
+    os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     try:
         args = build_parser().parse_args(argv)
         if hasattr(args, "run"):

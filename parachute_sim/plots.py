@@ -1,0 +1,149 @@
+"""Figures in the style of the report (matplotlib, Agg backend; nothing is shown on screen).
+
+Each function takes a run's output columns (a dict name -> array, see
+:data:`~parachute_sim.dynamics.OUTPUT_NAMES`) and a file name, writes one PNG and returns the path.
+Angles are drawn in degrees, the unit a reader of the report expects; every axis names its unit.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def _pyplot():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _save(fig, filename) -> Path:
+    path = Path(filename)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    _pyplot().close(fig)
+    return path
+
+
+def columns(table, names) -> dict:
+    """Dict of columns from an (n, len(names)) table."""
+    table = np.asarray(table)
+    return {n: table[:, i] for i, n in enumerate(names)}
+
+
+def time_histories(run: dict, filename, title: str = "") -> Path:
+    """Fig. 5: v, v_x, v_c; v_y, v_cy (m/s) and gamma, beta, alpha, beta_c, alpha_c (deg) against t (s)."""
+    plt = _pyplot()
+    t = run["t"]
+    fig, (ax0, ax1, ax2) = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
+    for name, label in (("v", "v (load speed)"), ("v_x", "v_x (along axis)"),
+                        ("v_c", "v_c (canopy speed)")):
+        ax0.plot(t, run[name], label=label)
+    ax0.set_ylabel("speed [m/s]")
+    ax0.legend(loc="upper right", ncol=3, fontsize=8)
+    ax0.grid(alpha=0.3)
+    for name, label in (("v_y", "v_y (load, normal to axis)"),
+                        ("v_cy", "v_cy (canopy, normal to axis)")):
+        ax1.plot(t, run[name], label=label)
+    ax1.set_ylabel("normal velocity [m/s]")
+    ax1.legend(loc="upper right", ncol=2, fontsize=8)
+    ax1.grid(alpha=0.3)
+    for name, label in (("gamma", "gamma (axis)"), ("beta", "beta (load velocity)"),
+                        ("alpha", "alpha (load)"), ("beta_c", "beta_c (canopy velocity)"),
+                        ("alpha_c", "alpha_c (canopy)")):
+        ax2.plot(t, np.degrees(run[name]), label=label)
+    ax2.set_ylabel("angle [deg]")
+    ax2.set_xlabel("time t [s]")
+    ax2.legend(loc="upper right", ncol=3, fontsize=8)
+    ax2.grid(alpha=0.3)
+    fig.suptitle(title or "Time histories (report Fig. 5)")
+    fig.tight_layout()
+    return _save(fig, filename)
+
+
+def phase_plane(run: dict, filename, title: str = "", mark_every: float = 1.0) -> Path:
+    """Fig. 7: omega (deg/s) against gamma (deg), with a time mark every ``mark_every`` s."""
+    plt = _pyplot()
+    t, g, w = run["t"], np.degrees(run["gamma"]), np.degrees(run["omega"])
+    fig, ax = plt.subplots(figsize=(7, 6))
+    ax.plot(g, w, lw=1)
+    marks = np.searchsorted(t, np.arange(t[0], t[-1] + 1e-9, mark_every))
+    marks = marks[marks < len(t)]
+    ax.plot(g[marks], w[marks], "k.", ms=4, label=f"every {mark_every:g} s")
+    for k in marks[:: max(1, int(round(5 / mark_every)))]:
+        ax.annotate(f"{t[k]:.0f} s", (g[k], w[k]), fontsize=7, xytext=(3, 3),
+                    textcoords="offset points")
+    ax.axhline(0, color="0.6", lw=0.5)
+    ax.axvline(0, color="0.6", lw=0.5)
+    ax.set_xlabel("gamma [deg]")
+    ax.set_ylabel("omega = d gamma/dt [deg/s]")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.grid(alpha=0.3)
+    ax.set_title(title or "Phase plane (report Fig. 7)")
+    fig.tight_layout()
+    return _save(fig, filename)
+
+
+def trajectories(runs: dict, filename, title: str = "", every: float = 1.0) -> Path:
+    """Fig. 9: trajectories of load and canopy (y' horizontal, x' down) with the parachute drawn
+    every ``every`` s. ``runs`` maps a label to a run's columns."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(runs), figsize=(3.2 * len(runs) + 1, 7), squeeze=False,
+                             sharey=True)
+    for ax, (label, run) in zip(axes[0], runs.items()):
+        t = run["t"]
+        ax.plot(run["y"], run["x"], lw=1, label="load")
+        ax.plot(run["y_c"], run["x_c"], lw=1, label="canopy centre")
+        idx = np.searchsorted(t, np.arange(t[0], t[-1] + 1e-9, every))
+        idx = idx[idx < len(t)]
+        for k in idx:
+            ax.plot([run["y"][k], run["y_c"][k]], [run["x"][k], run["x_c"][k]], color="0.5", lw=0.5)
+        ax.plot(run["y_c"][idx], run["x_c"][idx], "o", ms=3, mfc="none", color="C1")
+        ax.set_title(label, fontsize=9)
+        ax.set_xlabel("y' (horizontal) [m]")
+        half = max(15.0, 1.1 * float(np.max(np.abs(np.concatenate([run["y"], run["y_c"]])))))
+        ax.set_xlim(-half, half)
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("x' (down) [m]")
+    axes[0][0].invert_yaxis()
+    axes[0][0].legend(loc="lower left", fontsize=8)
+    fig.suptitle(title or f"Trajectories (Fig. 9); parachute every {every:g} s;\n"
+                 "horizontal scale exaggerated", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, filename)
+
+
+def period_and_damping(series: dict, filename, title: str = "") -> Path:
+    """Fig. 8 / 11: oscillation period T (s) and damping k (1/s) against the mean time t_m (s).
+
+    ``series`` maps a label to an :class:`~parachute_sim.analysis.Oscillations`.
+    """
+    plt = _pyplot()
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    for label, osc in series.items():
+        ax1.plot(osc.t_m, osc.period, "o-", ms=3, label=label)
+        ax2.plot(osc.t_m, osc.damping, "o-", ms=3, label=label)
+    ax1.set_ylabel("period T [s]")
+    ax2.set_ylabel("damping k [1/s]")
+    ax2.set_xlabel("mean time of the oscillation t_m [s]")
+    for ax in (ax1, ax2):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(title or "Period and damping per oscillation (report Fig. 8)")
+    fig.tight_layout()
+    return _save(fig, filename)
+
+
+def run_figures(run: dict, out_dir, label: str = "run") -> list[Path]:
+    """The four figures of one run: time histories, phase plane, trajectory, T and k."""
+    from .analysis import oscillations
+    out_dir = Path(out_dir)
+    osc = oscillations(run["t"], run["gamma"])
+    paths = [time_histories(run, out_dir / "time_histories.png", f"Time histories: {label}"),
+             phase_plane(run, out_dir / "phase_plane.png", f"Phase plane: {label}"),
+             trajectories({label: run}, out_dir / "trajectory.png"),
+             period_and_damping({label: osc}, out_dir / "period_damping.png")]
+    return paths
+

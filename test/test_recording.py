@@ -1,0 +1,168 @@
+"""MCAP recordings of node runs and batch runs, read back by independent readers, and analysed."""
+
+import json
+import signal
+import time
+from collections import Counter
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from parachute_sim.analysis import summarize
+from parachute_sim.dynamics import OUTPUT_NAMES
+from parachute_sim.mcap_io import read_run
+from parachute_sim.parameters import Parameters
+from parachute_sim.simulator import simulate
+
+STATE_TOPICS = ["/parachute_sim/load/pose", "/parachute_sim/canopy/pose",
+                "/parachute_sim/load/twist", "/parachute_sim/canopy/twist",
+                "/parachute_sim/state", "/clock"]
+ALL_TOPICS = set(STATE_TOPICS) | {"/diagnostics", "/parachute_sim/events"}
+
+
+def mcap_counts(path):
+    """Counts per topic with mcap's reader, CRCs validated, every message decoded."""
+    counts = Counter()
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == "ros2"
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
+            assert "offered_qos_profiles" in channel.metadata
+            assert channel.metadata["topic_type_hash"].startswith("RIHS01_")
+            counts[channel.topic] += 1
+    return counts
+
+
+def rosbags_read(path):
+    """Counts and the ~/state data with the rosbags library (its own CDR code)."""
+    from rosbags.highlevel import AnyReader
+    counts, states = Counter(), []
+    with AnyReader([path]) as reader:
+        for conn, _, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            counts[conn.topic] += 1
+            if conn.topic == "/parachute_sim/state":
+                states.append(list(msg.data))
+    return counts, np.array(states)
+
+
+def test_batch_recording_is_read_by_independent_readers(cli, tmp_path):
+    path = tmp_path / "batch.mcap"
+    r = cli("simulate", "--duration", 30, "--output-dt", 0.02, "--method", "rk4", "--mcap", path,
+            "-p", "porosity=0.042")
+    assert r.returncode == 0, r.stderr
+    counts = mcap_counts(path)
+    assert set(counts) == ALL_TOPICS
+    assert all(counts[t] == 1501 for t in STATE_TOPICS)
+    rb_counts, states = rosbags_read(path)
+    assert rb_counts == counts
+    ref = simulate(Parameters.create(porosity=0.042), 30, 0.02, method="rk4")
+    assert np.array_equal(states, ref.table)
+
+
+def test_node_recording_counts_and_equals_the_core(start_node, tmp_path):
+    path = tmp_path / "node.mcap"
+    node = start_node("-p", "real_time_factor:=0.0", "-p", "duration:=20.0", record_path=path)
+    assert node.wait(60) == 0, node.log
+    counts = mcap_counts(path)
+    assert set(counts) == ALL_TOPICS
+    # t = 0 plus one state per publish period of 0.02 s: nothing lost
+    assert all(counts[t] == 1001 for t in STATE_TOPICS), counts
+    rb_counts, states = rosbags_read(path)
+    assert rb_counts == counts
+    run = read_run(path)
+    assert not run.truncated
+    ref = simulate(Parameters.create(), 20.0, 0.02, method="rk4")
+    assert np.max(np.abs(run.table - ref.table)) < 1e-9
+    kinds = [e["kind"] for e in run.events]
+    assert kinds[0] == "start" and kinds[-1] == "end"
+    a = summarize(run.table, OUTPUT_NAMES, run.events)
+    b = summarize(ref.table, OUTPUT_NAMES)
+    for x, y in zip(a["oscillations"], b["oscillations"]):
+        assert x == pytest.approx(y, rel=1e-9)
+    assert a["velocity_to_angle_frequency_ratio"] == pytest.approx(
+        b["velocity_to_angle_frequency_ratio"], rel=1e-9)
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_signal_finishes_the_recording(start_node, tmp_path, signum):
+    path = tmp_path / "sig.mcap"
+    node = start_node("-p", "real_time_factor:=5.0", record_path=path)
+    assert node.wait_for_log("recording to", 30)
+    time.sleep(2.0)
+    assert node.signal(signum) == 0, node.log
+    run = read_run(path)
+    assert not run.truncated
+    counts = mcap_counts(path)
+    n = counts["/parachute_sim/state"]
+    assert n > 100 and all(counts[t] == n for t in STATE_TOPICS)
+    assert run.events[-1]["kind"] == "end"
+
+
+def test_sigkill_leaves_all_but_the_last_second(start_node, tmp_path, cli):
+    path = tmp_path / "kill.mcap"
+    node = start_node("-p", "real_time_factor:=1.0", record_path=path)
+    assert node.wait_for_log("recording to", 30)
+    started = time.monotonic()
+    time.sleep(4.0)
+    node.proc.kill()
+    node.wait(10)
+    elapsed = time.monotonic() - started       # at 1x, simulated time ~ wall time since start
+    run = read_run(path)
+    assert run.truncated
+    assert run.table[-1, 0] > elapsed - 2.0    # at most ~1 s of flush period lost (plus start-up)
+    r = cli("analyze", path, "--json")
+    assert r.returncode == 0, r.stderr
+    assert "truncated" in r.stderr
+    assert json.loads(r.stdout)["truncated"] is True
+
+
+def test_analyze_json_and_plots(cli, tmp_path):
+    path = tmp_path / "run.mcap"
+    assert cli("simulate", "--duration", 60, "--output-dt", 0.02, "--mcap", path).returncode == 0
+    plots = tmp_path / "plots"
+    r = cli("analyze", path, "--json", "--plots", plots)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    ref = simulate(Parameters.create(), 60, 0.02)
+    b = summarize(ref.table, OUTPUT_NAMES)
+    assert len(out["oscillations"]) == len(b["oscillations"]) >= 8
+    assert out["oscillations"][0]["period_s"] == pytest.approx(b["oscillations"][0]["period_s"])
+    assert 1.9 < out["velocity_to_angle_frequency_ratio"] < 2.1
+    assert out["beta_c_to_beta_ratio"] < 0.5
+    for name in ("time_histories", "phase_plane", "trajectory", "period_damping"):
+        png = plots / f"{name}.png"
+        assert png.stat().st_size > 10_000
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_analyze_reports_touchdown(cli, tmp_path):
+    path = tmp_path / "land.mcap"
+    r = cli("simulate", "--duration", 60, "--output-dt", 0.02, "--mcap", path, "-p", "altitude=150")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(cli("analyze", path, "--json").stdout)
+    td = out["touchdown"]
+    assert td is not None and 15 < td["t_s"] < 20 and 7 < td["v_mps"] < 10
+
+
+def test_analyze_refuses_what_is_not_a_usable_recording(cli, tmp_path):
+    bad = tmp_path / "not.mcap"
+    bad.write_text("hello")
+    r = cli("analyze", bad)
+    assert r.returncode == 2 and "not an MCAP file" in r.stderr and "Traceback" not in r.stderr
+    r = cli("analyze", tmp_path / "missing.mcap")
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    # an MCAP file without the state topic
+    from parachute_sim.recorder import McapRecorder
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+    empty = tmp_path / "clock_only.mcap"
+    with McapRecorder(empty) as rec:
+        ch = rec.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+        rec.write(ch, serialize_message(Clock()), 0)
+    r = cli("analyze", empty)
+    assert r.returncode == 2 and "no ~/state topic" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
