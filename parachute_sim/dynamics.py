@@ -136,6 +136,8 @@ class ParachuteModel:
         self.g = p.gravity
         self.isa = p.atmosphere == "isa"
         self.altitude0 = p.altitude
+        #: Time derivative of the state (v_x, v_y, omega, gamma, x, y): floats in, tuple out.
+        self.rhs = self._make_rhs()
 
     # -- atmosphere -------------------------------------------------------------------------------
 
@@ -151,20 +153,29 @@ class ParachuteModel:
 
     # -- the equations ----------------------------------------------------------------------------
 
-    def rhs(self, state) -> tuple:
-        """Time derivative of the state (v_x, v_y, omega, gamma, x, y); floats in, tuple out."""
-        v_x, v_y, omega, gamma, x, _ = state
-        s = self.s
-        rho = self.density(x)
-        v_cy = v_y - s * omega                                   # (A.17)
-        v_c = math.sqrt(v_x * v_x + v_cy * v_cy)                 # (A.18)
-        C_D, C_L, C_M_C = self.table(math.atan2(-v_cy, v_x))     # alpha_c (A.20)
-        sin_g, cos_g = math.sin(gamma), math.cos(gamma)
-        dv_x, dv_y, domega = accelerations(
-            v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho,
-            self.m_l, self.params.apparent_mass * rho / RHO0, s, self.S, self.two_R, self.i2, self.g)
-        return (dv_x, dv_y, domega, omega,
-                v_x * cos_g - v_y * sin_g, -v_x * sin_g - v_y * cos_g)   # (A.14)-(A.16)
+    def _make_rhs(self):
+        """Build :meth:`rhs` as a closure over this model's constants (no attribute look-ups in
+        the integrator's inner loop; the node calls it 200,000 times a second)."""
+        s, S, two_R, i2, g, m_l = self.s, self.S, self.two_R, self.i2, self.g, self.m_l
+        table, isa = self.table, self.isa
+        rho_const, altitude0 = self.params.air_density, self.altitude0
+        m_c_per_rho = self.params.apparent_mass / RHO0
+        sqrt, atan2, sin, cos = math.sqrt, math.atan2, math.sin, math.cos
+
+        def rhs(state) -> tuple:
+            """Time derivative of the state (v_x, v_y, omega, gamma, x, y); floats in, tuple out."""
+            v_x, v_y, omega, gamma, x, _ = state
+            rho = isa_density_scalar(altitude0 - x) if isa else rho_const
+            v_cy = v_y - s * omega                                   # (A.17)
+            v_c = sqrt(v_x * v_x + v_cy * v_cy)                      # (A.18)
+            C_D, C_L, C_M_C = table(atan2(-v_cy, v_x))               # alpha_c (A.20)
+            sin_g, cos_g = sin(gamma), cos(gamma)
+            dv_x, dv_y, domega = accelerations(
+                v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho,
+                m_l, m_c_per_rho * rho, s, S, two_R, i2, g)
+            return (dv_x, dv_y, domega, omega,
+                    v_x * cos_g - v_y * sin_g, -v_x * sin_g - v_y * cos_g)   # (A.14)-(A.16)
+        return rhs
 
     def derivatives(self, t: float, y: np.ndarray) -> np.ndarray:
         """``rhs`` in the form scipy's ``solve_ivp`` expects."""

@@ -26,14 +26,20 @@ DEFAULT_ATOL = 1e-10
 
 
 def rk4_step(rhs, y, h: float):
-    """One classic Runge-Kutta step of size ``h`` for ``dy/dt = rhs(y)`` on tuples of floats."""
-    k1 = rhs(y)
-    k2 = rhs([a + 0.5 * h * b for a, b in zip(y, k1)])
-    k3 = rhs([a + 0.5 * h * b for a, b in zip(y, k2)])
-    k4 = rhs([a + h * b for a, b in zip(y, k3)])
+    """One classic Runge-Kutta step of size ``h`` for ``dy/dt = rhs(y)`` on 6-tuples of floats."""
+    y0, y1, y2, y3, y4, y5 = y
+    h2 = 0.5 * h
+    a0, a1, a2, a3, a4, a5 = rhs(y)
+    b0, b1, b2, b3, b4, b5 = rhs((y0 + h2 * a0, y1 + h2 * a1, y2 + h2 * a2, y3 + h2 * a3,
+                                  y4 + h2 * a4, y5 + h2 * a5))
+    c0, c1, c2, c3, c4, c5 = rhs((y0 + h2 * b0, y1 + h2 * b1, y2 + h2 * b2, y3 + h2 * b3,
+                                  y4 + h2 * b4, y5 + h2 * b5))
+    d0, d1, d2, d3, d4, d5 = rhs((y0 + h * c0, y1 + h * c1, y2 + h * c2, y3 + h * c3,
+                                  y4 + h * c4, y5 + h * c5))
     h6 = h / 6.0
-    return tuple(a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-                 for a, b1, b2, b3, b4 in zip(y, k1, k2, k3, k4))
+    return (y0 + h6 * (a0 + 2.0 * (b0 + c0) + d0), y1 + h6 * (a1 + 2.0 * (b1 + c1) + d1),
+            y2 + h6 * (a2 + 2.0 * (b2 + c2) + d2), y3 + h6 * (a3 + 2.0 * (b3 + c3) + d3),
+            y4 + h6 * (a4 + 2.0 * (b4 + c4) + d4), y5 + h6 * (a5 + 2.0 * (b5 + c5) + d5))
 
 
 class GammaLimitError(ValueError):
