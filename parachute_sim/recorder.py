@@ -24,9 +24,17 @@ Deliberate difference: chunk CRCs are written (rosbag2 sets ``noChunkCRC``);
 every reader accepts both, and the CRC lets :func:`read_messages` reject a
 torn chunk in a truncated file.
 
-The module needs only the standard library and ``mcap`` (``ament_index_python``
-is used when available to locate message definitions, otherwise
-``AMENT_PREFIX_PATH`` is scanned).
+The records are written by :class:`_McapWriter`, a small chunk writer whose
+output is byte-for-byte that of ``mcap.writer.Writer`` (mcap-python 1.6.0)
+for the same calls (``test_file_is_byte_identical_to_mcap_writer``), at a
+fraction of its cost per message (``bench/bench_recorder.py``).
+:meth:`McapRecorder.write_many` takes one simulation tick's messages in one
+call.
+
+The module needs only the standard library and ``mcap`` (reading; ``zstandard``
+or ``lz4`` for compressed chunks) (``ament_index_python`` is used when
+available to locate message definitions, otherwise ``AMENT_PREFIX_PATH`` is
+scanned).
 """
 
 from __future__ import annotations
@@ -39,17 +47,18 @@ import struct
 import threading
 import time
 import warnings
+import zlib
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Dict, Iterable, Iterator, List, NamedTuple, Optional, Sequence, Tuple, Union
 
-from mcap.data_stream import ReadDataStream, RecordBuilder
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Schema
+from mcap.records import Channel, Chunk, Message, Schema
 from mcap.stream_reader import breakup_chunk
-from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
+from mcap.writer import LIBRARY_IDENTIFIER
 
 __all__ = [
     "DEFAULT_CHUNK_SIZE",
@@ -307,11 +316,12 @@ def type_description_hash(msg_type: str) -> str:
 # --------------------------------------------------------------------------
 
 class _FileSink:
-    """Unbuffered file stream for mcap.Writer that knows which bytes are on disk.
+    """Unbuffered output that knows which bytes are on disk.
 
-    ``committed`` is the offset after the last write() call that completed;
-    mcap.Writer only ever writes whole records (or the magic) per call, so it
-    is always a record boundary.
+    ``pos`` is the file offset reached so far; ``committed`` the offset after
+    the last :meth:`write` call that completed.  :class:`_McapWriter` only
+    ever passes whole records (or the magic) to one call, so ``committed`` is
+    always a record boundary.
     """
 
     def __init__(self, fd: int):
@@ -319,29 +329,280 @@ class _FileSink:
         self.pos = 0
         self.committed = 0
 
-    def write(self, data) -> int:
-        view = memoryview(data)
-        while view:
-            n = os.write(self.fd, view)
-            self.pos += n
-            view = view[n:]
+    def write(self, *parts) -> None:
+        """Write ``parts`` (bytes-like) back to back with one ``writev``."""
+        total = 0
+        for part in parts:
+            total += len(part)
+        if not total:
+            return
+        n = os.writev(self.fd, parts)
+        self.pos += n
+        if n < total:  # short write (disk nearly full, signal): finish piecewise
+            view = memoryview(b"".join(parts))[n:]
+            while view:
+                n = os.write(self.fd, view)
+                self.pos += n
+                view = view[n:]
         self.committed = self.pos
-        return len(data)
-
-    def tell(self) -> int:
-        return self.pos
-
-    def flush(self) -> None:
-        pass  # os.write() already handed the bytes to the kernel
-
-    def seekable(self) -> bool:
-        return False
 
 
-_COMPRESSION = {
-    None: CompressionType.NONE, "": CompressionType.NONE, "none": CompressionType.NONE,
-    "zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
-}
+# Record layouts (https://mcap.dev/spec), little endian.  Every record is
+# opcode (u8) + body length (u64) + body.
+_OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL = 0x01, 0x02, 0x03, 0x04
+_OP_MESSAGE, _OP_CHUNK, _OP_MESSAGE_INDEX, _OP_CHUNK_INDEX = 0x05, 0x06, 0x07, 0x08
+_OP_ATTACHMENT_INDEX, _OP_STATISTICS, _OP_METADATA = 0x0A, 0x0B, 0x0C
+_OP_METADATA_INDEX, _OP_SUMMARY_OFFSET, _OP_DATA_END = 0x0D, 0x0E, 0x0F
+
+_U16 = struct.Struct("<H")
+_U32 = struct.Struct("<I")
+_U64 = struct.Struct("<Q")
+_RECORD_HEAD = struct.Struct("<BQ")
+#: Message: opcode, length, channel_id u16, sequence u32, log_time u64, publish_time u64
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
+_MESSAGE_HEAD_LEN = _MESSAGE_HEAD.size - 9  # 22: body bytes before the data
+#: Chunk: opcode, length, message_start_time, message_end_time, uncompressed_size, crc
+_CHUNK_HEAD = struct.Struct("<BQQQQI")
+#: MessageIndex: opcode, length, channel_id u16, records byte length u32
+_MESSAGE_INDEX_HEAD = struct.Struct("<BQHI")
+#: ChunkIndex: opcode, length, start, end, chunk_start_offset, chunk_length, offsets byte length
+_CHUNK_INDEX_HEAD = struct.Struct("<BQQQQQI")
+_ID_U64 = struct.Struct("<HQ")  # (channel id, value) entries of ChunkIndex/Statistics maps
+#: Statistics after the record head: message_count, schema_count u16, channel_count,
+#: attachment_count, metadata_count, chunk_count, message_start_time, message_end_time
+_STATISTICS_BODY = struct.Struct("<QHIIIIQQ")
+_SUMMARY_OFFSET = struct.Struct("<BQBQQ")
+_FOOTER = struct.Struct("<BQQQI")
+_DATA_END = _RECORD_HEAD.pack(_OP_DATA_END, 4) + _U32.pack(0)
+
+
+def _mcap_str(value: str) -> bytes:
+    raw = value.encode()
+    return _U32.pack(len(raw)) + raw
+
+
+def _mcap_map(values: Dict[str, str]) -> bytes:
+    body = b"".join(_mcap_str(k) + _mcap_str(v) for k, v in values.items())
+    return _U32.pack(len(body)) + body
+
+
+def _mcap_record(opcode: int, body: bytes) -> bytes:
+    return _RECORD_HEAD.pack(opcode, len(body)) + body
+
+
+def _u64_array(values: List[int]) -> bytes:
+    return struct.pack(f"<{len(values)}Q", *values)
+
+
+class _McapWriter:
+    """Chunked MCAP writer producing the same bytes as ``mcap.writer.Writer``
+    (mcap 1.6.0, ``IndexType.ALL``, CRCs on, data-section CRC off, chunking,
+    repeated schemas/channels, statistics, summary offsets), several times
+    faster per message.
+
+    Layout, as mcap's Writer does it:
+
+    * magic, Header;
+    * Schema/Channel records go into the chunk that is open when they are
+      registered (a chunk is only written once it holds a message, so records
+      registered after the last message appear in the summary only);
+    * Chunk (uncompressed, ``zstd`` or ``lz4``; CRC of the uncompressed
+      records) followed by one MessageIndex per channel, in order of the
+      channel's first message in the chunk; a chunk is finished when its
+      uncompressed records exceed ``chunk_size`` bytes, or by :meth:`flush`;
+    * Metadata records outside chunks (:meth:`add_metadata` does not finish
+      the open chunk, like mcap's);
+    * DataEnd (CRC 0), summary: Schemas, Channels, Statistics, ChunkIndexes,
+      (no AttachmentIndexes), MetadataIndexes, one SummaryOffset per group
+      (also for empty groups), Footer with the summary CRC, magic.
+
+    The open chunk is a ``bytearray``; each message costs one precompiled
+    ``struct`` pack plus the data, and two ints appended to its channel's
+    flat ``[log_time, offset, ...]`` index list.  Callers guarantee valid
+    channel ids, non-negative times and u32 sequence numbers.
+    """
+
+    def __init__(self, sink: _FileSink, chunk_size: int, compression: str = ""):
+        self._sink = sink
+        self.chunk_size = chunk_size
+        self.compression = compression
+        if compression == "zstd":
+            import zstandard  # the library mcap itself uses
+            self._compress = zstandard.compress
+        elif compression == "lz4":
+            import lz4.frame
+            self._compress = lz4.frame.compress
+        elif compression == "":
+            self._compress = None
+        else:
+            raise ValueError(f"unsupported compression {compression!r}")
+        self._compression_str = _mcap_str(compression)
+        self.chunk = bytearray()            # records of the open chunk
+        self.index: Dict[int, List[int]] = {}  # channel -> [log_time, offset, ...] in chunk
+        self._schemas: List[bytes] = []     # encoded records, repeated in the summary
+        self._channels: List[bytes] = []
+        self._chunk_indexes: List[bytes] = []
+        self._metadata_indexes: List[bytes] = []
+        self.channel_message_counts: Dict[int, int] = {}  # written chunks only
+        self.chunk_count = 0
+        self._metadata_count = 0
+        self._message_start = 0
+        self._message_end = 0
+
+    # -- data section ---------------------------------------------------------
+
+    def start(self, profile: str, library: str) -> None:
+        self._sink.write(MCAP_MAGIC, _mcap_record(_OP_HEADER, _mcap_str(profile)
+                                                  + _mcap_str(library)))
+
+    def add_schema(self, name: str, encoding: str, data: bytes) -> int:
+        schema_id = len(self._schemas) + 1
+        record = _mcap_record(_OP_SCHEMA, _U16.pack(schema_id) + _mcap_str(name)
+                              + _mcap_str(encoding) + _U32.pack(len(data)) + bytes(data))
+        self._schemas.append(record)
+        self._add_to_chunk(record)
+        return schema_id
+
+    def add_channel(self, topic: str, message_encoding: str, schema_id: int,
+                    metadata: Dict[str, str]) -> int:
+        channel_id = len(self._channels) + 1
+        record = _mcap_record(_OP_CHANNEL, _U16.pack(channel_id) + _U16.pack(schema_id)
+                              + _mcap_str(topic) + _mcap_str(message_encoding)
+                              + _mcap_map(metadata))
+        self._channels.append(record)
+        self._add_to_chunk(record)
+        return channel_id
+
+    def _add_to_chunk(self, record: bytes) -> None:
+        self.chunk += record
+        if len(self.chunk) > self.chunk_size:
+            self.flush()
+
+    def add_message(self, channel_id: int, sequence: int, log_time: int, publish_time: int,
+                    data: bytes) -> None:
+        """Append one Message record to the open chunk (then write the chunk
+        if it is full).  Out-of-range numbers raise ``struct.error`` before
+        anything changes.  McapRecorder.write_many inlines this."""
+        head = _MESSAGE_HEAD.pack(_OP_MESSAGE, _MESSAGE_HEAD_LEN + len(data), channel_id,
+                                  sequence, log_time, publish_time)  # may raise struct.error
+        chunk = self.chunk
+        entries = self.index.get(channel_id)
+        if entries is None:
+            entries = self.index[channel_id] = []
+        entries += (log_time, len(chunk))
+        chunk += head
+        chunk += data
+        if len(chunk) > self.chunk_size:
+            self.flush()
+
+    @property
+    def buffered_messages(self) -> int:
+        """Messages in the open chunk (not yet handed to the OS)."""
+        return sum(len(entries) for entries in self.index.values()) // 2
+
+    def discard(self) -> None:
+        """Forget the open chunk (storage failed)."""
+        self.chunk = bytearray()
+        self.index = {}
+
+    def flush(self) -> bool:
+        """Write the open chunk and its message indexes; False if it holds no
+        message (then it stays open, like mcap's Writer.flush)."""
+        index = self.index
+        if not index:
+            return False
+        records = self.chunk
+        start = min(min(entries[0::2]) for entries in index.values())
+        end = max(max(entries[0::2]) for entries in index.values())
+        size = len(records)
+        crc = zlib.crc32(records)
+        payload = self._compress(bytes(records)) if self._compress is not None else records
+        comp = self._compression_str
+        sink = self._sink
+        chunk_start = sink.pos
+        head = (_CHUNK_HEAD.pack(_OP_CHUNK, 8 + 8 + 8 + 4 + len(comp) + 8 + len(payload),
+                                 start, end, size, crc)
+                + comp + _U64.pack(len(payload)))
+        chunk_length = len(head) + len(payload)
+        parts = []
+        offsets = []
+        pos = chunk_start + chunk_length
+        for channel_id, entries in index.items():
+            n = len(entries)
+            parts.append(_MESSAGE_INDEX_HEAD.pack(_OP_MESSAGE_INDEX, 6 + 8 * n, channel_id,
+                                                  8 * n))
+            parts.append(_u64_array(entries))
+            offsets.append(_ID_U64.pack(channel_id, pos))
+            pos += 9 + 6 + 8 * n
+        message_indexes = b"".join(parts)
+        # Chunk and message indexes in one write: the file only ever holds
+        # whole chunks with their indexes, so a failure here loses (and counts
+        # as lost) exactly this chunk's messages.
+        sink.write(head, payload, message_indexes)
+
+        self.chunk = bytearray()
+        self.index = {}
+        self.chunk_count += 1
+        if self.chunk_count == 1:
+            self._message_start = start
+        else:
+            self._message_start = min(self._message_start, start)
+        self._message_end = max(self._message_end, end)
+        counts = self.channel_message_counts
+        for channel_id, entries in index.items():
+            counts[channel_id] = counts.get(channel_id, 0) + len(entries) // 2
+        body_tail = (_U64.pack(len(message_indexes)) + comp + _U64.pack(len(payload))
+                     + _U64.pack(size))
+        offsets_raw = b"".join(offsets)
+        self._chunk_indexes.append(
+            _CHUNK_INDEX_HEAD.pack(_OP_CHUNK_INDEX, 8 * 4 + 4 + len(offsets_raw) + len(body_tail),
+                                   start, end, chunk_start, chunk_length, len(offsets_raw))
+            + offsets_raw + body_tail)
+        return True
+
+    def add_metadata(self, name: str, data: Dict[str, str]) -> None:
+        record = _mcap_record(_OP_METADATA, _mcap_str(name) + _mcap_map(data))
+        offset = self._sink.pos
+        self._metadata_count += 1
+        self._metadata_indexes.append(_mcap_record(
+            _OP_METADATA_INDEX, _U64.pack(offset) + _U64.pack(len(record)) + _mcap_str(name)))
+        self._sink.write(record)
+
+    # -- summary ----------------------------------------------------------------
+
+    def finish(self) -> None:
+        """Write the open chunk, DataEnd, summary, footer and magic."""
+        self.flush()
+        summary_start = self._sink.pos + len(_DATA_END)
+        counts = self.channel_message_counts
+        statistics = _STATISTICS_BODY.pack(
+            sum(counts.values()), len(self._schemas), len(self._channels), 0,
+            self._metadata_count, self.chunk_count, self._message_start, self._message_end)
+        statistics += _U32.pack(10 * len(counts)) + b"".join(
+            _ID_U64.pack(cid, n) for cid, n in counts.items())
+        groups = [
+            (_OP_SCHEMA, b"".join(self._schemas)),
+            (_OP_CHANNEL, b"".join(self._channels)),
+            (_OP_STATISTICS, _mcap_record(_OP_STATISTICS, statistics)),
+            (_OP_CHUNK_INDEX, b"".join(self._chunk_indexes)),
+            (_OP_ATTACHMENT_INDEX, b""),
+            (_OP_METADATA_INDEX, b"".join(self._metadata_indexes)),
+        ]
+        summary = []
+        offsets = []
+        pos = summary_start
+        for opcode, group in groups:
+            summary.append(group)
+            offsets.append(_SUMMARY_OFFSET.pack(_OP_SUMMARY_OFFSET, 17, opcode, pos, len(group)))
+            pos += len(group)
+        summary_offset_start = pos
+        summary_data = b"".join(summary + offsets)
+        footer_head = _FOOTER.pack(_OP_FOOTER, 20, summary_start, summary_offset_start, 0)[:-4]
+        crc = zlib.crc32(footer_head, zlib.crc32(summary_data))
+        self._sink.write(_DATA_END, summary_data, footer_head + _U32.pack(crc), MCAP_MAGIC)
+
+
+_COMPRESSION = {None: "", "": "", "none": "", "zstd": "zstd", "lz4": "lz4"}
 
 
 def _yaml_str(value: str) -> str:
@@ -362,8 +623,9 @@ class McapRecorder:
     """Writes ROS 2 messages to an MCAP file in rosbag2's format (profile
     'ros2', ros2msg schemas, cdr).
 
-    Thread-safe.  ``counts`` maps topic -> messages accepted by :meth:`write`;
-    ``dropped`` counts messages refused after a failure or after close;
+    Thread-safe.  ``counts`` maps topic -> messages accepted by :meth:`write`
+    and :meth:`write_many`; ``dropped`` counts messages refused after a
+    failure or after close;
     ``lost`` counts accepted messages that were still buffered in memory when
     storage failed.  After a storage failure the file is cut back to the last
     complete record and terminated with DataEnd + Footer (no summary) when the
@@ -390,10 +652,9 @@ class McapRecorder:
         self._topics: Dict[int, _Topic] = {}
         self._channel_by_topic: Dict[str, int] = {}
         self._schema_by_type: Dict[str, int] = {}
-        self._pending = 0  # messages accepted since the last successful flush
-        self._last_log_time = 0
+        self._names: Dict[int, str] = {}  # channel id -> topic (hot path)
+        self._last_log_time = 0  # also the end time of the recording
         self._start_time: Optional[int] = None
-        self._end_time = 0
         self._finish_boundary: Optional[int] = None
 
         flags = os.O_WRONLY | os.O_CREAT | getattr(os, "O_CLOEXEC", 0)
@@ -406,8 +667,8 @@ class McapRecorder:
                 self.path) from exc
         self._sink = _FileSink(self._fd)
         try:
-            self._writer = Writer(self._sink, chunk_size=int(chunk_size),
-                                  compression=_COMPRESSION[comp_key])
+            self._writer = _McapWriter(self._sink, int(chunk_size), _COMPRESSION[comp_key])
+            # mcap-python's identifier stays: the layout is byte-for-byte its Writer's.
             self._writer.start(profile="ros2",
                                library=f"parachute_sim.recorder; {LIBRARY_IDENTIFIER}")
         except OSError as exc:
@@ -416,7 +677,7 @@ class McapRecorder:
             raise RecorderError(
                 f"cannot write recording file {self.path!r}: {exc.strerror or exc}",
                 self.path) from exc
-        except Exception as exc:  # e.g. UnsupportedCompressionError
+        except Exception as exc:  # e.g. zstandard / lz4 not installed
             os.close(self._fd)
             self._fd = None
             raise RecorderError(f"cannot start recording {self.path!r}: {exc}", self.path) from exc
@@ -468,6 +729,7 @@ class McapRecorder:
                 cid = max(self._topics, default=0) + 1
                 self._topics[cid] = _Topic(topic, msg_type, profiles, "")
                 self._channel_by_topic[topic] = cid
+                self._names[cid] = topic
                 self.counts[topic] = 0
                 return cid
             encoding, text = message_definition(msg_type)
@@ -475,17 +737,17 @@ class McapRecorder:
             try:
                 schema_id = self._schema_by_type.get(msg_type)
                 if schema_id is None:
-                    schema_id = self._writer.register_schema(
-                        name=msg_type, encoding=encoding, data=text.encode("utf-8"))
+                    schema_id = self._writer.add_schema(msg_type, encoding, text.encode("utf-8"))
                     self._schema_by_type[msg_type] = schema_id
-                cid = self._writer.register_channel(
-                    topic=topic, message_encoding="cdr", schema_id=schema_id,
-                    metadata={"offered_qos_profiles": render_qos_profiles(profiles),
-                              "topic_type_hash": type_hash})
+                cid = self._writer.add_channel(
+                    topic, "cdr", schema_id,
+                    {"offered_qos_profiles": render_qos_profiles(profiles),
+                     "topic_type_hash": type_hash})
             except OSError as exc:  # a chunk may be finalized here
                 raise self._fail(exc, "registering topic " + topic) from exc
             self._topics[cid] = _Topic(topic, msg_type, profiles, type_hash)
             self._channel_by_topic[topic] = cid
+            self._names[cid] = topic
             self.counts[topic] = 0
             return cid
 
@@ -501,45 +763,113 @@ class McapRecorder:
         negative or earlier than the previous one.
         """
         with self._lock:
-            if self._closed or self.failed:
+            if self._closed or self.error is not None:
                 self.dropped += 1
                 return
-            topic = self._topics.get(channel_id)
-            if topic is None:
+            name = self._names.get(channel_id)
+            if name is None:
                 raise ValueError(f"unknown channel id {channel_id!r}")
-            log_time_ns = int(log_time_ns)
-            if log_time_ns < 0:
-                raise ValueError(f"log time must be >= 0, got {log_time_ns}")
-            if log_time_ns < self._last_log_time:
-                raise ValueError(f"log time went backwards on {topic.name}: {log_time_ns} < "
-                                 f"{self._last_log_time}")
+            if type(log_time_ns) is not int:
+                log_time_ns = int(log_time_ns)
+            if log_time_ns < self._last_log_time:  # the last one is >= 0
+                self._bad_time(name, log_time_ns)
             pub = log_time_ns if publish_time_ns is None else int(publish_time_ns)
-            if not isinstance(data, bytes):
+            if type(data) is not bytes:
                 data = bytes(data)
-            count = self.counts[topic.name] + 1
-            self.counts[topic.name] = count
-            self._pending += 1
-            self._last_log_time = log_time_ns
-            if self._start_time is None:
-                self._start_time = log_time_ns
-            self._end_time = log_time_ns
+            count = self.counts[name] + 1
             try:
                 # sequence: per-topic counter (newer rosbag2 stores the publisher's
                 # sequence number here; older ones wrote 0).
-                self._writer.add_message(channel_id=channel_id, log_time=log_time_ns, data=data,
-                                         publish_time=pub, sequence=count & 0xFFFFFFFF)
-                if self._writer_chunk_empty():
-                    self._pending = 0  # add_message finalized the chunk (chunk_size reached)
-            except OSError as exc:
-                raise self._fail(exc, f"writing a message on {topic.name}") from exc
+                self._writer.add_message(channel_id, count & 0xFFFFFFFF, log_time_ns, pub, data)
+            except OSError as exc:  # the message was accepted, then its chunk failed
+                failure = exc
+            else:
+                failure = None
+            self.counts[name] = count
+            self._last_log_time = log_time_ns
+            if self._start_time is None:
+                self._start_time = log_time_ns
+            if failure is not None:
+                raise self._fail(failure, f"writing a message on {name}") from failure
             if time.monotonic() - self._last_flush >= self.flush_period:
                 self._flush_locked()
 
-    def _writer_chunk_empty(self) -> bool:
-        # mcap.Writer has no public accessor for the open chunk; a chunk that was
-        # just finalized leaves the (name-mangled) chunk builder empty.
-        builder = getattr(self._writer, "_Writer__chunk_builder", None)
-        return builder is not None and builder.num_messages == 0
+    def write_many(self, items: Iterable[Tuple[int, bytes, int]]) -> None:
+        """Write several messages ``(channel_id, data, log_time_ns)`` (publish
+        time = log time) under one lock acquisition and with one flush-period
+        check at the end: the per-tick call of the simulation node.
+
+        Same rules as :meth:`write` for each item, in order.  On a
+        ``ValueError`` the items before the bad one are written and the rest
+        are not.  When storage fails :class:`RecorderError` is raised and the
+        items not yet accepted are counted in ``dropped``; after a failure or
+        close all items are dropped silently.
+        """
+        with self._lock:
+            if self._closed or self.error is not None:
+                n = 0
+                for _ in items:
+                    n += 1
+                self.dropped += n
+                return
+            names = self._names
+            counts = self.counts
+            # _McapWriter.add_message inlined (saves a call per message).
+            writer = self._writer
+            chunk = writer.chunk
+            index = writer.index
+            limit = writer.chunk_size
+            pack = _MESSAGE_HEAD.pack
+            last = self._last_log_time
+            start = self._start_time
+            it = iter(items)
+            name = None
+            try:
+                for channel_id, data, log_time_ns in it:
+                    name = names.get(channel_id)
+                    if name is None:
+                        raise ValueError(f"unknown channel id {channel_id!r}")
+                    if type(log_time_ns) is not int:
+                        log_time_ns = int(log_time_ns)
+                    if log_time_ns < last:
+                        self._bad_time(name, log_time_ns, last)
+                    if type(data) is not bytes:
+                        data = bytes(data)
+                    count = counts[name] + 1
+                    head = pack(_OP_MESSAGE, _MESSAGE_HEAD_LEN + len(data), channel_id,
+                                count & 0xFFFFFFFF, log_time_ns, log_time_ns)
+                    counts[name] = count
+                    last = log_time_ns
+                    if start is None:
+                        start = log_time_ns
+                    entries = index.get(channel_id)
+                    if entries is None:
+                        entries = index[channel_id] = []
+                    entries += (log_time_ns, len(chunk))
+                    chunk += head
+                    chunk += data
+                    if len(chunk) > limit:
+                        writer.flush()
+                        chunk = writer.chunk
+                        index = writer.index
+            except OSError as exc:
+                self._last_log_time = last
+                self._start_time = start
+                error = self._fail(exc, f"writing a message on {name}")
+                for _ in it:
+                    self.dropped += 1
+                raise error from exc
+            finally:
+                self._last_log_time = last
+                self._start_time = start
+            if time.monotonic() - self._last_flush >= self.flush_period:
+                self._flush_locked()
+
+    def _bad_time(self, topic: str, log_time_ns: int, last: Optional[int] = None) -> None:
+        if log_time_ns < 0:
+            raise ValueError(f"log time must be >= 0, got {log_time_ns}")
+        last = self._last_log_time if last is None else last
+        raise ValueError(f"log time went backwards on {topic}: {log_time_ns} < {last}")
 
     def flush(self) -> None:
         """Finish the open chunk and hand everything to the OS (no fsync)."""
@@ -549,12 +879,9 @@ class McapRecorder:
 
     def _flush_locked(self) -> None:
         try:
-            # Writer.flush() (public in mcap 1.6.0) finalizes the open chunk and its
-            # message indexes, writes them and flushes the stream.
-            self._writer.flush()
+            self._writer.flush()  # the open chunk and its message indexes
         except OSError as exc:
             raise self._fail(exc, "flushing") from exc
-        self._pending = 0
         self._last_flush = time.monotonic()
         self._check_not_deleted()
 
@@ -577,8 +904,8 @@ class McapRecorder:
         if exc is not None:
             err.__cause__ = exc
         self.error = err
-        self.lost += self._pending
-        self._pending = 0
+        self.lost += self._writer.buffered_messages
+        self._writer.discard()
         fd, self._fd = self._fd, None
         if fd is not None:
             try:
@@ -597,10 +924,7 @@ class McapRecorder:
         if self._finish_boundary is not None:
             boundary = min(boundary, self._finish_boundary)
         os.ftruncate(fd, boundary)
-        rb = RecordBuilder()
-        DataEnd(data_section_crc=0).write(rb)
-        Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(rb)
-        tail = rb.end() + MCAP_MAGIC
+        tail = _DATA_END + _FOOTER.pack(_OP_FOOTER, 20, 0, 0, 0) + MCAP_MAGIC
         try:
             written = os.pwrite(fd, tail, boundary)
             if written != len(tail):
@@ -615,7 +939,7 @@ class McapRecorder:
         metadata record (``YAML::convert<BagMetadata>::encode``)."""
         count = self.message_count
         start = self._start_time if self._start_time is not None else 2 ** 63 - 1
-        duration = (self._end_time - self._start_time) if self._start_time is not None else 0
+        duration = (self._last_log_time - self._start_time) if self._start_time is not None else 0
         fname = os.path.basename(self.path)
         lines = [
             "version: 9",

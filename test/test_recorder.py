@@ -544,3 +544,327 @@ def test_deleted_file_is_reported(tmp_path):
     assert rec.dropped == 1
     rec.close()
     assert not path.exists()
+
+
+# ---------------------------------------------------------------- own chunk writer vs mcap's
+
+def _plan():
+    """Recording script exercising chunking edge cases: topics registered
+    before and after messages (a schema record can finish a chunk), a topic
+    that never gets a message, explicit flushes, batches and single writes
+    with publish times that differ from log times."""
+    from rclpy.serialization import serialize_message
+    samples = {t: (ty, [serialize_message(m) for m in msgs])
+               for t, ty, msgs in _sample_messages()}
+    qos = {"/clock": QosDescription(reliability="best_effort", depth=1)}
+    plan = [("topic", t, samples[t][0], qos.get(t))
+            for t in ("/pose", "/twist", "/state", "/chatter")]
+    t_ns = 1_000
+    sent = {t: 0 for t in samples}  # the k-th message of a topic is sample k (see _check)
+    for i in range(7):
+        if i == 2:
+            plan.append(("topic", "/diagnostics", samples["/diagnostics"][0], None))
+        if i == 3:
+            plan.append(("flush",))
+            plan.append(("topic", "/clock", samples["/clock"][0], qos["/clock"]))
+        batch = []
+        for topic in ("/pose", "/twist", "/state", "/diagnostics", "/clock"):
+            msgs = samples[topic][1]
+            if sent[topic] < len(msgs) and (topic != "/diagnostics" or i >= 2) and (
+                    topic != "/clock" or i >= 3):
+                batch.append((topic, msgs[sent[topic]], t_ns))
+                sent[topic] += 1
+                t_ns += 1_000_000 if i % 2 else 0  # equal log times are allowed
+        if i % 3 == 1:
+            plan += [("write", topic, data, t, t - 500) for topic, data, t in batch]
+        else:
+            plan.append(("many", batch))
+    plan.append(("topic", "/unused", "std_msgs/msg/String", None))  # summary only
+    return plan
+
+
+def _record_plan(path, plan, singles=False, **kwargs):
+    rec = McapRecorder(path, flush_period=3600, **kwargs)
+    ids = {}
+    for op in plan:
+        if op[0] == "topic":
+            ids[op[1]] = rec.add_topic(op[1], op[2], op[3])
+        elif op[0] == "write":
+            rec.write(ids[op[1]], op[2], op[3], publish_time_ns=op[4])
+        elif op[0] == "many" and singles:
+            for topic, data, t in op[1]:
+                rec.write(ids[topic], data, t)
+        elif op[0] == "many":
+            rec.write_many([(ids[topic], data, t) for topic, data, t in op[1]])
+        elif op[0] == "flush":
+            rec.flush()
+    rec.close()
+    return rec
+
+
+def _reference_plan(path, plan, metadata_yaml, chunk_size, compression=None):
+    """The same recording written by mcap's own Writer."""
+    from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
+    comp = {None: CompressionType.NONE, "zstd": CompressionType.ZSTD,
+            "lz4": CompressionType.LZ4}[compression]
+    with open(path, "wb") as f:
+        w = Writer(f, chunk_size=chunk_size, compression=comp)
+        w.start(profile="ros2", library=f"parachute_sim.recorder; {LIBRARY_IDENTIFIER}")
+        schemas, ids, seq = {}, {}, {}
+
+        def add(topic, data, t, pub):
+            seq[topic] += 1
+            w.add_message(channel_id=ids[topic], log_time=t, data=data, publish_time=pub,
+                          sequence=seq[topic])
+
+        for op in plan:
+            if op[0] == "topic":
+                _, topic, ty, qos = op
+                if ty not in schemas:
+                    enc, text = message_definition(ty)
+                    schemas[ty] = w.register_schema(name=ty, encoding=enc, data=text.encode())
+                ids[topic] = w.register_channel(
+                    topic=topic, message_encoding="cdr", schema_id=schemas[ty],
+                    metadata={
+                        "offered_qos_profiles": render_qos_profiles([qos or QosDescription()]),
+                        "topic_type_hash": type_description_hash(ty)})
+                seq[topic] = 0
+            elif op[0] == "write":
+                add(op[1], op[2], op[3], op[4])
+            elif op[0] == "many":
+                for topic, data, t in op[1]:
+                    add(topic, data, t, t)
+            elif op[0] == "flush":
+                w.flush()
+        w.flush()
+        w.add_metadata("rosbag2", {"serialized_metadata": metadata_yaml})
+        w.finish()
+
+
+def _bag_yaml(path):
+    with open(path, "rb") as f:
+        (meta,) = [m for m in make_reader(f).iter_metadata() if m.name == "rosbag2"]
+    return meta.metadata["serialized_metadata"]
+
+
+def _records(path):
+    """[(opcode, body length)] of the top-level records, for a readable diff."""
+    import struct
+    data = Path(path).read_bytes()
+    pos, out = 8, []
+    while pos < len(data) - 8:
+        op, length = struct.unpack_from("<BQ", data, pos)
+        out.append((op, length))
+        pos += 9 + length
+    return out
+
+
+@pytest.mark.parametrize("compression,chunk_size", [
+    (None, 512), (None, 768 * 1024), ("zstd", 512), ("lz4", 700)])
+def test_file_is_byte_identical_to_mcap_writer(tmp_path, compression, chunk_size):
+    plan = _plan()
+    ours, ref = tmp_path / "ours.mcap", tmp_path / "ref.mcap"
+    _record_plan(ours, plan, chunk_size=chunk_size, compression=compression)
+    _reference_plan(ref, plan, _bag_yaml(ours), chunk_size, compression)
+    assert _records(ours) == _records(ref)
+    assert ours.read_bytes() == ref.read_bytes()
+    if chunk_size == 512:
+        with open(ours, "rb") as f:
+            assert len(make_reader(f).get_summary().chunk_indexes) > 5
+
+
+def test_empty_recording_is_byte_identical_to_mcap_writer(tmp_path):
+    plan = [("topic", "/chatter", "std_msgs/msg/String", None),
+            ("topic", "/clock", "rosgraph_msgs/msg/Clock", None), ("flush",)]
+    ours, ref = tmp_path / "ours.mcap", tmp_path / "ref.mcap"
+    _record_plan(ours, plan)
+    _reference_plan(ref, plan, _bag_yaml(ours), 768 * 1024)
+    assert ours.read_bytes() == ref.read_bytes()
+    with open(ours, "rb") as f:
+        summary = make_reader(f, validate_crcs=True).get_summary()
+    assert len(summary.channels) == 2 and summary.statistics.message_count == 0
+    assert summary.chunk_indexes == []
+
+
+def test_write_many_writes_the_same_file_as_write(tmp_path):
+    plan = _plan()
+    (tmp_path / "many").mkdir()
+    (tmp_path / "single").mkdir()
+    # same file name: it is part of the embedded BagMetadata
+    _record_plan(tmp_path / "many" / "run.mcap", plan, chunk_size=600)
+    _record_plan(tmp_path / "single" / "run.mcap", plan, singles=True, chunk_size=600)
+    assert (tmp_path / "many" / "run.mcap").read_bytes() == \
+        (tmp_path / "single" / "run.mcap").read_bytes()
+
+
+@pytest.mark.parametrize("compression", [None, "zstd"])
+def test_write_many_roundtrip_all_readers(tmp_path, compression):
+    from rosbags.highlevel import AnyReader
+    plan = _plan()
+    path = tmp_path / "many.mcap"
+    rec = _record_plan(path, plan, chunk_size=1024, compression=compression)
+    expected = {}
+    for op in plan:
+        for topic, *_ in ([op[1:]] if op[0] == "write" else op[1] if op[0] == "many" else []):
+            expected[topic] = expected.get(topic, 0) + 1
+    assert {t: n for t, n in rec.counts.items() if n} == expected
+    assert rec.counts["/chatter"] == 0 and rec.counts["/unused"] == 0
+
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        stats = summary.statistics
+        assert stats.message_count == sum(expected.values())
+        assert stats.chunk_count == len(summary.chunk_indexes) > 1
+        assert stats.channel_count == 7 and stats.schema_count == 6
+        assert stats.metadata_count == 1 and len(summary.metadata_indexes) == 1
+        assert {summary.channels[c].topic: n
+                for c, n in stats.channel_message_counts.items()} == expected
+        assert stats.message_start_time == 1_000
+        seen = {t: 0 for t in expected}
+        times = []
+        for _, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
+            _check(channel.topic, decoded, seen[channel.topic])
+            seen[channel.topic] += 1
+            assert message.sequence == seen[channel.topic]
+            times.append(message.log_time)
+        assert seen == expected
+        assert times == sorted(times) and stats.message_end_time == times[-1]
+    with AnyReader([path]) as reader:
+        assert {c.topic: c.msgcount for c in reader.connections if c.msgcount} == expected
+        seen = {t: 0 for t in expected}
+        for conn, _, raw in reader.messages():
+            _check(conn.topic, reader.deserialize(raw, conn.msgtype), seen[conn.topic])
+            seen[conn.topic] += 1
+    assert seen == expected
+    # and the linear scan of read_messages (what a killed recording gets)
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[:_data_end_offset(data)])
+    assert [m.data for m in read_messages(cut)] == [m.data for m in read_messages(path)]
+
+
+def _data_end_offset(data):
+    import struct
+    pos = 8
+    while True:
+        op, length = struct.unpack_from("<BQ", data, pos)
+        if op == 0x0F:
+            return pos
+        pos += 9 + length
+
+
+def test_write_many_api(tmp_path):
+    path = tmp_path / "api.mcap"
+    rec = McapRecorder(path)
+    a = rec.add_topic("/a", "std_msgs/msg/String")
+    b = rec.add_topic("/b", "std_msgs/msg/String")
+    rec.write_many([])
+    rec.write_many(iter([(a, _string_cdr("1"), 5), (b, memoryview(_string_cdr("2")), 5.0)]))
+    with pytest.raises(ValueError, match="backwards"):
+        rec.write_many([(a, _string_cdr("3"), 6), (b, _string_cdr("x"), 4),
+                        (a, _string_cdr("y"), 7)])
+    with pytest.raises(ValueError, match=">= 0"):
+        rec.write_many([(a, _string_cdr("x"), -1)])
+    with pytest.raises(ValueError, match="unknown channel"):
+        rec.write_many([(b, _string_cdr("4"), 6), (99, _string_cdr("x"), 6)])
+    rec.write(a, _string_cdr("5"), 6)
+    with pytest.raises(ValueError, match="backwards"):
+        rec.write(a, _string_cdr("x"), 5)  # write_many's last time counts for write()
+    assert rec.counts == {"/a": 3, "/b": 2} and rec.dropped == 0
+    rec.close()
+    rec.write_many([(a, _string_cdr("x"), 10)] * 4)
+    rec.write_many(x for x in [(b, _string_cdr("x"), 10)] * 2)
+    assert rec.dropped == 6 and rec.counts == {"/a": 3, "/b": 2}
+    got = [(m.topic, m.data, m.log_time_ns) for m in read_messages(path)]
+    assert got == [("/a", _string_cdr("1"), 5), ("/b", _string_cdr("2"), 5),
+                   ("/a", _string_cdr("3"), 6), ("/b", _string_cdr("4"), 6),
+                   ("/a", _string_cdr("5"), 6)]
+    bag = yaml.safe_load(_bag_yaml(path))
+    assert bag["message_count"] == 5
+    assert bag["starting_time"]["nanoseconds_since_epoch"] == 5
+    assert bag["duration"]["nanoseconds"] == 1
+
+
+def test_write_many_flushes_by_wall_clock(tmp_path):
+    path = tmp_path / "live.mcap"
+    rec = McapRecorder(path, flush_period=0.0)
+    c = rec.add_topic("/chatter", "std_msgs/msg/String")
+    rec.write_many([(c, _string_cdr("a"), 0), (c, _string_cdr("b"), 1)])
+    with pytest.warns(TruncatedRecording):
+        live = read_messages(path)
+    assert [m.log_time_ns for m in live] == [0, 1]
+    rec2 = McapRecorder(tmp_path / "slow.mcap", flush_period=3600)
+    c2 = rec2.add_topic("/chatter", "std_msgs/msg/String")
+    rec2.write_many([(c2, _string_cdr("a"), 0)])
+    with pytest.warns(TruncatedRecording):
+        assert list(read_messages(tmp_path / "slow.mcap")) == []  # still in the open chunk
+    rec.close()
+    rec2.close()
+
+
+def test_concurrent_writers(tmp_path):
+    import threading
+    path = tmp_path / "threads.mcap"
+    rec = McapRecorder(path, chunk_size=4096, flush_period=0.001)
+    ids = [rec.add_topic(f"/t{i}", "std_msgs/msg/String") for i in range(4)]
+    errors = []
+
+    def worker(k):
+        try:
+            for i in range(300):
+                data = _string_cdr(f"{k}:{i}")
+                if i % 2:
+                    rec.write_many([(ids[k], data, 0), (ids[k], data, 0)])
+                else:
+                    rec.write(ids[k], data, 0)
+        except Exception as exc:  # noqa: BLE001
+            errors.append(exc)
+
+    threads = [threading.Thread(target=worker, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    rec.close()
+    assert not errors
+    assert rec.counts == {f"/t{k}": 450 for k in range(4)}
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        per_topic = {}
+        for _, channel, message in reader.iter_messages(log_time_order=False):
+            per_topic.setdefault(channel.topic, []).append((message.sequence, message.data))
+    for k in range(4):
+        got = per_topic[f"/t{k}"]
+        assert [s for s, _ in got] == list(range(1, 451))
+        expect = []
+        for i in range(300):
+            expect += [_string_cdr(f"{k}:{i}")] * (2 if i % 2 else 1)
+        assert [d for _, d in got] == expect
+
+
+def test_write_many_enospc(tiny_fs):
+    path = tiny_fs / "full.mcap"
+    rec = McapRecorder(path, chunk_size=4096, flush_period=3600)
+    c = rec.add_topic("/chatter", "std_msgs/msg/String")
+    payloads = [_string_cdr(f"{i:06d}" + "x" * 1000) for i in range(301)]
+    offered, error = 0, None
+    for i in range(0, len(payloads), 7):  # 4 messages fill a chunk: 7 makes fails mid-batch
+        batch = [(c, payloads[j], j) for j in range(i, i + 7)]
+        offered += len(batch)
+        try:
+            rec.write_many(batch)
+        except RecorderError as exc:
+            error = exc
+            break
+    assert error is not None and error.cause_errno == errno.ENOSPC
+    accepted = rec.counts["/chatter"]
+    # the message that failed was accepted (and lost), the rest of its batch dropped
+    assert accepted + rec.dropped == offered and rec.lost > 0
+    assert rec.dropped == (7 - accepted % 7) % 7
+    rec.write_many([(c, payloads[0], 10**6)] * 3)
+    assert accepted + rec.dropped == offered + 3
+    rec.close()
+    got = list(read_messages(path))
+    assert len(got) == accepted - rec.lost
+    assert [m.data for m in got] == payloads[:len(got)]
