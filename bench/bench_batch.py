@@ -1,0 +1,94 @@
+#!/usr/bin/env python3
+"""Batch sweeps (issue 6, item 4): 1,000 cases of 60 s at once against a loop of solve_ivp calls.
+
+A Monte Carlo over the load (60-140 kg), the line length (5-15 m), the porosity (0, 0.042, 0.096)
+and gamma0 (0.05-0.5 rad), every case with 60 s of flight and output every 0.1 s:
+
+* ``batch``: :func:`parachute_sim.batch.simulate_batch`, all cases in one vectorised integration;
+* ``loop``: one :func:`parachute_sim.simulator.simulate` call (scipy ``solve_ivp``, DOP853, dense
+  output) per case, timed on a subsample (default 50 cases) and scaled to the full count.
+
+Accuracy: the largest |gamma - gamma_ref| over the subsample and all output instants, gamma_ref from
+solve_ivp at rtol = atol = 1e-12. "Same accuracy" for the loop is the loosest tolerance of 1e-8,
+1e-9, 1e-10 that keeps gamma within 1e-6 rad, the batch's own requirement; the speed-up is the
+batch's cases/s over that loop's, and the batch's gamma is compared with that loop's directly. One
+table row per measurement. Run: python bench/bench_batch.py (about 30 s on a 2-core machine)
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from common import machine, print_table
+
+from parachute_sim.batch import simulate_batch
+from parachute_sim.parameters import Parameters
+from parachute_sim.simulator import simulate
+
+DURATION, OUTPUT_DT = 60.0, 0.1
+GOAL = 1e-6          # rad, gamma against the reference over 60 s
+LOOP_TOLERANCES = (1e-8, 1e-9, 1e-10)
+
+
+def monte_carlo(n: int, seed: int) -> list[Parameters]:
+    rng = np.random.default_rng(seed)
+    return [Parameters.create(load_mass=rng.uniform(60, 140), line_length=rng.uniform(5, 15),
+                              porosity=float(rng.choice([0.0, 0.042, 0.096])),
+                              gamma0=rng.uniform(0.05, 0.5)) for _ in range(n)]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", type=int, default=1000)
+    ap.add_argument("--loop-sample", type=int, default=50, help="cases timed in the loop")
+    ap.add_argument("--seed", type=int, default=1)
+    args = ap.parse_args()
+    params = monte_carlo(args.cases, args.seed)
+    sample = np.linspace(0, args.cases - 1, min(args.loop_sample, args.cases)).round().astype(int)
+    print(f"batch sweep benchmark: {args.cases} cases x {DURATION:g} s, output every {OUTPUT_DT:g} s; "
+          f"{machine()}")
+
+    refs = [simulate(params[i], DURATION, OUTPUT_DT, rtol=1e-12, atol=1e-12)["gamma"] for i in sample]
+
+    def error(gammas) -> float:
+        return max(float(np.max(np.abs(g[:len(r)] - r))) for g, r in zip(gammas, refs))
+
+    rows, loops = [], {}
+    for tol in LOOP_TOLERANCES:
+        t0 = time.perf_counter()
+        runs = [simulate(params[i], DURATION, OUTPUT_DT, rtol=tol, atol=tol) for i in sample]
+        wall = time.perf_counter() - t0
+        rate = len(sample) / wall
+        loops[tol] = (rate, error([r["gamma"] for r in runs]), [r["gamma"] for r in runs])
+        rows.append([f"loop of solve_ivp (DOP853, rtol = atol = {tol:g})", f"{len(sample)} (scaled)",
+                     f"{args.cases / rate:.1f}", f"{rate:.1f}", f"{loops[tol][1]:.1e}", "", ""])
+    same = next((t for t in LOOP_TOLERANCES if loops[t][1] <= GOAL), LOOP_TOLERANCES[-1])
+    reference_rate = loops[same][0]
+
+    for method, step in (("abm6", 0.025), ("abm6", 0.02), ("rk4", 0.02)):
+        t0 = time.perf_counter()
+        batch = simulate_batch(params, DURATION, OUTPUT_DT, method=method, integration_step=step)
+        wall = time.perf_counter() - t0
+        rate = args.cases / wall
+        gam = batch.column("gamma")
+        err = error([gam[i] for i in sample])
+        diff = max(float(np.max(np.abs(gam[i][:len(g)] - g))) for i, g in zip(sample, loops[same][2]))
+        rows.append([f"batch {method}, step {step:g} s ({batch.evaluations} evaluations)",
+                     str(args.cases), f"{wall:.1f}", f"{rate:.1f}", f"{err:.1e}", f"{diff:.1e}",
+                     f"{rate / reference_rate:.1f}x"])
+
+    print_table("cases per second; max |gamma - gamma_ref| over the subsample (rad); batch against the "
+                f"loop at rtol {same:g}, the loosest meeting {GOAL:g} rad: max |gamma_batch - "
+                "gamma_loop| and speed-up",
+                ["integration", "cases", f"wall [s] ({args.cases} cases)", "cases/s",
+                 "max gamma error", "batch - loop", "speed-up"], rows)
+    print(f"\nloop figures are measured on {len(sample)} cases and scaled to {args.cases}; the batch "
+          f"runs all {args.cases} at once. Target: >= 20x at gamma within {GOAL:g} rad.")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

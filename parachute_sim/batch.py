@@ -1,0 +1,499 @@
+"""Many cases at once: vectorised integration of the equations of motion over N parameter sets.
+
+:func:`simulate_batch` integrates N cases (a list of :class:`~parachute_sim.parameters.Parameters`,
+each with its own load, apparent mass, line length, porosity table, density, gamma0, ...) side by side
+with numpy arrays of shape (N,). The equations are not written a second time: every derivative is
+:func:`parachute_sim.dynamics.accelerations` (A.11)-(A.13), fed with arrays, and the coefficients come
+from :meth:`~parachute_sim.aerodynamics.CoefficientTable.evaluate`, each distinct table on its subset of
+cases. The outputs are those of :func:`parachute_sim.simulator.simulate` (the 16 columns of
+:data:`~parachute_sim.dynamics.OUTPUT_NAMES`, built by :meth:`ParachuteModel.outputs`).
+
+Methods (one time step shared by all cases):
+
+* ``'abm6'`` (default): 6th-order Adams-Bashforth-Moulton predictor-corrector (PECE) at a fixed
+  step, each output interval split into equal steps no longer than ``integration_step`` (default
+  0.02 s); 2 derivative evaluations per step, started with RK4. About as accurate as RK4 at the same
+  step for half the work.
+* ``'rk4'``: classic 4th-order Runge-Kutta at the same fixed steps (4 evaluations per step), the
+  node's method.
+* ``'dopri5'``: the embedded Dormand-Prince 5(4) pair with one adaptive step for the whole batch, the
+  error norm being the largest over the active cases (scipy's RMS norm with ``rtol``/``atol``); steps
+  end on the output instants.
+
+Accuracy: against the adaptive reference of :func:`~parachute_sim.simulator.simulate` (DOP853,
+rtol = atol = 1e-10) gamma stays within 1e-6 rad over 60 s with every method at its defaults for the
+report's range of cases (60-140 kg, s = 5-15 m, the three porosities, gamma0 up to 0.5 rad, mu_c
+from 0.25 up, sea level to 10 km); ``test/test_batch.py`` and ``bench/bench_batch.py`` measure it.
+(Very light apparent masses, mu_c ~ 0.1, make the canopy mode fast: use a smaller step there.)
+
+Ground contact is detected per case (the load's altitude reaching 0); the contact instant is found
+within the step by a secant search on the step length, the case then leaves the batch and its result
+ends with a row at the contact time, as in :func:`~parachute_sim.simulator.simulate`.
+With ``atmosphere = 'isa'`` the density of each case follows the load's altitude (ISA) and its
+apparent mass is scaled by rho/rho0, exactly as in :meth:`ParachuteModel.rhs`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .aerodynamics import CoefficientTable
+from .atmosphere import isa_density
+from .dynamics import OUTPUT_NAMES, ParachuteModel, accelerations, load_coefficients
+from .parameters import RHO0, Parameters
+from .simulator import DEFAULT_STEP, SimulationResult, output_times
+
+#: Default fixed step of the batch methods 'abm6' and 'rk4' in s (as the node's stepper).
+DEFAULT_BATCH_STEP = DEFAULT_STEP
+#: Default tolerances of the batch 'dopri5' method (gamma within ~1e-7 rad of the reference over 60 s).
+DEFAULT_BATCH_RTOL = 1e-9
+DEFAULT_BATCH_ATOL = 1e-9
+METHODS = ("abm6", "rk4", "dopri5")
+
+# Dormand-Prince 5(4) (Dormand & Prince 1980), as in scipy's RK45
+_DP_A = ((),
+         (1 / 5,),
+         (3 / 40, 9 / 40),
+         (44 / 45, -56 / 15, 32 / 9),
+         (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
+         (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656))
+_DP_B = (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84)
+_DP_E = (-71 / 57600, 0.0, 71 / 16695, -71 / 1920, 17253 / 339200, -22 / 525, 1 / 40)
+
+
+class _Cases:
+    """Per-case constants of the equations as arrays (n,), for the active cases."""
+
+    def __init__(self, params: list[Parameters], tables: list[CoefficientTable]):
+        self.params = params
+        self.tables = tables
+        f = np.array
+        self.m_l = f([p.load_mass for p in params], float)
+        self.m_c0 = f([p.apparent_mass for p in params], float)      # at rho0
+        self.s = f([p.line_length for p in params], float)
+        self.S = f([p.reference_area for p in params], float)
+        self.two_R = f([2.0 * p.canopy_radius for p in params], float)
+        self.i2 = f([p.inertia_radius_sq for p in params], float)
+        self.g = f([p.gravity for p in params], float)
+        self.alt0 = f([p.altitude for p in params], float)
+        self.rho = f([p.air_density for p in params], float)
+        self.isa = f([p.atmosphere == "isa" for p in params], bool)
+        self.index = np.arange(len(params))
+        self._counter = [0]
+        self._derive()
+
+    @property
+    def evaluations(self) -> int:
+        """Derivative evaluations of this batch (shared by its subsets)."""
+        return self._counter[0]
+
+    _PER_CASE = ("m_l", "m_c0", "s", "S", "two_R", "i2", "g", "alt0", "rho", "isa", "index")
+
+    def _derive(self):
+        # values shared by every case enter the arithmetic as floats (fewer array operations)
+        def compact(a):
+            return float(a[0]) if len(a) and np.all(a == a[0]) else a
+        self.k = {n: compact(getattr(self, n)) for n in ("m_l", "s", "S", "two_R", "i2", "g")}
+        self.isa_idx = np.flatnonzero(self.isa)
+        self.any_isa = len(self.isa_idx) > 0
+        self.m_c = compact(self.m_c0 * self.rho / RHO0)     # constant-density cases
+        self.rho_k = compact(self.rho)
+        groups: dict[int, list[int]] = {}
+        for k, tab in enumerate(self.tables):
+            groups.setdefault(id(tab), []).append(k)
+        # each distinct table with its cases: a slice when they are contiguous (simulate_batch
+        # orders the cases by table), an index array otherwise
+        self.groups = []
+        for ks in groups.values():
+            ks = np.array(ks)
+            contiguous = ks[-1] - ks[0] == len(ks) - 1
+            self.groups.append((self.tables[ks[0]], slice(ks[0], ks[-1] + 1) if contiguous else ks))
+
+    def subset(self, keep: np.ndarray) -> "_Cases":
+        """The cases at positions ``keep`` (integer array) of this set."""
+        new = object.__new__(_Cases)
+        new.params = [self.params[k] for k in keep]
+        new.tables = [self.tables[k] for k in keep]
+        for name in self._PER_CASE:
+            setattr(new, name, getattr(self, name)[keep])
+        new._counter = self._counter
+        new._derive()
+        return new
+
+    def __len__(self):
+        return len(self.index)
+
+    def coefficients(self, alpha_c: np.ndarray):
+        """(C_D, C_L, C_M_C) of every case at its alpha_c (rad), each table on its cases."""
+        if len(self.groups) == 1:
+            return self.groups[0][0].evaluate(alpha_c)
+        C_D, C_L, C_M_C = np.empty_like(alpha_c), np.empty_like(alpha_c), np.empty_like(alpha_c)
+        for table, idx in self.groups:
+            C_D[idx], C_L[idx], C_M_C[idx] = table.evaluate(alpha_c[idx])
+        return C_D, C_L, C_M_C
+
+    def rhs(self, Y: np.ndarray) -> np.ndarray:
+        """Derivative of the states Y (6, n) (rows as :data:`~parachute_sim.dynamics.STATE_NAMES`):
+        the arithmetic of :meth:`ParachuteModel.rhs` on arrays."""
+        self._counter[0] += 1
+        k = self.k
+        v_x, v_y, omega, gamma, x = Y[0], Y[1], Y[2], Y[3], Y[4]
+        s = k["s"]
+        v_cy = v_y - s * omega                                    # (A.17)
+        v_c = np.sqrt(v_x * v_x + v_cy * v_cy)                    # (A.18)
+        C_D, C_L, C_M_C = self.coefficients(np.arctan2(-v_cy, v_x))   # alpha_c (A.20)
+        if self.any_isa:
+            rho = self.rho.copy()
+            rho[self.isa_idx] = isa_density(self.alt0[self.isa_idx] - x[self.isa_idx])
+            m_c = self.m_c0 * rho / RHO0
+        else:
+            rho, m_c = self.rho_k, self.m_c
+        sin_g, cos_g = np.sin(gamma), np.cos(gamma)
+        out = np.empty_like(Y)
+        out[0], out[1], out[2] = accelerations(
+            v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho,
+            k["m_l"], m_c, s, k["S"], k["two_R"], k["i2"], k["g"])
+        out[3] = omega                                            # (A.14)
+        out[4] = v_x * cos_g - v_y * sin_g                        # (A.15)
+        out[5] = -v_x * sin_g - v_y * cos_g                       # (A.16)
+        return out
+
+
+def _rk4_step(cases: _Cases, Y: np.ndarray, h):
+    """One RK4 step of size h (float, or array (n,) per case) for states Y (6, n)."""
+    k1 = cases.rhs(Y)
+    k2 = cases.rhs(Y + (0.5 * h) * k1)
+    k3 = cases.rhs(Y + (0.5 * h) * k2)
+    k4 = cases.rhs(Y + h * k3)
+    return Y + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+
+
+def _dopri_step(cases: _Cases, Y: np.ndarray, h, f0: np.ndarray | None = None):
+    """One Dormand-Prince 5(4) step: (Y_new, f(Y_new), error estimate (6, n))."""
+    K = [cases.rhs(Y) if f0 is None else f0]
+    for i in range(1, 6):
+        dY = sum(a * k for a, k in zip(_DP_A[i], K))
+        K.append(cases.rhs(Y + h * dY))
+    Y_new = Y + h * sum(b * k for b, k in zip(_DP_B, K))
+    f_new = cases.rhs(Y_new)
+    K.append(f_new)
+    err = h * sum(e * k for e, k in zip(_DP_E, K))
+    return Y_new, f_new, err
+
+
+@dataclass
+class BatchResult:
+    """N runs integrated together; ``results()`` gives one :class:`SimulationResult` per case.
+
+    ``t`` (n_t,) output instants in s; ``states`` (N, n_t, 6) integrated states at ``t`` (NaN after
+    ground contact); ``ground_contact`` (N,) contact time in s (NaN: none); ``contact_states`` (N, 6)
+    state at contact (NaN: none).
+    """
+
+    params: list[Parameters]
+    t: np.ndarray
+    states: np.ndarray
+    ground_contact: np.ndarray
+    contact_states: np.ndarray
+    method: str
+    tables: list[CoefficientTable]
+    steps: int = 0
+    evaluations: int = 0
+    _results: list | None = field(default=None, repr=False)
+
+    def __len__(self):
+        return len(self.params)
+
+    def result(self, i: int) -> SimulationResult:
+        """Case ``i`` as :func:`~parachute_sim.simulator.simulate` returns it (rows up to contact,
+        then a row at the contact time)."""
+        return self.results()[i]
+
+    def __getitem__(self, i: int) -> SimulationResult:
+        return self.result(i)
+
+    def __iter__(self):
+        return iter(self.results())
+
+    def results(self) -> list[SimulationResult]:
+        """One :class:`SimulationResult` per case (cached)."""
+        if self._results is None:
+            out = []
+            for i, p in enumerate(self.params):
+                model = ParachuteModel(p, self.tables[i])
+                contact = self.ground_contact[i]
+                if math.isnan(contact):
+                    times, states, gc = self.t, self.states[i], None
+                else:
+                    keep = self.t < contact
+                    times = np.append(self.t[keep], contact)
+                    states = np.vstack([self.states[i][keep], self.contact_states[i]])
+                    gc = float(contact)
+                out.append(SimulationResult(model.outputs(times, states), p, gc,
+                                            f"batch-{self.method}"))
+            self._results = out
+        return self._results
+
+    def array(self) -> np.ndarray:
+        """All outputs as one array (N, n_rows, 16), NaN-padded after each case's last row."""
+        res = self.results()
+        n = max(len(r.table) for r in res)
+        out = np.full((len(res), n, len(OUTPUT_NAMES)), np.nan)
+        for i, r in enumerate(res):
+            out[i, :len(r.table)] = r.table
+        return out
+
+    def column(self, name: str) -> np.ndarray:
+        """One output quantity of every case at ``t``: (N, n_t), NaN after ground contact."""
+        k = OUTPUT_NAMES.index(name)
+        res = self.results()
+        out = np.full((len(res), len(self.t)), np.nan)
+        for i, r in enumerate(res):
+            n = min(len(r.table), len(self.t))
+            if r.ground_contact is not None:
+                n = int(np.sum(self.t < r.ground_contact))
+            out[i, :n] = r.table[:n, k]
+        return out
+
+
+def simulate_batch(params_list, duration: float = 60.0, output_dt: float = 0.1,
+                   method: str = "abm6", integration_step: float = DEFAULT_BATCH_STEP,
+                   rtol: float = DEFAULT_BATCH_RTOL, atol: float = DEFAULT_BATCH_ATOL,
+                   tables=None, progress=None) -> BatchResult:
+    """Integrate every case of ``params_list`` from the report's initial state for ``duration`` s.
+
+    ``params_list``: sequence of :class:`Parameters` (N >= 1). ``duration`` (s); ``output_dt`` (s):
+    output step, the instants being those of :func:`~parachute_sim.simulator.simulate`.
+    ``method``: 'abm6' or 'rk4' (fixed step, each output interval split into equal steps no longer
+    than ``integration_step`` s) or 'dopri5' (shared adaptive step with ``rtol``/``atol``).
+    ``tables``: optional sequence of N :class:`CoefficientTable` (or None entries) overriding each
+    case's table (e.g. a modified table built in memory); by default each case's table is its ``coefficients_file`` or the shipped table
+    for its porosity. ``progress``: optional callable, called with the fraction of the duration
+    done (0 to 1) after each output instant. Raises ValueError on bad input.
+    """
+    params_list = list(params_list)
+    if not params_list:
+        raise ValueError("simulate_batch needs at least one parameter set")
+    if not all(isinstance(p, Parameters) for p in params_list):
+        raise ValueError("simulate_batch expects a list of Parameters")
+    if not (duration > 0 and math.isfinite(duration)):
+        raise ValueError(f"duration must be a positive number of seconds, got {duration}")
+    if not (output_dt > 0 and math.isfinite(output_dt)):
+        raise ValueError(f"output_dt must be a positive number of seconds, got {output_dt}")
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if not (integration_step > 0 and math.isfinite(integration_step)):
+        raise ValueError(f"integration_step must be a positive number of seconds, "
+                         f"got {integration_step}")
+    if tables is not None and len(tables) != len(params_list):
+        raise ValueError(f"tables must have one entry per case ({len(params_list)}), "
+                         f"got {len(tables)}")
+    cache: dict = {}
+    resolved = []
+    for i, p in enumerate(params_list):
+        if tables is not None and tables[i] is not None:
+            resolved.append(tables[i])
+            continue
+        key = ("file", p.coefficients_file) if p.coefficients_file else ("eta", round(p.porosity, 9))
+        if key not in cache:
+            cache[key] = load_coefficients(p)
+        resolved.append(cache[key])
+
+    times = output_times(duration, output_dt)
+    n_cases, n_t = len(params_list), len(times)
+    states = np.full((n_cases, n_t, 6), np.nan)
+    contact_t = np.full(n_cases, np.nan)
+    contact_y = np.full((n_cases, 6), np.nan)
+    Y = np.array([ParachuteModel(p, tab).initial_state()
+                  for p, tab in zip(params_list, resolved)]).T.copy()          # (6, N)
+    states[:, 0, :] = Y.T
+    # integrate the cases ordered by coefficient table, so that each table evaluates a slice
+    first_of = {}
+    order = sorted(range(n_cases), key=lambda k: first_of.setdefault(id(resolved[k]), k))
+    order = np.array(order)
+    Y = Y[:, order]
+    cases = _Cases([params_list[k] for k in order], [resolved[k] for k in order])
+    cases.index = order
+    stepper = {"rk4": _RK4, "abm6": _ABM6, "dopri5": _Dopri5}[method](
+        cases, Y, integration_step, rtol, atol, contact_t, contact_y)
+    for k in range(1, n_t):
+        stepper.advance(float(times[k]))
+        if len(stepper.cases) == 0:
+            break
+        states[stepper.cases.index, k, :] = stepper.Y.T
+        if progress is not None:
+            progress(k / (n_t - 1))
+    return BatchResult(params_list, times, states, contact_t, contact_y, method, resolved,
+                       stepper.steps, stepper.evaluations)
+
+
+class _Stepper:
+    """Advances the active cases from output instant to output instant; a case whose load reaches
+    the ground within a step gets its contact instant and state located, and leaves the batch."""
+
+    def __init__(self, cases, Y, integration_step, rtol, atol, contact_t, contact_y):
+        self.cases, self.Y, self.t = cases, Y, 0.0
+        self.h_max, self.rtol, self.atol = integration_step, rtol, atol
+        self.contact_t, self.contact_y = contact_t, contact_y
+        self.steps = 0
+
+    @property
+    def evaluations(self) -> int:
+        """Number of derivative evaluations of the batch so far."""
+        return self.cases.evaluations
+
+    def advance(self, target: float) -> None:
+        """Fixed step: the interval to ``target`` in equal steps no longer than ``h_max``."""
+        interval = target - self.t
+        n = max(1, math.ceil(interval / self.h_max - 1e-9))
+        h = interval / n
+        for _ in range(n):
+            Y_new = self.step(h)
+            self.steps += 1
+            self._accept(Y_new, h)
+            if len(self.cases) == 0:
+                break
+        self.t = target
+
+    def _accept(self, Y_new, h) -> None:
+        """Take the step to ``Y_new`` (from ``self.Y`` at ``self.t``), handling ground contact."""
+        cases, Y = self.cases, self.Y
+        alt_old = cases.alt0 - Y[4]
+        alt_new = cases.alt0 - Y_new[4]
+        hit = (alt_new <= 0.0) & (alt_old > 0.0)
+        if hit.any():
+            idx = np.flatnonzero(hit)
+            t_c, Y_c = _locate_contact(cases.subset(idx), Y[:, idx], h)
+            self.contact_t[cases.index[idx]] = self.t + t_c
+            self.contact_y[cases.index[idx]] = Y_c.T
+            keep = np.flatnonzero(~hit)
+            self.cases = cases.subset(keep)
+            Y_new = Y_new[:, keep]
+            self.drop(keep)
+        self.Y = Y_new
+        self.t += h
+
+    def step(self, h):                       # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def drop(self, keep) -> None:
+        """Forget the cases not in ``keep`` (positions) in any per-case memory of the method."""
+
+
+def _locate_contact(cases: _Cases, Y0: np.ndarray, h: float):
+    """Contact within a step of length h from Y0 (6, n): (time after the step start (n,), state
+    (6, n)) by a bracketed secant search on the length of an RK4 step from Y0 (steps no longer
+    than h, a few hundredths of a second)."""
+    lo, hi = np.zeros(Y0.shape[1]), np.full(Y0.shape[1], h)
+    f_lo = cases.alt0 - Y0[4]
+    f_hi = cases.alt0 - _rk4_step(cases, Y0, h)[4]
+    for _ in range(60):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            mid = hi - f_hi * (hi - lo) / (f_hi - f_lo)
+        mid = np.where((lo < mid) & (mid < hi), mid, 0.5 * (lo + hi))
+        f_mid = cases.alt0 - _rk4_step(cases, Y0, mid)[4]
+        above = f_mid > 0.0
+        lo, f_lo = np.where(above, mid, lo), np.where(above, f_mid, f_lo)
+        hi, f_hi = np.where(above, hi, mid), np.where(above, f_hi, f_mid)
+        if np.all((hi - lo < 1e-12) | (np.abs(f_mid) < 1e-12)):
+            break
+    root = np.where(np.abs(f_lo) < np.abs(f_hi), lo, hi)         # the end nearer the ground
+    return root, _rk4_step(cases, Y0, root)
+
+
+class _RK4(_Stepper):
+    """Classic 4th-order Runge-Kutta, 4 derivative evaluations per step."""
+
+    def step(self, h):
+        return _rk4_step(self.cases, self.Y, h)
+
+
+#: Adams-Bashforth (order 6, explicit) and Adams-Moulton (order 6, implicit) weights, /1440
+_AB6 = np.array([4277.0, -7923.0, 9982.0, -7298.0, 2877.0, -475.0]) / 1440.0
+_AM6 = np.array([475.0, 1427.0, -798.0, 482.0, -173.0, 27.0]) / 1440.0
+
+
+class _ABM6(_Stepper):
+    """6th-order Adams-Bashforth-Moulton predictor-corrector (PECE): 2 derivative evaluations per
+    step. The first 5 steps are taken by RK4 with 4 sub-steps each; the method keeps the last 6
+    derivatives of every case (the step length is the same in every output interval)."""
+
+    def __init__(self, *args):
+        super().__init__(*args)
+        self.F: list[np.ndarray] = []           # f_n, f_n-1, ... (newest first)
+        self.h_hist: float | None = None
+
+    def step(self, h):
+        cases, Y = self.cases, self.Y
+        if self.h_hist is not None and abs(h - self.h_hist) > 1e-12 * h:
+            self.F = []                          # step changed: start again
+        self.h_hist = h
+        if not self.F:
+            self.F = [cases.rhs(Y)]
+        if len(self.F) < 6:                      # start-up
+            Y_new = Y
+            for _ in range(4):
+                Y_new = _rk4_step(cases, Y_new, 0.25 * h)
+        else:
+            F = self.F
+            Y_p = Y + h * (_AB6[0] * F[0] + _AB6[1] * F[1] + _AB6[2] * F[2] + _AB6[3] * F[3]
+                           + _AB6[4] * F[4] + _AB6[5] * F[5])
+            f_p = cases.rhs(Y_p)
+            Y_new = Y + h * (_AM6[0] * f_p + _AM6[1] * F[0] + _AM6[2] * F[1] + _AM6[3] * F[2]
+                             + _AM6[4] * F[3] + _AM6[5] * F[4])
+        return Y_new
+
+    def _accept(self, Y_new, h) -> None:
+        super()._accept(Y_new, h)
+        if len(self.cases):
+            self.F.insert(0, self.cases.rhs(self.Y))
+            del self.F[6:]
+
+    def drop(self, keep) -> None:
+        self.F = [f[:, keep] for f in self.F]
+
+
+class _Dopri5(_Stepper):
+    """Dormand-Prince 5(4) with one adaptive step for the batch (error norm: the largest over the
+    active cases of scipy's RMS norm); the last step of each output interval ends on the instant."""
+
+    def __init__(self, *args):
+        super().__init__(*args)
+        self.h = None
+        self.f = None
+
+    def advance(self, target: float) -> None:
+        if self.h is None:
+            self.h = min(0.01, target - self.t)
+        while self.t < target - 1e-12 and len(self.cases):
+            if self.f is None:
+                self.f = self.cases.rhs(self.Y)
+            h = min(self.h, target - self.t)
+            last = h >= target - self.t - 1e-12
+            Y_new, f_new, err = _dopri_step(self.cases, self.Y, h, self.f)
+            scale = self.atol + self.rtol * np.maximum(np.abs(self.Y), np.abs(Y_new))
+            norm = float(np.max(np.sqrt(np.mean((err / scale) ** 2, axis=0))))
+            if norm > 1.0:
+                self.h = h * max(0.2, 0.9 * norm ** -0.2)
+                continue
+            self.steps += 1
+            self._f_new = f_new
+            self._accept(Y_new, h)
+            if last:
+                self.t = target
+            factor = 10.0 if norm == 0.0 else min(10.0, 0.9 * norm ** -0.2)
+            if not last:
+                self.h = h * factor
+            elif factor < 1.0:                  # a step clipped to the output instant
+                self.h = min(self.h, h * factor)
+        self.t = target
+
+    def _accept(self, Y_new, h) -> None:
+        self.f = self._f_new
+        super()._accept(Y_new, h)
+
+    def drop(self, keep) -> None:
+        self.f = self.f[:, keep]

@@ -1,0 +1,615 @@
+"""The report's parameter studies: ``parachute-sim study NAME [--out DIR]``.
+
+Each study (Ludwig & Heins, AGARD 444, Section 4, Fig. 5 to 14) is a set of cases (parameter sets)
+integrated together by :func:`parachute_sim.batch.simulate_batch` (all cases at once, vectorised),
+then analysed per oscillation (:func:`parachute_sim.analysis.oscillations`: period T, damping k,
+amplitude, each referred to its mean time t_m) and summarised. Every study writes into DIR (default
+``out/studies/NAME``):
+
+* ``summary.csv``: one row per case, the swept quantities and the figures of the run (see
+  :func:`case_figures` for the columns and their units);
+* ``oscillations.csv``: one row per oscillation of gamma per case (t_m, T, k, amplitude);
+* study-specific tables (e.g. ``run.csv``, the 16 output quantities of the Fig. 5 run);
+* PNG figures, axes labelled with their units.
+
+``all`` integrates the cases of every study in one batch (duplicates once) and writes each study into
+its own folder under DIR (default ``out/studies``), with a progress bar on stderr.
+
+Unless a study says otherwise: W_l = 100 kp (m_l = 100 kg), apparent mass m_c = 100 kg at sea-level
+density (mu_c = 1), s = 9.1 m, eta = 0.096, gamma0 = 0.25 rad, rho = 1.225 kg/m^3 held constant,
+60 s of flight sampled every 0.02 s (the report integrated "sometimes 60 seconds"). The parameter
+``altitude`` is set to 20 km in every study: with a constant density it only places the ground, which
+no 60 s run reaches (the altitude study sets the density from the ISA instead, held constant).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .analysis import frequency_ratio, oscillations
+from .atmosphere import isa_density
+from .parameters import RHO0, Parameters
+
+#: Length of every study's runs in s, and their output step in s.
+DURATION = 60.0
+OUTPUT_DT = 0.02
+#: The three porosities of the report.
+POROSITIES = (0.0, 0.042, 0.096)
+#: Altitude parameter (m) of the runs: only sets the ground, far below any 60 s flight.
+START_ALTITUDE = 20000.0
+
+
+@dataclass(frozen=True)
+class Case:
+    """One run of a study: ``label`` for legends, ``values`` the swept quantities (column name with
+    unit -> value) written into the tables, ``params`` the full parameter set."""
+
+    label: str
+    params: Parameters
+    values: dict = field(default_factory=dict, hash=False, compare=False)
+
+
+@dataclass
+class StudyData:
+    """A study's cases, their runs (:class:`~parachute_sim.simulator.SimulationResult`) and tables
+    (name -> list of row dicts; ``summary`` and ``oscillations`` always present)."""
+
+    name: str
+    cases: list[Case]
+    runs: list
+    tables: dict
+
+    def summary(self, **match) -> list[dict]:
+        """Summary rows whose values equal ``match`` (e.g. ``porosity=0.096``)."""
+        return [r for r in self.tables["summary"]
+                if all(abs(r[k] - v) < 1e-9 if isinstance(v, float) else r[k] == v
+                       for k, v in match.items())]
+
+    def run(self, label: str):
+        """The run of the case with this label."""
+        return self.runs[[c.label for c in self.cases].index(label)]
+
+
+def base(**changes) -> Parameters:
+    """The report's standard case with ``changes`` (the altitude parameter only places the ground)."""
+    return Parameters.create({"altitude": START_ALTITUDE, **changes})
+
+
+def drift_velocity(t, y) -> float:
+    """Mean lateral velocity of the load (m/s) over the second half of the run (least squares
+    slope of y'(t)); a steady drift shows as a non-zero value, an oscillation about a fixed line
+    as ~0."""
+    t, y = np.asarray(t), np.asarray(y)
+    sel = t >= t[0] + 0.5 * (t[-1] - t[0])
+    if sel.sum() < 3:
+        return math.nan
+    return float(np.polyfit(t[sel], y[sel], 1)[0])
+
+
+def case_figures(run) -> dict:
+    """The figures of one run (columns of ``summary.csv``), units in the names:
+
+    v0_mps (steady descent rate), n_osc (full oscillations of gamma), T1_s, k1_per_s, A1_rad
+    (period, damping, amplitude of the first full oscillation), Tlast_s, klast_per_s, Alast_rad (the
+    last one), T_spread (max - min of T over the run, relative to min), k_spread (max - min of k,
+    relative to max), max_gamma_rad, max_beta_rad, max_beta_c_rad, max_alpha_c_rad (largest |.|
+    over the run), beta_c_to_beta (max |beta_c| / max |beta|), f_v_to_f_gamma (frequency of v over
+    that of gamma), drift_mps (:func:`drift_velocity`), y_end_m (lateral position at the end).
+    """
+    t, g = run["t"], run["gamma"]
+    osc = oscillations(t, g)
+    nan = math.nan
+    n = len(osc)
+    mb, mbc = float(np.max(np.abs(run["beta"]))), float(np.max(np.abs(run["beta_c"])))
+    return {
+        "v0_mps": float(run["v"][0]),
+        "n_osc": n,
+        "T1_s": float(osc.period[0]) if n else nan,
+        "k1_per_s": float(osc.damping[0]) if n else nan,
+        "A1_rad": float(osc.amplitude[0]) if n else nan,
+        "Tlast_s": float(osc.period[-1]) if n else nan,
+        "klast_per_s": float(osc.damping[-1]) if n else nan,
+        "Alast_rad": float(osc.amplitude[-1]) if n else nan,
+        "T_spread": float((osc.period.max() - osc.period.min()) / osc.period.min()) if n else nan,
+        "k_spread": float((osc.damping.max() - osc.damping.min()) / osc.damping.max()) if n else nan,
+        "max_gamma_rad": float(np.max(np.abs(g))),
+        "max_beta_rad": mb,
+        "max_beta_c_rad": mbc,
+        "max_alpha_c_rad": float(np.max(np.abs(run["alpha_c"]))),
+        "beta_c_to_beta": mbc / mb if mb > 0 else nan,
+        "f_v_to_f_gamma": frequency_ratio(t, run["v"], g),
+        "drift_mps": drift_velocity(t, run["y"]),
+        "y_end_m": float(run["y"][-1]),
+    }
+
+
+def formula_period(params: Parameters, C_D0: float) -> float:
+    """The report's empirical period T = C_D0 2 pi sqrt(s / g) in s."""
+    return C_D0 * 2.0 * math.pi * math.sqrt(params.line_length / params.gravity)
+
+
+# -- the studies: cases ---------------------------------------------------------------------------
+
+LOADS = (60.0, 80.0, 100.0, 120.0, 140.0)
+LINE_LENGTHS = (5.0, 6.0, 7.0, 8.0, 9.1, 10.0, 11.0, 12.0, 13.0, 14.0, 15.0)
+TRAJECTORY_LINE_LENGTHS = (6.0, 9.1, 12.0)
+MU_C = (0.5, 0.75, 1.0, 1.5, 2.0)
+ALTITUDES = (0.0, 2000.0, 4000.0, 6000.0, 8000.0, 10000.0)
+PHASE_AMPLITUDES = (0.1, 0.25, 0.5)
+IC_GAMMA0 = (0.10, 0.40)
+
+
+def _cases_time_histories():
+    return [Case("W_l = 100 kp, gamma0 = 0.25, eta = 0.096", base(), {})]
+
+
+def _cases_phase_plane():
+    return [Case(f"gamma0 = {g:g} rad", base(gamma0=g), {"gamma0_rad": g}) for g in PHASE_AMPLITUDES]
+
+
+def _cases_load():
+    # apparent mass held constant (100 kg): mu_c = 100 / m_l
+    return [Case(f"W_l = {m:g} kp", base(load_mass=m), {"load_mass_kg": m, "mu_c": 100.0 / m})
+            for m in LOADS]
+
+
+def _cases_trajectories():
+    cases = [Case(f"eta = {e:g}", base(porosity=e), {"porosity": e, "line_length_m": 9.1})
+             for e in POROSITIES]
+    cases += [Case(f"s = {s:g} m", base(line_length=s), {"porosity": 0.096, "line_length_m": s})
+              for s in TRAJECTORY_LINE_LENGTHS if s != 9.1]
+    return cases
+
+
+def _cases_line_length():
+    return [Case(f"eta = {e:g}, s = {s:g} m", base(porosity=e, line_length=s),
+                 {"porosity": e, "line_length_m": s}) for e in POROSITIES for s in LINE_LENGTHS]
+
+
+def _cases_apparent_mass():
+    return [Case(f"mu_c = {mu:g}", base(apparent_mass=100.0 * mu), {"mu_c": mu}) for mu in MU_C]
+
+
+def _cases_altitude():
+    cases = []
+    for h in ALTITUDES:
+        rho = float(isa_density(h))
+        # at altitude: coefficients unchanged, apparent volume constant: m_c = rho/rho0 m_c0 (the
+        # model scales apparent_mass, given at rho0, by rho/rho0); density held constant in the run
+        cases.append(Case(f"h = {h / 1000:g} km", base(air_density=rho),
+                          {"altitude_m": h, "air_density": rho, "mu_c": rho / RHO0, "where": "altitude"}))
+        # the same mu_c on the ground (rho0), for "larger than for the same mu_c on the ground"
+        cases.append(Case(f"ground, mu_c = {rho / RHO0:.3f}", base(apparent_mass=100.0 * rho / RHO0),
+                          {"altitude_m": h, "air_density": RHO0, "mu_c": rho / RHO0, "where": "ground"}))
+    return cases
+
+
+def _cases_initial_conditions():
+    return [Case(f"eta = 0, gamma0 = {g:.2f}", base(porosity=0.0, gamma0=g), {"gamma0_rad": g})
+            for g in IC_GAMMA0]
+
+
+# -- the studies: extra tables and figures --------------------------------------------------------
+
+def _plots():
+    from . import plots
+    return plots
+
+
+def _pyplot():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _t(text: str, width: int = 80) -> str:
+    """A figure title wrapped to lines of at most ``width`` characters."""
+    import textwrap
+    return textwrap.fill(text, width)
+
+
+def _save(fig, path: Path) -> Path:
+    fig.savefig(path, dpi=110)
+    _pyplot().close(fig)
+    return path
+
+
+def _extra_time_histories(data: StudyData) -> None:
+    from .dynamics import OUTPUT_NAMES
+    run = data.runs[0]
+    data.tables["run"] = [dict(zip(OUTPUT_NAMES, map(float, row))) for row in run.table]
+
+
+def _fig_time_histories(data: StudyData, out: Path) -> list[Path]:
+    plt = _pyplot()
+    run = data.runs[0]
+    paths = [_plots().time_histories(run, out / "time_histories.png",
+                                     _t("Time histories (Fig. 5): W_l = 100 kp, gamma0 = 0.25, "
+                                        "eta = 0.096"))]
+    # Fig. 6: earth-frame velocity components of the load (A.15, A.16)
+    t, v, beta = run["t"], run["v"], run["beta"]
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    a1.plot(t, v * np.cos(beta), label="v'_x = v cos beta (vertical, down)")
+    a1.set_ylabel("vertical velocity v'_x [m/s]")
+    a2.plot(t, -v * np.sin(beta), color="C1", label="v'_y = -v sin beta (horizontal)")
+    a2.set_ylabel("horizontal velocity v'_y [m/s]")
+    a2.set_xlabel("time t [s]")
+    ratio = data.tables["summary"][0]["f_v_to_f_gamma"]
+    for a in (a1, a2):
+        a.grid(alpha=0.3)
+        a.legend(loc="upper right", fontsize=8)
+    fig.suptitle(_t(f"Velocity components of the load in earth axes (Fig. 6, calculated); the speed v "
+                    f"oscillates at {ratio:.2f} x the frequency of gamma"), fontsize=10)
+    fig.tight_layout()
+    paths.append(_save(fig, out / "velocities_earth.png"))
+    return paths
+
+
+def _linear_swing(params: Parameters):
+    """(T, k) of the linearised swing mode, or (nan, nan)."""
+    from .dynamics import ParachuteModel
+    from .linearize import analytic_jacobian, modes
+    model = ParachuteModel(params)
+    for m in modes(analytic_jacobian(model), model.steady_descent_velocity()):
+        if m.name == "swing":
+            return m.period, m.damping
+    return math.nan, math.nan
+
+
+def _extra_phase_plane(data: StudyData) -> None:
+    T_lin, k_lin = _linear_swing(data.cases[0].params)
+    data.tables["linear"] = [{"linear_period_s": T_lin, "linear_damping_per_s": k_lin}]
+
+
+def _fig_phase_plane(data: StudyData, out: Path) -> list[Path]:
+    plt = _pyplot()
+    paths = [_plots().phase_plane(data.run("gamma0 = 0.25 rad"), out / "phase_plane.png",
+                                  "Phase plane (Fig. 7): W_l = 100 kp, eta = 0.096, gamma0 = 0.25")]
+    lin = data.tables["linear"][0]
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    for case, run in zip(data.cases, data.runs):
+        osc = oscillations(run["t"], run["gamma"])
+        a1.plot(np.degrees(osc.amplitude), osc.period, "o-", ms=3, label=case.label)
+        a2.plot(np.degrees(osc.amplitude), osc.damping, "o-", ms=3, label=case.label)
+    a1.axhline(lin["linear_period_s"], ls="--", color="k", lw=1, label="linearised")
+    a2.axhline(lin["linear_damping_per_s"], ls="--", color="k", lw=1, label="linearised")
+    a1.set_ylabel("period T [s]")
+    a2.set_ylabel("damping k [1/s]")
+    a2.set_xlabel("amplitude of the oscillation (mean of two maxima of gamma) [deg]")
+    for a in (a1, a2):
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    fig.suptitle(_t("Period and damping against amplitude (W_l = 100 kp, eta = 0.096); dashed: the "
+                    "linearised equations"), fontsize=10)
+    fig.tight_layout()
+    paths.append(_save(fig, out / "period_damping_vs_amplitude.png"))
+    return paths
+
+
+def _fig_load(data: StudyData, out: Path) -> list[Path]:
+    series = {c.label: oscillations(r["t"], r["gamma"]) for c, r in zip(data.cases, data.runs)}
+    return [_plots().period_and_damping(
+        series, out / "period_damping.png",
+        _t("Period T and damping k for different loads (Fig. 8): eta = 0.096, gamma0 = 0.25, "
+           "apparent mass m_c = 100 kg held constant"))]
+
+
+def _fig_trajectories(data: StudyData, out: Path) -> list[Path]:
+    p = _plots()
+    runs = dict(zip([c.label for c in data.cases], data.runs))
+    por = {k: runs[k] for k in (f"eta = {e:g}" for e in POROSITIES)}
+    lines = {f"s = {s:g} m": runs[f"s = {s:g} m"] if s != 9.1 else runs["eta = 0.096"]
+             for s in TRAJECTORY_LINE_LENGTHS}
+    return [p.trajectories(por, out / "trajectories_porosity.png",
+                           _t("Trajectories (Fig. 9 a-c): W_l = 100 kp, gamma0 = 0.25, s = 9.1 m; "
+                              "parachute drawn every 1 s; horizontal scale exaggerated", 60)),
+            p.trajectories(lines, out / "trajectories_line_length.png",
+                           _t("Trajectories (Fig. 9): W_l = 100 kp, gamma0 = 0.25, eta = 0.096; "
+                              "parachute drawn every 1 s; horizontal scale exaggerated", 60))]
+
+
+def _extra_line_length(data: StudyData) -> None:
+    from .dynamics import load_coefficients
+    for row, case in zip(data.tables["summary"], data.cases):
+        T_f = formula_period(case.params, load_coefficients(case.params).C_D0)
+        row["T_formula_s"] = T_f
+        row["T1_sq_s2"] = row["T1_s"] ** 2
+        row["T1_sq_per_s"] = row["T1_s"] ** 2 / case.params.line_length
+        row["T1_to_formula"] = row["T1_s"] / T_f
+
+
+def _fig_line_length(data: StudyData, out: Path) -> list[Path]:
+    plt = _pyplot()
+    paths = []
+    # Fig. 10: time histories for a few line lengths at eta = 0.096
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    for s in (5.0, 9.1, 15.0):
+        run = data.run(f"eta = 0.096, s = {s:g} m")
+        a1.plot(run["t"], np.degrees(run["gamma"]), label=f"s = {s:g} m")
+        a2.plot(run["t"], run["v"], label=f"s = {s:g} m")
+    a1.set_ylabel("gamma [deg]")
+    a2.set_ylabel("load speed v [m/s]")
+    a2.set_xlabel("time t [s]")
+    for a in (a1, a2):
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8, loc="upper right")
+    fig.suptitle(_t("Time histories for different suspension line lengths (Fig. 10): W_l = 100 kp, "
+                    "gamma0 = 0.25, eta = 0.096"), fontsize=10)
+    fig.tight_layout()
+    paths.append(_save(fig, out / "time_histories_line_length.png"))
+    # Fig. 11: T^2 against s with the formula, k against s
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 8), sharex=True)
+    for i, e in enumerate(POROSITIES):
+        rows = data.summary(porosity=e)
+        s = np.array([r["line_length_m"] for r in rows])
+        a1.plot(s, [r["T1_sq_s2"] for r in rows], "o-", color=f"C{i}", ms=4,
+                label=f"eta = {e:g}, calculated (first oscillation)")
+        a1.plot(s, [r["T_formula_s"] ** 2 for r in rows], "--", color=f"C{i}",
+                label=f"eta = {e:g}, T = C_D0 2 pi sqrt(s/g)")
+        a2.plot(s, [r["k1_per_s"] for r in rows], "o-", color=f"C{i}", ms=4, label=f"eta = {e:g}")
+    a1.set_ylabel("T^2 [s^2]")
+    a2.set_ylabel("damping k (first oscillation) [1/s]")
+    a2.set_xlabel("line length s (load point to canopy centre) [m]")
+    a1.set_xlim(left=0)
+    a1.set_ylim(bottom=0)
+    for a in (a1, a2):
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7)
+    fig.suptitle(_t("Oscillation period and damping against line length (Fig. 11): W_l = 100 kp, "
+                    "gamma0 = 0.25; dashed: the report's formula"), fontsize=10)
+    fig.tight_layout()
+    paths.append(_save(fig, out / "period_damping_vs_line_length.png"))
+    return paths
+
+
+def _fig_beta_c(data: StudyData, out: Path, name: str, title: str, which=None) -> Path:
+    plt = _pyplot()
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    for case, run in zip(data.cases, data.runs):
+        if which is not None and not which(case):
+            continue
+        a1.plot(run["t"], np.degrees(run["beta_c"]), lw=1, label=case.label)
+        a2.plot(run["t"], np.degrees(run["gamma"]), lw=1, label=case.label)
+    a1.set_ylabel("beta_c (canopy velocity from vertical) [deg]")
+    a2.set_ylabel("gamma (axis from vertical) [deg]")
+    a2.set_xlabel("time t [s]")
+    for a in (a1, a2):
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7, loc="upper right", ncol=2)
+    fig.suptitle(_t(title), fontsize=10)
+    fig.tight_layout()
+    return _save(fig, out / name)
+
+
+def _fig_summary_vs(data: StudyData, out: Path, name: str, x: str, xlabel: str, title: str,
+                    rows=None, scale: float = 1.0) -> Path:
+    plt = _pyplot()
+    rows = rows if rows is not None else data.tables["summary"]
+    xs = np.array([r[x] for r in rows]) * scale
+    fig, axes = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
+    for a, key, label in zip(axes, ("T1_s", "k1_per_s", "max_beta_c_rad"),
+                             ("period T (first oscillation) [s]", "damping k (first oscillation) [1/s]",
+                              "max |beta_c| [deg]")):
+        ys = np.array([r[key] for r in rows])
+        a.plot(xs, np.degrees(ys) if key.endswith("_rad") else ys, "o-", ms=4)
+        a.set_ylabel(label)
+        a.grid(alpha=0.3)
+    axes[-1].set_xlabel(xlabel)
+    fig.suptitle(_t(title), fontsize=10)
+    fig.tight_layout()
+    return _save(fig, out / name)
+
+
+def _fig_apparent_mass(data: StudyData, out: Path) -> list[Path]:
+    return [_fig_beta_c(data, out, "beta_c.png", "Angle between the canopy velocity and the vertical, "
+                        "apparent mass varied (Fig. 12): W_l = 100 kp, gamma0 = 0.25, eta = 0.096"),
+            _fig_summary_vs(data, out, "period_damping_vs_mu_c.png", "mu_c",
+                            "mu_c = m_c / m_l [1]", "Period, damping and canopy swing against mu_c "
+                            "(W_l = 100 kp, eta = 0.096)"),
+            _plots().trajectories(dict(zip([c.label for c in data.cases], data.runs)),
+                                  out / "trajectories.png",
+                                  _t("Trajectories, apparent mass varied (W_l = 100 kp, eta = 0.096): "
+                                     "parachute drawn every 1 s; horizontal scale exaggerated", 70))]
+
+
+def _fig_altitude(data: StudyData, out: Path) -> list[Path]:
+    plt = _pyplot()
+    paths = [_fig_beta_c(data, out, "beta_c.png", "Angle between the canopy velocity and the vertical, "
+                         "altitude varied (Fig. 13): W_l = 100 kp, gamma0 = 0.25, eta = 0.096; "
+                         "density of the ISA held constant, m_c = rho/rho0 m_c0",
+                         which=lambda c: c.values["where"] == "altitude")]
+    alt = data.summary(where="altitude")
+    gnd = data.summary(where="ground")
+    h = np.array([r["altitude_m"] for r in alt]) / 1000.0
+    fig, axes = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
+    for a, key, label in zip(axes, ("T1_s", "k1_per_s", "max_beta_c_rad"),
+                             ("period T (first oscillation) [s]", "damping k (first oscillation) [1/s]",
+                              "max |beta_c| [deg]")):
+        conv = np.degrees if key.endswith("_rad") else (lambda v: v)
+        a.plot(h, conv(np.array([r[key] for r in alt])), "o-", ms=4, label="at altitude (rho, m_c scaled)")
+        a.plot(h, conv(np.array([r[key] for r in gnd])), "s--", ms=4,
+               label="on the ground (rho0) with the same mu_c")
+        a.set_ylabel(label)
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7)
+    axes[-1].set_xlabel("altitude h [km]")
+    fig.suptitle(_t("Period, damping and canopy swing against altitude (W_l = 100 kp, eta = 0.096, "
+                    "gamma0 = 0.25)"), fontsize=10)
+    fig.tight_layout()
+    paths.append(_save(fig, out / "period_damping_vs_altitude.png"))
+    return paths
+
+
+def _fig_initial_conditions(data: StudyData, out: Path) -> list[Path]:
+    runs = {f"({'ab'[i]}) {c.label}": r for i, (c, r) in enumerate(zip(data.cases, data.runs))}
+    return [_plots().trajectories(runs, out / "trajectories.png",
+                                  _t("Trajectories (Fig. 14): W_l = 100 kp, eta = 0; (a) gamma0 = 0.10: "
+                                     "drift, (b) gamma0 = 0.40: no drift; parachute drawn every 1 s",
+                                     50)),
+            _fig_beta_c(data, out, "time_histories.png",
+                        "eta = 0: time histories from gamma0 = 0.10 and 0.40 (W_l = 100 kp)")]
+
+
+@dataclass(frozen=True)
+class Study:
+    """A study: its report figure, what it shows, its cases, extra tables and figures."""
+
+    name: str
+    figure: str
+    description: str
+    cases: object
+    figures: object
+    extra: object = None
+
+
+STUDIES = {s.name: s for s in (
+    Study("time-histories", "Fig. 5, 6", "the 15 quantities of the standard case against time",
+          _cases_time_histories, _fig_time_histories, _extra_time_histories),
+    Study("phase-plane", "Fig. 7", "omega against gamma; T and k against amplitude",
+          _cases_phase_plane, _fig_phase_plane, _extra_phase_plane),
+    Study("load", "Fig. 8", "loads 60-140 kg with the apparent mass held at 100 kg: T and k against t_m",
+          _cases_load, _fig_load),
+    Study("trajectories", "Fig. 9", "trajectories for the three porosities and three line lengths",
+          _cases_trajectories, _fig_trajectories),
+    Study("line-length", "Fig. 10, 11", "s = 5-15 m for the three porosities: T^2 and k against s",
+          _cases_line_length, _fig_line_length, _extra_line_length),
+    Study("apparent-mass", "Fig. 12", "mu_c = 0.5-2 at W_l = 100 kp: beta_c, T and k",
+          _cases_apparent_mass, _fig_apparent_mass),
+    Study("altitude", "Fig. 13", "0-10 km, ISA density held constant, apparent mass scaled rho/rho0",
+          _cases_altitude, _fig_altitude),
+    Study("initial-conditions", "Fig. 14", "eta = 0 from gamma0 = 0.10 (drift) and 0.40 (no drift)",
+          _cases_initial_conditions, _fig_initial_conditions),
+)}
+NAMES = tuple(STUDIES) + ("all",)
+
+
+# -- running --------------------------------------------------------------------------------------
+
+def compute(names=None, progress=None) -> dict[str, StudyData]:
+    """Integrate the cases of the studies ``names`` (default: all) in one batch and build their
+    tables (no files). ``progress``: optional callable(fraction) during the integration."""
+    from .batch import simulate_batch
+    names = list(STUDIES) if names is None else list(names)
+    for n in names:
+        if n not in STUDIES:
+            raise ValueError(f"unknown study {n!r}; expected one of {', '.join(NAMES)}")
+    per_study = {n: STUDIES[n].cases() for n in names}
+    unique: dict[Parameters, int] = {}
+    for cases in per_study.values():
+        for c in cases:
+            unique.setdefault(c.params, len(unique))
+    params = list(unique)
+    batch = simulate_batch(params, DURATION, OUTPUT_DT, progress=progress)
+    runs = batch.results()
+    out = {}
+    for n, cases in per_study.items():
+        data = StudyData(n, cases, [runs[unique[c.params]] for c in cases], {})
+        summary, osc_rows = [], []
+        for c, r in zip(cases, data.runs):
+            summary.append({"case": c.label, **c.values, **case_figures(r)})
+            osc = oscillations(r["t"], r["gamma"])
+            for i in range(len(osc)):
+                osc_rows.append({"case": c.label, **c.values, "n": i + 1, "t_m_s": float(osc.t_m[i]),
+                                 "T_s": float(osc.period[i]), "k_per_s": float(osc.damping[i]),
+                                 "amplitude_rad": float(osc.amplitude[i])})
+        data.tables["summary"], data.tables["oscillations"] = summary, osc_rows
+        if STUDIES[n].extra is not None:
+            STUDIES[n].extra(data)
+        out[n] = data
+    return out
+
+
+def write_table(path: Path, rows: list[dict]) -> None:
+    """Write rows (dicts with the same keys) as CSV; floats with 10 significant digits."""
+    keys = list(rows[0]) if rows else []
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(keys)
+        for r in rows:
+            w.writerow([f"{r[k]:.10g}" if isinstance(r[k], float) else r[k] for k in keys])
+
+
+def write(data: StudyData, out: Path, figures: bool = True) -> list[Path]:
+    """Write a study's tables (CSV) and figures (PNG) into ``out``; returns the paths."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"--out: cannot create {str(out)!r}: {exc.strerror}") from None
+    paths = []
+    for name, rows in data.tables.items():
+        path = out / f"{name}.csv"
+        write_table(path, rows)
+        paths.append(path)
+    if figures:
+        paths += STUDIES[data.name].figures(data, out)
+    return paths
+
+
+class _ProgressBar:
+    """A one-line progress bar on stderr."""
+
+    def __init__(self, stream=sys.stderr, width: int = 30):
+        self.stream, self.width, self.last = stream, width, None
+
+    def __call__(self, fraction: float, label: str = "") -> None:
+        n = int(round(self.width * min(max(fraction, 0.0), 1.0)))
+        key = (n, label)
+        text = f"\r[{'#' * n}{'.' * (self.width - n)}] {100 * fraction:3.0f}% {label:<30}"
+        if key != self.last:
+            self.last = key
+            self.stream.write(text)
+            self.stream.flush()
+
+    def done(self):
+        self.stream.write("\n")
+        self.stream.flush()
+
+
+def add_arguments(parser) -> None:
+    """Options of ``parachute-sim study``."""
+    parser.add_argument("name", choices=NAMES, metavar="NAME",
+                        help="the study: " + ", ".join(NAMES))
+    parser.add_argument("--out", default=None,
+                        help="output directory (default out/studies/NAME; for 'all', out/studies "
+                        "with one folder per study)")
+    parser.add_argument("--no-figures", action="store_true", help="write the CSV tables only")
+
+
+def run(args) -> int:
+    """``parachute-sim study NAME``: integrate, analyse, write tables and figures; exit status."""
+    t0 = time.perf_counter()
+    names = list(STUDIES) if args.name == "all" else [args.name]
+    root = Path(args.out) if args.out else Path("out/studies") / ("" if args.name == "all" else args.name)
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"--out: cannot create {str(root)!r}: {exc.strerror}") from None
+    bar = _ProgressBar() if args.name == "all" else None
+    integration_share = 0.4
+    data = compute(names, progress=(lambda f: bar(integration_share * f, "integrating"))
+                   if bar else None)
+    t_int = time.perf_counter() - t0
+    n_files = 0
+    for i, name in enumerate(names):
+        out = root / name if args.name == "all" else root
+        n_files += len(write(data[name], out, figures=not args.no_figures))
+        if bar:
+            bar(integration_share + (1 - integration_share) * (i + 1) / len(names), name)
+    if bar:
+        bar.done()
+    n_cases = len({c.params for d in data.values() for c in d.cases})
+    elapsed = time.perf_counter() - t0
+    for name in names:
+        s = STUDIES[name]
+        print(f"study {name} ({s.figure}): {s.description}; {len(data[name].cases)} cases")
+    print(f"{n_cases} cases of {DURATION:g} s integrated together in {t_int:.2f} s; wrote {n_files} "
+          f"files to {root} in {elapsed:.2f} s in all")
+    return 0
