@@ -79,8 +79,6 @@ class CoefficientTable:
         object.__setattr__(self, "_knots", [float(x) for x in a])
         object.__setattr__(self, "_poly", [tuple(tuple(float(v) for v in c[:, i, j]) for j in range(3))
                                            for i in range(n)])
-        object.__setattr__(self, "_c", np.ascontiguousarray(c))
-        object.__setattr__(self, "_knots_np", a.copy())
 
     @property
     def alpha_max(self) -> float:
@@ -121,14 +119,10 @@ class CoefficientTable:
         return cd, cl, cm
 
     def evaluate(self, alpha_c) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(C_D, C_L, C_M_C) for an array of angles of attack (rad); vectorised."""
+        """(C_D, C_L, C_M_C) for an array of angles of attack (rad); vectorised (the spline's own
+        evaluation on |alpha_c|, end values held beyond the table, odd columns signed)."""
         alpha_c = np.asarray(alpha_c, float)
-        a = np.minimum(np.abs(alpha_c), self.alpha_max)
-        knots = self._knots_np
-        i = np.clip(np.searchsorted(knots, a, side="right") - 1, 0, len(knots) - 2)
-        d = a - knots[i]
-        c = self._c[:, i, :]                       # (4, ..., 3)
-        vals = ((c[0] * d[..., None] + c[1]) * d[..., None] + c[2]) * d[..., None] + c[3]
+        vals = self._spline(np.minimum(np.abs(alpha_c), self.alpha_max))
         sign = np.where(alpha_c < 0.0, -1.0, 1.0)
         return vals[..., 0], vals[..., 1] * sign, vals[..., 2] * sign
 

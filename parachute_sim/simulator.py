@@ -124,21 +124,31 @@ class Simulator:
         return n
 
     def _locate_contact(self, y0, t0: float, h: float):
-        """Ground contact within the step from (t0, y0): secant search on the step fraction."""
+        """Ground contact within the step from (t0, y0): Illinois (modified regula falsi) search
+        on the step fraction, so that neither end of the bracket goes stale."""
         rhs, altitude0 = self.model.rhs, self.model.altitude0
+
+        def height(dt):
+            return altitude0 - rk4_step(rhs, y0, dt)[4]
         lo, hi = 0.0, h
-        f_lo = altitude0 - y0[4]
-        f_hi = altitude0 - rk4_step(rhs, y0, h)[4]
-        for _ in range(60):
-            mid = hi - f_hi * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (lo + hi)
+        f_lo, f_hi = altitude0 - y0[4], height(h)
+        side = 0
+        for _ in range(100):
+            mid = hi - f_hi * (hi - lo) / (f_hi - f_lo)
             if not (lo < mid < hi):
                 mid = 0.5 * (lo + hi)
-            f_mid = altitude0 - rk4_step(rhs, y0, mid)[4]
+            f_mid = height(mid)
             if f_mid > 0.0:
                 lo, f_lo = mid, f_mid
+                if side == -1:
+                    f_hi *= 0.5
+                side = -1
             else:
                 hi, f_hi = mid, f_mid
-            if hi - lo < 1e-12 or abs(f_mid) < 1e-12:
+                if side == 1:
+                    f_lo *= 0.5
+                side = 1
+            if hi - lo < 1e-12 or f_mid == 0.0:
                 break
         return t0 + hi, rk4_step(rhs, y0, hi)
 

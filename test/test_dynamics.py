@@ -218,6 +218,14 @@ def test_ground_contact_is_an_event():
         assert np.all(np.diff(res["t"]) > 0)
 
 
+def test_ground_contact_with_varying_density_lands_at_zero_altitude():
+    params = Parameters.create(altitude=300.0, atmosphere="isa", porosity=0.042)
+    adaptive = simulate(params, 60.0, 0.1)
+    fixed = simulate(params, 60.0, 0.1, method="rk4")
+    assert fixed.ground_contact == pytest.approx(adaptive.ground_contact, abs=1e-6)
+    assert fixed["x"][-1] == pytest.approx(300.0, abs=1e-6)
+
+
 def test_simulator_gust_refuses_to_reach_pi_over_2():
     sim = Simulator(Parameters.create())
     before = sim.state
