@@ -6,16 +6,34 @@ requests, which the simulation thread applies at the next step boundary (so the 
 place). Every published message is serialized once and the same bytes go to the publisher and to the
 MCAP recorder.
 
-Topics (relative to the node): ``~/load/pose``, ``~/canopy/pose`` (PoseStamped), ``~/load/twist``,
-``~/canopy/twist`` (TwistStamped), ``~/state`` (Float64MultiArray, the 16 columns of the CSV contract),
-``~/events`` (DiagnosticStatus, latched), ``/diagnostics``, ``/clock``. Services: ``~/apply_gust``,
+Topics (relative to the node): ``~/load/pose``, ``~/canopy/pose`` (PoseStamped),
+``~/load/twist``, ``~/canopy/twist`` (TwistStamped), ``~/state`` (Float64MultiArray, the 16 columns
+of the CSV contract), ``~/events`` (DiagnosticStatus, latched), ``/diagnostics``, ``/clock``.
+Services: ``~/apply_gust``,
 ``~/reset``, ``~/step`` (Trigger), ``~/set_paused`` (SetBool). Subscription: ``~/gust`` (Float64).
 See README.md for the full contract.
+
+Events: ``~/events`` is diagnostic_msgs/msg/DiagnosticStatus, reliable, transient-local, depth
+1000 (a late subscriber with transient-local durability gets the last 1000 events). One message per
+event: ``name`` = the kind (``start``, ``gust``, ``parameter``, ``reset``, ``pause``, ``resume``,
+``ground_contact``, ``refused``, ``error``, ``recording_error``, ``end``), ``message`` = what
+happened, ``level`` OK, WARN (``ground_contact``, ``refused``) or ERROR (``error``,
+``recording_error``), ``hardware_id`` = ``parachute_sim``, ``values[0]`` = ``t`` (simulation time
+in s, 9 decimals), then details by kind (``gust``: delta_gamma, delta_omega, gamma; ``parameter``:
+the changed parameters; ``refused``: request, reason; ``end``: reason; ``start``: every parameter).
+
+Errors: the state is checked after every publish period. A non-finite state, a failed or diverged
+integration (speeds beyond 1e4 m/s) or a state outside the model's domain (|gamma| >= pi/2, or the
+relative wind from behind the canopy, |alpha_c| > pi/2 beyond the coefficient table) puts the node
+in ERROR: the simulation goes back to the last good state and pauses itself, ``/diagnostics`` says
+why, every service keeps answering and ``~/reset`` recovers (and resumes). No non-finite value is
+ever published.
 """
 
 from __future__ import annotations
 
 import datetime
+import functools
 import math
 import os
 import queue
@@ -24,7 +42,6 @@ import sys
 import threading
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -49,6 +66,8 @@ from .simulator import GammaLimitError, Simulator
 
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+#: Reliable keep-last 1: serves rclpy's and rclcpp's time sources (best-effort subscribers) and
+#: reliable subscribers alike.
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 EVENTS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
@@ -56,7 +75,14 @@ EVENTS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: How long a service waits for the simulation thread to apply its request.
 REQUEST_TIMEOUT = 10.0
+#: How long /diagnostics reports WARN after a refused request (s of wall time).
+REJECTION_WARN_S = 1.0
+#: Longest wait of the simulation thread between looks at its request queue (s).
+MAX_WAIT_S = 0.1
 HALF_PI = 0.5 * math.pi
+#: Beyond these the integration has diverged (no parachute gets there).
+MAX_SPEED = 1e4
+MAX_OMEGA = 1e3
 
 
 def _qos_description(qos: QoSProfile) -> QosDescription:
@@ -83,6 +109,13 @@ class _Request:
         self.done.set()
 
 
+def _normalize(spec, value):
+    """``value`` converted to ``spec``'s type (ints of float parameters become floats)."""
+    if spec.kind is float and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    return spec.coerce(value)
+
+
 @dataclass(frozen=True)
 class Settings:
     """The node's validated configuration: the physics parameters and the node-only parameters."""
@@ -101,22 +134,35 @@ class Settings:
 
     @property
     def publish_period_ns(self) -> int:
-        return int(round(1e9 / self.publish_rate))
+        return max(1, int(round(1e9 / self.publish_rate)))
 
     @classmethod
     def from_values(cls, values: dict) -> "Settings":
         """Validate all values (by parameter name) together; raises ParameterError."""
         specs = parameter_specs()
-        checked = {}
-        for name, value in values.items():
-            spec = specs[name]
-            if spec.kind is float and isinstance(value, int) and not isinstance(value, bool):
-                value = float(value)
-            checked[name] = spec.coerce(value)
+        checked = {name: _normalize(specs[name], value) for name, value in values.items()}
+        if not checked["frame_id"].strip():
+            raise ParameterError("frame_id", "must not be empty; expected a frame name such as "
+                                 "'world' or 'map'")
         physics = Parameters.create({n: v for n, v in checked.items()
                                      if specs[n].group == "physics"})
-        model = ParachuteModel(physics)          # loads the coefficient table: refuses bad files
-        if not math.isfinite(model.steady_descent_velocity()):
+        try:
+            model = ParachuteModel(physics)      # loads the coefficient table: refuses bad files
+        except ParameterError as exc:
+            if exc.name == "coefficients_file":
+                raise ParameterError("coefficients_file", f"{str(exc).split(': ', 1)[1]}; expected "
+                                     "a readable table (config/coefficients/README.md) or '' for "
+                                     "the shipped one") from None
+            raise
+        except (OSError, ValueError) as exc:
+            raise ParameterError("coefficients_file", f"cannot use the table: {exc}; expected a "
+                                 "readable table (config/coefficients/README.md) or '' for the "
+                                 "shipped one") from None
+        try:
+            v0 = model.steady_descent_velocity()
+        except (ArithmeticError, ValueError):
+            v0 = math.nan
+        if not math.isfinite(v0):
             raise ParameterError("air_density", "no finite steady descent for these parameters")
         return cls(physics=physics, real_time_factor=checked["real_time_factor"],
                    publish_rate=checked["publish_rate"],
@@ -127,12 +173,34 @@ class Settings:
                    delta_omega=checked["gust.delta_omega"], model=model)
 
 
+class _Refused(Exception):
+    """A parameter request that is refused; the message is the reason."""
+
+
+def _guarded(method):
+    """Service/subscription callback wrapper: an unexpected exception is logged and answered."""
+    @functools.wraps(method)
+    def wrapper(self, *args):
+        try:
+            return method(self, *args)
+        except Exception as exc:                # noqa: BLE001 - reported, never a traceback
+            self.get_logger().error(f"{method.__name__} failed: {exc!r}")
+            if len(args) == 2:                  # (request, response) of a service
+                response = args[1]
+                response.success, response.message = False, f"internal error: {exc!r}"
+                return response
+            return None
+    return wrapper
+
+
 class ParachuteSimNode(Node):
     """The parachute simulation node (see the module docstring and README.md)."""
 
     def __init__(self, **kwargs):
         super().__init__("parachute_sim", **kwargs)
         self._specs = parameter_specs()
+        self._param_lock = threading.RLock()
+        self._pending: tuple | None = None
         self._values = self._declare_parameters()
         self.settings = Settings.from_values(self._values)
         s = self.settings
@@ -141,18 +209,20 @@ class ParachuteSimNode(Node):
         self.sim.state = s.model.initial_state()
         self._t_ns = 0
         self._paused = False
+        self._paused_by_error = False
         self._error: str | None = None
         self._ended: str | None = None
         self._rejected = 0
+        self._count_lock = threading.Lock()
         self._last_rejection = -math.inf
         self._recording_error: str | None = None
         self._requests: queue.SimpleQueue[_Request] = queue.SimpleQueue()
+        self._wake = threading.Event()
         self._stop = threading.Event()
-        self._pending: Settings | None = None
-        self._pending_changes: dict = {}
-        self._param_lock = threading.Lock()
         self._next_diag_ns = 0
+        self._diag_key = None
         self._last_row = None
+        self.record_path: str | None = None
 
         self._messages = StateMessages(s.frame_id)
         self._pubs = {name: self.create_publisher(
@@ -180,6 +250,7 @@ class ParachuteSimNode(Node):
                                  callback_group=MutuallyExclusiveCallbackGroup())
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._after_set_parameters)
+        self._guard_parameter_services()
 
         self._thread = threading.Thread(target=self._run, name="simulation", daemon=True)
 
@@ -189,20 +260,14 @@ class ParachuteSimNode(Node):
         """Declare every parameter of config/parameters.yaml with a descriptor; returns the values.
 
         Integer overrides of floating-point parameters (``-p load_mass:=120``) are accepted as
-        floats; any other invalid override raises ParameterError naming the parameter.
+        floats; any other invalid override raises ParameterError naming the parameter. Overrides of
+        parameters the node does not have are ignored with a warning.
         """
         overrides = self._parameter_overrides
         values = {}
         for name, spec in self._specs.items():
             if name in overrides:
-                value = overrides[name].value
-                try:
-                    if spec.kind is float and isinstance(value, int) and not isinstance(value, bool):
-                        value = float(value)
-                    value = spec.coerce(value)
-                except ParameterError:
-                    raise
-                overrides[name] = Parameter(name, value=value)
+                overrides[name] = Parameter(name, value=_normalize(spec, overrides[name].value))
             desc = ParameterDescriptor(
                 name=name, description=f"{spec.description} [{spec.unit}]" if spec.unit
                 else spec.description, read_only=spec.read_only,
@@ -215,43 +280,140 @@ class ParachuteSimNode(Node):
                 desc.type = ParameterType.PARAMETER_BOOL
             else:
                 desc.type = ParameterType.PARAMETER_STRING
-            # dynamic typing: the type is checked by our callback, whose refusal names the
-            # parameter and the allowed values (rclpy's own type message names neither)
+            # dynamic typing: the type is checked by set_parameters_atomically below, whose refusal
+            # names the parameter and the allowed values (rclpy's own type message does not)
             desc.dynamic_typing = True
             values[name] = self.declare_parameter(name, spec.default, desc).value
+        for name in overrides:
+            if not self.has_parameter(name):
+                self.get_logger().warning(f"ignoring parameter '{name}': parachute_sim has no "
+                                          "such parameter")
         return values
 
-    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        """Validate a set of changes atomically against the current values (executor thread)."""
-        changes = {}
+    def _check_parameters(self, params) -> tuple[list[Parameter], Settings | None, dict]:
+        """Validate a list of changes together; returns (normalized list, candidate, our changes).
+
+        Raises _Refused with a reason naming the parameter and what is allowed.
+        """
+        changes, out = {}, []
         for p in params:
             spec = self._specs.get(p.name)
             if spec is None:
-                return self._refuse_parameters(f"parameter '{p.name}': unknown parameter")
+                if self.has_parameter(p.name):          # rclpy's own (use_sim_time, ...)
+                    out.append(p)
+                    continue
+                known = ", ".join(self._specs)
+                raise _Refused(f"parameter '{p.name}': unknown parameter; known parameters: "
+                               f"{known}")
             if spec.read_only:
-                return self._refuse_parameters(f"parameter '{p.name}': read-only (set it at start)")
-            changes[p.name] = p.value
+                raise _Refused(f"parameter '{p.name}': read-only, cannot change while running; set "
+                               f"it at start (--ros-args -p {p.name}:=VALUE), {spec.allowed()}")
+            if p.type_ == Parameter.Type.NOT_SET:
+                raise _Refused(f"parameter '{p.name}': cannot be undeclared; expected "
+                               f"{spec.allowed()}")
+            try:
+                value = _normalize(spec, p.value)
+            except ParameterError as exc:
+                raise _Refused(str(exc)) from None
+            changes[p.name] = value
+            out.append(Parameter(p.name, value=value))
+        if not changes:
+            return out, None, {}
+        try:
+            candidate = Settings.from_values({**self._values, **changes})
+        except ParameterError as exc:
+            raise _Refused(str(exc)) from None
+        except Exception as exc:                         # noqa: BLE001 - a refusal, never a crash
+            raise _Refused(f"parameters {', '.join(sorted(changes))}: {exc}") from None
+        return out, candidate, changes
+
+    def set_parameters_atomically(self, parameter_list: list[Parameter]) -> SetParametersResult:
+        """All of ``parameter_list`` or nothing; our validation runs before rclpy's descriptors.
+
+        The standard parameter services call this for every request (``set_parameters`` once per
+        parameter), so every refusal is counted, logged and recorded as a ``refused`` event.
+        """
         with self._param_lock:
             try:
-                candidate = Settings.from_values({**self._values, **changes})
-            except ParameterError as exc:
+                params, candidate, changes = self._check_parameters(parameter_list)
+            except _Refused as exc:
                 return self._refuse_parameters(str(exc))
-            except Exception as exc:            # noqa: BLE001 - a refusal, never a crash
-                return self._refuse_parameters(f"parameters {sorted(changes)}: {exc}")
-            self._pending = candidate
-            self._pending_changes = changes
+            self._pending = (candidate, changes)
+            try:
+                result = super().set_parameters_atomically(params)
+            finally:
+                self._pending = None
+            if not result.successful:
+                self._note_rejection(result.reason, "parameters")
+            return result
+
+    def set_parameters(self, parameter_list: list[Parameter]) -> list[SetParametersResult]:
+        """Each parameter on its own (rclpy's semantics), validated as above."""
+        return [self.set_parameters_atomically([p]) for p in parameter_list]
+
+    def _guard_parameter_services(self) -> None:
+        """Answer malformed requests to the standard parameter services (rclpy raises on a
+        ParameterValue of unknown type and leaves the caller without an answer)."""
+        for srv in self.services:
+            name = srv.srv_name.rsplit("/", 1)[-1]
+            if name == "set_parameters":
+                srv.callback = self._srv_set_parameters
+            elif name == "set_parameters_atomically":
+                srv.callback = self._srv_set_parameters_atomically
+
+    def _from_msg(self, msg) -> Parameter:
+        try:
+            return Parameter.from_parameter_msg(msg)
+        except Exception as exc:                # noqa: BLE001 - a refusal, never a crash
+            spec = self._specs.get(msg.name)
+            allowed = f"expected {spec.allowed()}" if spec else "unknown parameter"
+            raise _Refused(f"parameter '{msg.name}': malformed value ({exc}); {allowed}") from None
+
+    def _srv_set_parameters(self, request, response):
+        for msg in request.parameters:
+            try:
+                result = self.set_parameters_atomically([self._from_msg(msg)])
+            except _Refused as exc:
+                result = self._refuse_parameters(str(exc))
+            except Exception as exc:            # noqa: BLE001
+                result = self._refuse_parameters(f"parameter '{msg.name}': {exc}")
+            response.results.append(result)
+        return response
+
+    def _srv_set_parameters_atomically(self, request, response):
+        try:
+            response.result = self.set_parameters_atomically(
+                [self._from_msg(m) for m in request.parameters])
+        except _Refused as exc:
+            response.result = self._refuse_parameters(str(exc))
+        except Exception as exc:                # noqa: BLE001
+            names = ", ".join(f"'{m.name}'" for m in request.parameters)
+            response.result = self._refuse_parameters(f"parameters {names}: {exc}")
+        return response
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """Second line of defence (rclpy callback): the changes must have been validated above."""
+        with self._param_lock:
+            if self._pending is None:
+                try:
+                    _, candidate, changes = self._check_parameters(params)
+                except _Refused as exc:
+                    return SetParametersResult(successful=False, reason=str(exc))
+                self._pending = (candidate, changes)
         return SetParametersResult(successful=True)
 
     def _refuse_parameters(self, reason: str) -> SetParametersResult:
-        self._note_rejection(reason)
+        self._note_rejection(reason, "parameters")
         return SetParametersResult(successful=False, reason=reason)
 
     def _after_set_parameters(self, params: list[Parameter]) -> None:
         with self._param_lock:
-            candidate, changes = self._pending, self._pending_changes
-            self._pending = None
-            self._values.update(candidate_values(candidate, changes))
-        self._requests.put(_Request("parameters", (candidate, changes)))
+            pending, self._pending = self._pending, None
+        if pending is None or pending[1] == {}:
+            return
+        candidate, changes = pending
+        self._values.update(changes)
+        self._put(_Request("parameters", (candidate, changes)))
 
     # -- recording --------------------------------------------------------------------------------
 
@@ -263,14 +425,19 @@ class ParachuteSimNode(Node):
             k = 1
             while os.path.exists(record_path):
                 record_path, k = f"{base}_{k}.mcap", k + 1
-        self._recorder = McapRecorder(record_path)          # raises RecorderError
-        qos = {"~/events": EVENTS_QOS, "/clock": CLOCK_QOS}
-        types = {**STATE_TOPICS, "/clock": "rosgraph_msgs/msg/Clock",
-                 "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
-                 "~/events": "diagnostic_msgs/msg/DiagnosticStatus"}
-        for name in self._pubs:
-            self._channels[name] = self._recorder.add_topic(
-                self._topic_names[name], types[name], _qos_description(qos.get(name, STATE_QOS)))
+        try:
+            self._recorder = McapRecorder(record_path)
+            qos = {"~/events": EVENTS_QOS, "/clock": CLOCK_QOS}
+            types = {**STATE_TOPICS, "/clock": "rosgraph_msgs/msg/Clock",
+                     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+                     "~/events": "diagnostic_msgs/msg/DiagnosticStatus"}
+            for name in self._pubs:
+                self._channels[name] = self._recorder.add_topic(
+                    self._topic_names[name], types[name],
+                    _qos_description(qos.get(name, STATE_QOS)))
+        except (RecorderError, OSError) as exc:
+            raise ParameterError("record_path", f"{exc}; expected a writable file path (or "
+                                 "record:=false)") from None
         self.record_path = os.path.abspath(record_path)
         self.get_logger().info(f"recording to {self.record_path}")
 
@@ -281,9 +448,10 @@ class ParachuteSimNode(Node):
         if rec is not None and self._recording_error is None:
             try:
                 rec.write(self._channels[name], data, t_ns)
-            except RecorderError as exc:
+            except Exception as exc:            # noqa: BLE001 - storage fault: report, go on
                 self._recording_error = str(exc)
-                self.get_logger().error(f"recording failed, simulation goes on: {exc}")
+                self.get_logger().error(f"recording failed, the simulation goes on without it: "
+                                        f"{exc}")
                 self._event("recording_error", f"recording failed: {exc}", "ERROR")
 
     def _event(self, kind: str, message: str, level: str = "OK", **values) -> None:
@@ -292,37 +460,44 @@ class ParachuteSimNode(Node):
 
     # -- services (executor threads): queue a request and wait for the simulation thread ----------
 
+    def _put(self, req: _Request) -> None:
+        self._requests.put(req)
+        self._wake.set()
+
     def _submit(self, kind: str, payload=None) -> _Request:
         req = _Request(kind, payload)
-        self._requests.put(req)
+        if self._stop.is_set() or self._ended or not self._thread.is_alive():
+            req.finish(False, f"refused: the run has ended ({self._ended or 'shutting down'})")
+            return req
+        self._put(req)
         if not req.done.wait(REQUEST_TIMEOUT):
             req.message = "timed out waiting for the simulation thread"
         return req
 
+    def _answer(self, kind: str, payload, response):
+        req = self._submit(kind, payload)
+        response.success, response.message = req.ok, req.message
+        return response
+
+    @_guarded
     def _srv_apply_gust(self, request, response):
-        s = self.settings
-        req = self._submit("gust", (s.delta_gamma, s.delta_omega))
-        response.success, response.message = req.ok, req.message
-        return response
+        return self._answer("gust", None, response)
 
+    @_guarded
     def _srv_reset(self, request, response):
-        req = self._submit("reset")
-        response.success, response.message = req.ok, req.message
-        return response
+        return self._answer("reset", None, response)
 
+    @_guarded
     def _srv_step(self, request, response):
-        req = self._submit("step")
-        response.success, response.message = req.ok, req.message
-        return response
+        return self._answer("step", None, response)
 
+    @_guarded
     def _srv_set_paused(self, request, response):
-        req = self._submit("pause", bool(request.data))
-        response.success, response.message = req.ok, req.message
-        return response
+        return self._answer("pause", bool(request.data), response)
 
+    @_guarded
     def _on_gust(self, msg: Float64) -> None:
-        req = _Request("gust", (msg.data, 0.0))
-        self._requests.put(req)
+        self._put(_Request("gust", (float(msg.data), 0.0, "~/gust")))
 
     # -- the simulation thread -------------------------------------------------------------------
 
@@ -337,6 +512,7 @@ class ParachuteSimNode(Node):
         """Stop the simulation thread and finish the recording (idempotent)."""
         already = self._stop.is_set()
         self._stop.set()
+        self._wake.set()
         if self._thread.is_alive():
             self._thread.join(timeout=30)
         if not already and self._ended is None:
@@ -350,10 +526,10 @@ class ParachuteSimNode(Node):
                 self._requests.get_nowait().finish(False, "node shutting down")
             except queue.Empty:
                 break
-        if self._recorder is not None:
+        if self._recorder is not None and not already:
             try:
                 self._recorder.close()
-            except RecorderError as exc:
+            except Exception as exc:              # noqa: BLE001 - reported, never a traceback
                 self.get_logger().error(f"recording could not be finished: {exc}")
 
     @property
@@ -363,37 +539,60 @@ class ParachuteSimNode(Node):
 
     def _run(self) -> None:
         anchor = None                              # (wall time, sim time ns) of the time lock
-        last_paused_diag = 0.0
-        try:
-            while not self._stop.is_set():
+        next_paused_diag = 0.0
+        while not self._stop.is_set():
+            try:
+                self._wake.clear()
                 if self._drain_requests():
                     anchor = None
                 if self._ended:
                     break
+                self._diagnostics_on_change()
+                now = time.monotonic()
                 if self._paused:
-                    now = time.monotonic()
-                    if now - last_paused_diag >= 1.0:
-                        self._publish_diagnostics()
-                        last_paused_diag = now
-                    time.sleep(0.002)
                     anchor = None
+                    if now >= next_paused_diag:
+                        self._publish_diagnostics()
+                        next_paused_diag = now + 1.0
+                    self._wake.wait(min(MAX_WAIT_S, max(0.0, next_paused_diag - now)))
                     continue
-                self._tick()
-                if self._ended:
-                    break
                 rtf = self.settings.real_time_factor
                 if rtf > 0.0:
-                    now = time.monotonic()
                     if anchor is None:
                         anchor = (now, self._t_ns)
-                    deadline = anchor[0] + (self._t_ns - anchor[1]) * 1e-9 / rtf
-                    delay = deadline - now
-                    if delay > 0:
-                        time.sleep(delay)
-        except Exception as exc:                   # noqa: BLE001 - reported, never a traceback
-            if not self._stop.is_set():
-                self.get_logger().error(f"simulation thread stopped: {exc!r}")
-                self._ended = f"internal error: {exc!r}"
+                    next_ns = self._t_ns + self.settings.publish_period_ns
+                    deadline = anchor[0] + (next_ns - anchor[1]) * 1e-9 / rtf
+                    if deadline > now:             # a late tick runs at once: it catches up
+                        self._wake.wait(min(MAX_WAIT_S, deadline - now))
+                        continue
+                self._tick()
+            except Exception as exc:               # noqa: BLE001 - reported, never a traceback
+                if self._stop.is_set():
+                    break
+                try:
+                    self._fail(f"internal error in the simulation thread: {exc!r}; the simulation "
+                               "is paused (reset to recover)")
+                except Exception:                  # noqa: BLE001
+                    self._paused, self._error = True, f"internal error: {exc!r}"
+                    time.sleep(MAX_WAIT_S)
+
+    def _domain_problem(self, state) -> str | None:
+        """Why ``state`` is outside what the model can represent, or None."""
+        if not all(math.isfinite(v) for v in state):
+            return "the state became non-finite"
+        v_x, v_y, omega, gamma = state[0], state[1], state[2], state[3]
+        if max(abs(v_x), abs(v_y)) > MAX_SPEED or abs(omega) > MAX_OMEGA:
+            return (f"the integration diverged (v_x = {v_x:.6g} m/s, v_y = {v_y:.6g} m/s, omega = "
+                    f"{omega:.6g} rad/s; limits {MAX_SPEED:g} m/s, {MAX_OMEGA:g} rad/s)")
+        if abs(gamma) >= HALF_PI:
+            return (f"gamma = {gamma:.6g} rad reached |gamma| >= pi/2 (the canopy is level with "
+                    "or below the load; the model does not apply)")
+        alpha_c = math.atan2(-(v_y - self.sim.model.s * omega), v_x)
+        table = self.sim.model.table
+        if abs(alpha_c) > HALF_PI and not table.in_range(alpha_c):
+            return (f"alpha_c = {alpha_c:.6g} rad left the coefficient table (|alpha_c| <= "
+                    f"{table.alpha_max:.6g} rad): the relative wind comes from behind the canopy")
+        return None
 
     def _tick(self) -> None:
         """Advance one publish period (or to ground contact) and publish."""
@@ -405,17 +604,16 @@ class ParachuteSimNode(Node):
             if period_ns == 0:
                 self._end("duration", f"duration of {s.duration:g} s reached")
                 return
-        before = (self.sim.t, self.sim.state)
+        before = (self.sim.t, self.sim.state, self.sim.ground_contact)
         try:
             self.sim.step(period_ns * 1e-9)
-            finite = all(math.isfinite(v) for v in self.sim.state)
-            problem = None if finite else "the state became non-finite"
-        except (ArithmeticError, ValueError) as exc:
-            problem = f"the integration failed ({exc})"
+            problem = self._domain_problem(self.sim.state)
+        except Exception as exc:               # noqa: BLE001 - e.g. a NaN in the table lookup
+            problem = f"the integration failed ({exc!r})"
         if problem is not None:
-            self.sim.t, self.sim.state = before
-            self._fail(f"{problem} after t = {self._t_ns * 1e-9:.6f} s; the simulation is paused "
-                       "(reset to recover)")
+            self.sim.t, self.sim.state, self.sim.ground_contact = before
+            self._fail(f"{problem} in the step after t = {self._t_ns * 1e-9:.6f} s; the simulation "
+                       "is paused at the last good state (reset to recover)")
             return
         if self.sim.ground_contact is not None:
             contact_ns = self._t_ns + int(round((self.sim.t - before[0]) * 1e9))
@@ -429,6 +627,7 @@ class ParachuteSimNode(Node):
             row = self._last_row
             self._event("ground_contact", "the load reached the ground", "WARN",
                         v=row[1], v_x=row[2], v_y=row[3], y=row[9])
+            self._publish_diagnostics()           # WARN: ground contact
             if s.auto_reset:
                 self._do_reset("auto_reset after ground contact")
             else:
@@ -438,36 +637,54 @@ class ParachuteSimNode(Node):
 
     def _publish_state(self) -> None:
         row = self.sim.model.output_row(self._t_ns * 1e-9, self.sim.state)
+        if not all(math.isfinite(v) for v in row):    # never publish a non-finite value
+            raise ArithmeticError(f"non-finite output at t = {self._t_ns * 1e-9:.6f} s")
         self._last_row = row
         data = self._messages.fill(self._t_ns, row, self.sim.model.altitude0)
         for name, payload in data.items():
             if name in self._pubs:
                 self._emit(name, payload, self._t_ns)
 
+    def _level_key(self) -> tuple:
+        """What decides the level of /diagnostics (cheap; published again when it changes)."""
+        row = self._last_row
+        return (bool(self._error), bool(self._recording_error),
+                time.monotonic() - self._last_rejection < REJECTION_WARN_S,
+                self.sim.ground_contact is not None,
+                row is not None and not self.sim.model.table.in_range(row[12]), self._paused)
+
+    def _diagnostics_on_change(self) -> None:
+        if self._level_key() != self._diag_key:
+            self._publish_diagnostics()
+
     def _status(self) -> tuple[str, str]:
         if self._error:
             return "ERROR", self._error
         if self._recording_error:
-            return "ERROR", f"recording failed (simulation goes on): {self._recording_error}"
+            return "ERROR", f"recording failed (the simulation goes on): {self._recording_error}"
         warnings = []
         row = self._last_row
         if row is not None and not self.sim.model.table.in_range(row[12]):
             warnings.append(f"alpha_c = {row[12]:.4f} rad is outside the coefficient table "
-                            f"(|alpha_c| <= {self.sim.model.table.alpha_max:.4f} rad)")
+                            f"(|alpha_c| <= {self.sim.model.table.alpha_max:.4f} rad; its end "
+                            "values are held)")
         if self.sim.ground_contact is not None:
             warnings.append("ground contact")
-        if time.monotonic() - self._last_rejection < 1.0:
+        if time.monotonic() - self._last_rejection < REJECTION_WARN_S:
             warnings.append(f"a request was refused in the last second ({self._rejected} in all)")
         if warnings:
             return "WARN", "; ".join(warnings)
         return "OK", "paused" if self._paused else "running"
 
     def _publish_diagnostics(self) -> None:
+        self._diag_key = self._level_key()
         level, message = self._status()
         values = dict(zip(OUTPUT_NAMES, self._last_row or ()))
         values.update({"paused": self._paused, "rejected_requests": self._rejected,
                        "altitude": self.sim.altitude})
         values.update(self._active_parameters())
+        if self.record_path:
+            values["record_path"] = self.record_path
         arr = diagnostic_array(self._t_ns, self.get_fully_qualified_name(), level, message, values)
         self._emit("/diagnostics", serialize_message(arr), self._t_ns)
         self._next_diag_ns = self._t_ns + int(round(1e9 / self.settings.diagnostics_rate))
@@ -475,12 +692,17 @@ class ParachuteSimNode(Node):
     def _active_parameters(self) -> dict:
         return {k: (float(v) if isinstance(v, float) else v) for k, v in self._values.items()}
 
-    def _note_rejection(self, reason: str) -> None:
-        self._rejected += 1
-        self._last_rejection = time.monotonic()
-        self.get_logger().warning(f"refused: {reason}")
+    def _note_rejection(self, reason: str, request: str) -> None:
+        """Count and log a refusal (any thread); the simulation thread records the event."""
+        with self._count_lock:
+            self._rejected += 1
+            self._last_rejection = time.monotonic()
+        self.get_logger().warning(f"refused {request}: {reason}")
+        self._put(_Request("refused", (request, reason)))
 
     def _fail(self, reason: str) -> None:
+        if not self._paused:
+            self._paused_by_error = True
         self._error = reason
         self._paused = True
         self.get_logger().error(reason)
@@ -494,9 +716,15 @@ class ParachuteSimNode(Node):
 
     def _do_reset(self, why: str) -> None:
         self.sim.reset(t=self._t_ns * 1e-9)
+        was_error = self._error
         self._error = None
-        self._event("reset", why, gamma=self.sim.state[3])
+        if was_error and self._paused_by_error:
+            self._paused = False
+        self._paused_by_error = False
+        self._event("reset", why + (" (error cleared)" if was_error else ""),
+                    gamma=self.sim.state[3])
         self._publish_state()
+        self._publish_diagnostics()
 
     # -- requests, applied at a step boundary ----------------------------------------------------
 
@@ -511,24 +739,35 @@ class ParachuteSimNode(Node):
             try:
                 reanchor |= self._apply(req)
             except Exception as exc:           # noqa: BLE001 - answer, never crash the thread
+                self.get_logger().error(f"request {req.kind} failed: {exc!r}")
                 req.finish(False, f"request failed: {exc!r}")
 
     def _apply(self, req: _Request) -> bool:
         t = self._t_ns * 1e-9
+        if req.kind == "refused":
+            request, reason = req.payload
+            self._event("refused", reason, "WARN", request=request, reason=reason)
+            return False
         if req.kind == "gust":
-            dg, dw = req.payload
+            if req.payload is None:
+                s = self.settings
+                dg, dw, source = s.delta_gamma, s.delta_omega, "~/apply_gust"
+            else:
+                dg, dw, source = req.payload
             if self._error:
-                return self._refuse(req, f"refused: the simulation is in error ({self._error})")
+                return self._refuse(req, source, f"refused: the simulation is in error "
+                                    f"({self._error}); call ~/reset")
             if not (math.isfinite(dg) and math.isfinite(dw)):
-                return self._refuse(req, f"refused: the kick must be finite (delta_gamma = {dg}, "
-                                    f"delta_omega = {dw})")
+                return self._refuse(req, source, f"refused: delta_gamma = {dg} and delta_omega = "
+                                    f"{dw}: the kick must be finite, with |gamma + delta_gamma| "
+                                    "< pi/2")
             try:
                 self.sim.apply_gust(dg, dw)
             except GammaLimitError as exc:
-                return self._refuse(req, f"refused: {exc}")
+                return self._refuse(req, source, f"refused: delta_gamma: {exc}")
             gamma = self.sim.state[3]
-            self._event("gust", f"gamma kick of {dg:g} rad", delta_gamma=dg, delta_omega=dw,
-                        gamma=gamma)
+            self._event("gust", f"gamma kick of {dg:g} rad ({source})", delta_gamma=dg,
+                        delta_omega=dw, gamma=gamma)
             req.finish(True, f"gust applied at t = {t:.6f} s: delta_gamma = {dg:g} rad, "
                        f"delta_omega = {dw:g} rad/s, new gamma = {gamma:.9f} rad")
             if self._paused:
@@ -537,57 +776,57 @@ class ParachuteSimNode(Node):
         if req.kind == "reset":
             self._do_reset("reset requested")
             req.finish(True, f"reset at t = {t:.6f} s: steady descent deflected by gamma0 = "
-                       f"{self.sim.state[3]:g} rad")
+                       f"{self.sim.state[3]:g} rad" + (" (paused)" if self._paused else ""))
             return True
         if req.kind == "pause":
             paused = req.payload
             if not paused and self._error:
-                return self._refuse(req, f"refused: cannot resume, the simulation is in error "
-                                    f"({self._error}); call ~/reset")
+                return self._refuse(req, "~/set_paused", f"refused: cannot resume, the simulation "
+                                    f"is in error ({self._error}); call ~/reset")
             changed = paused != self._paused
             self._paused = paused
             if changed:
-                self._event("pause" if paused else "resume",
-                            "paused" if paused else "resumed")
+                self._paused_by_error = False
+                self._event("pause" if paused else "resume", "paused" if paused else "resumed")
+            if paused:
+                self._publish_state()             # the state it is paused at, for late comers
             req.finish(True, f"{'paused' if paused else 'running'} at t = {t:.6f} s")
-            return True
+            return changed
         if req.kind == "step":
-            if not self._paused:
-                return self._refuse(req, "refused: ~/step works while paused (call ~/set_paused)")
             if self._error:
-                return self._refuse(req, f"refused: the simulation is in error ({self._error})")
-            self._tick()
-            req.finish(self._error is None,
-                       f"stepped to t = {self._t_ns * 1e-9:.6f} s" if self._error is None
-                       else self._error)
+                return self._refuse(req, "~/step", f"refused: the simulation is in error "
+                                    f"({self._error}); call ~/reset")
+            if not self._paused:
+                return self._refuse(req, "~/step", "refused: ~/step works while paused (call "
+                                    "~/set_paused with data: true first)")
+            if self._ended is None:
+                self._tick()
+            ok = self._error is None
+            req.finish(ok, f"stepped to t = {self._t_ns * 1e-9:.6f} s" if ok else self._error)
             return True
         if req.kind == "parameters":
             settings, changes = req.payload
             old = self.settings
             self.settings = settings
             if settings.physics != old.physics:
-                self.sim.set_params(settings.physics)
+                self.sim.params = settings.physics
                 self.sim.model = settings.model
             if settings.integration_step != old.integration_step:
                 self.sim.integration_step = settings.integration_step
             if settings.frame_id != old.frame_id:
                 self._messages.set_frame_id(settings.frame_id)
+            if settings.diagnostics_rate != old.diagnostics_rate:
+                self._next_diag_ns = self._t_ns
             self._event("parameter", ", ".join(f"{k} = {v}" for k, v in changes.items()),
-                        **{k: v for k, v in changes.items()})
+                        **dict(changes))
             req.finish(True, "applied")
-            return True
-        return self._refuse(req, f"unknown request {req.kind!r}")
+            return settings.real_time_factor != old.real_time_factor
+        return self._refuse(req, req.kind, f"unknown request {req.kind!r}")
 
-    def _refuse(self, req: _Request, reason: str) -> bool:
-        self._note_rejection(reason)
+    def _refuse(self, req: _Request, source: str, reason: str) -> bool:
+        self._note_rejection(reason, source)
         req.finish(False, reason)
         return False
-
-
-def candidate_values(settings: Settings, changes: dict) -> dict:
-    """The accepted changes with ints of float parameters converted (as stored)."""
-    specs = parameter_specs()
-    return {k: (float(v) if specs[k].kind is float else v) for k, v in changes.items()}
 
 
 def _msg_class(msg_type: str):
@@ -597,18 +836,19 @@ def _msg_class(msg_type: str):
 
 
 def main(args=None) -> int:
-    """Entry point of ``parachute_sim_node``: exit status 0 on SIGINT, SIGTERM and run end."""
-    os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    """Entry point of ``parachute_sim_node``: exit status 0 on SIGINT, SIGTERM and run end,
+    2 (one line on stderr) for a bad start parameter or an unwritable record_path."""
     stop = threading.Event()
 
     def on_signal(signum, frame):
         stop.set()
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, on_signal)
+    os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     node = None
     status = 0
     try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         try:
             node = ParachuteSimNode()
         except (ParameterError, RecorderError) as exc:
@@ -618,11 +858,21 @@ def main(args=None) -> int:
         executor.add_node(node)
         node.start()
         while not stop.is_set() and node.ended is None and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
-        if node.ended and node.ended.startswith("internal error"):
-            status = 1
+            try:
+                executor.spin_once(timeout_sec=0.05)
+            except (KeyboardInterrupt, ExternalShutdownException):
+                raise
+            except Exception as exc:              # noqa: BLE001 - reported, never a traceback
+                node.get_logger().error(f"callback failed: {exc!r}")
+        if node.ended and not stop.is_set():      # let subscribers take the last messages
+            end = time.monotonic() + 0.3
+            while time.monotonic() < end and not stop.is_set():
+                executor.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception as exc:                      # noqa: BLE001 - e.g. bad --ros-args
+        print(f"parachute_sim_node: error: {exc}", file=sys.stderr)
+        status = 2 if node is None else 1
     finally:
         if node is not None:
             node.stop()

@@ -100,6 +100,8 @@ class RosClient:
         self.node = rclpy.create_node(name, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+        self._clients = {}
+        self._extra = []
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
@@ -115,10 +117,33 @@ class RosClient:
         self.node.create_subscription(msg_type, topic, received.append, qos)
         return received
 
-    def call(self, srv_type, name, request=None, timeout=20.0):
-        client = self.node.create_client(srv_type, name)
-        if not client.wait_for_service(timeout_sec=timeout):
+    def subscribe_timed(self, msg_type, topic, qos=10):
+        """Collect ``(time.monotonic() at reception, message)`` pairs of ``topic``."""
+        received = []
+        self.node.create_subscription(msg_type, topic,
+                                      lambda m: received.append((time.monotonic(), m)), qos)
+        return received
+
+    def add_node(self, name, **kwargs):
+        """Another rclpy node in this client's context, spun by the same executor."""
+        node = self.rclpy.create_node(name, context=self.context, **kwargs)
+        self.executor.add_node(node)
+        self._extra.append(node)
+        return node
+
+    def client(self, srv_type, name, timeout=20.0):
+        """A service client (created once per service name and type)."""
+        key = (srv_type, name)
+        client = self._clients.get(key)
+        if client is None:
+            client = self.node.create_client(srv_type, name)
+            self._clients[key] = client
+        if not client.service_is_ready() and not client.wait_for_service(timeout_sec=timeout):
             raise TimeoutError(f"service {name} not available")
+        return client
+
+    def call(self, srv_type, name, request=None, timeout=20.0):
+        client = self.client(srv_type, name, timeout)
         future = client.call_async(request or srv_type.Request())
         end = time.monotonic() + timeout
         while not future.done():
@@ -127,11 +152,18 @@ class RosClient:
             time.sleep(0.005)
         return future.result()
 
-    def set_parameters(self, node_name, params: dict, atomically=False, timeout=20.0):
-        """Set parameters through the node's standard parameter service; returns the results."""
+    def set_parameters(self, node_name, params, atomically=False, timeout=20.0):
+        """Set parameters through the node's standard parameter service; returns the results.
+
+        ``params`` is a dict name -> value, or a list of rcl_interfaces/msg/Parameter messages
+        (for values a Python dict cannot say, e.g. type NOT_SET).
+        """
         from rcl_interfaces.srv import SetParameters, SetParametersAtomically
         from rclpy.parameter import Parameter
-        msgs = [Parameter(k, value=v).to_parameter_msg() for k, v in params.items()]
+        if isinstance(params, dict):
+            msgs = [Parameter(k, value=v).to_parameter_msg() for k, v in params.items()]
+        else:
+            msgs = list(params)
         if atomically:
             req = SetParametersAtomically.Request(parameters=msgs)
             return [self.call(SetParametersAtomically, f"{node_name}/set_parameters_atomically",
@@ -139,11 +171,14 @@ class RosClient:
         req = SetParameters.Request(parameters=msgs)
         return self.call(SetParameters, f"{node_name}/set_parameters", req, timeout).results
 
-    def get_parameters(self, node_name, names, timeout=20.0):
+    def get_parameters(self, node_name, names, timeout=20.0, types=False):
+        """Values by name (with ``types=True``: (value, ParameterType) pairs)."""
         from rcl_interfaces.srv import GetParameters
         from rclpy.parameter import parameter_value_to_python
         res = self.call(GetParameters, f"{node_name}/get_parameters",
                         GetParameters.Request(names=list(names)), timeout)
+        if types:
+            return {n: (parameter_value_to_python(v), v.type) for n, v in zip(names, res.values)}
         return {n: parameter_value_to_python(v) for n, v in zip(names, res.values)}
 
     def wait_for(self, predicate, timeout=20.0, interval=0.01):
@@ -156,6 +191,8 @@ class RosClient:
 
     def close(self):
         self.executor.shutdown(timeout_sec=5)
+        for node in self._extra:
+            node.destroy_node()
         self.node.destroy_node()
         self.rclpy.try_shutdown(context=self.context)
 
@@ -167,3 +204,23 @@ def cleanup_shm():
             p.unlink()
         except OSError:
             pass
+
+
+def stamp_s(header_or_time) -> float:
+    """Seconds of a std_msgs/Header or builtin_interfaces/Time."""
+    t = getattr(header_or_time, "stamp", header_or_time)
+    return t.sec + 1e-9 * t.nanosec
+
+
+def diag_values(array_msg) -> dict:
+    """The KeyValues of the first status of a DiagnosticArray, as a dict."""
+    return {kv.key: kv.value for kv in array_msg.status[0].values}
+
+
+def rss_kib(pid: int) -> int:
+    """Resident memory of process ``pid`` in KiB (VmRSS from /proc/PID/status)."""
+    with open(f"/proc/{pid}/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    raise RuntimeError(f"no VmRSS for pid {pid}")

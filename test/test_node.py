@@ -13,7 +13,10 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
+from rclpy.serialization import deserialize_message
+
 from parachute_sim.dynamics import OUTPUT_NAMES
+from parachute_sim.recorder import read_messages
 from parachute_sim.parameters import Parameters
 from parachute_sim.simulator import simulate
 
@@ -111,12 +114,18 @@ def test_gust_refused_beyond_half_pi_changes_nothing(start_node, ros_client):
     ready(c, states)
     assert c.call(SetBool, "/parachute_sim/set_paused", SetBool.Request(data=True)).success
     time.sleep(0.2)
+    # gamma swings through 0: kick it to |gamma| >= 0.2 first, so that 1.5 more is beyond pi/2
+    sign = 1.0 if states[-1].data[G] >= 0 else -1.0
+    assert c.set_parameters("/parachute_sim", {"gust.delta_gamma": 0.2 * sign})[0].successful
+    assert c.call(Trigger, "/parachute_sim/apply_gust").success
+    time.sleep(0.2)
     before = states[-1].data
+    assert abs(before[G]) >= 0.2
     pub = c.node.create_publisher(Float64, "/parachute_sim/gust", 10)
-    assert c.set_parameters("/parachute_sim", {"gust.delta_gamma": 1.5})[0].successful
+    assert c.set_parameters("/parachute_sim", {"gust.delta_gamma": 1.5 * sign})[0].successful
     res = c.call(Trigger, "/parachute_sim/apply_gust")
     assert not res.success and "pi/2" in res.message
-    pub.publish(Float64(data=3.0))
+    pub.publish(Float64(data=3.0 * sign))
     time.sleep(0.5)
     assert list(states[-1].data) == list(before)
 
@@ -188,12 +197,29 @@ def test_two_nodes_side_by_side(start_node, ros_client):
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_clean_shutdown_on_signal(start_node, ros_client, signum, tmp_path):
-    node = start_node("-p", "real_time_factor:=1.0")
-    states = ros_client.subscribe(Float64MultiArray, "/parachute_sim/state")
+    """Exit 0, no traceback, a finished recording with every topic and every message seen."""
+    rec = tmp_path / "sig.mcap"
+    node = start_node("-p", "real_time_factor:=1.0", record_path=rec)
+    states = ros_client.subscribe(Float64MultiArray, "/parachute_sim/state", 1000)
     ready(ros_client, states)
+    time.sleep(1.0)
     rc = node.signal(signum)
     assert rc == 0, node.log
     assert "Traceback" not in node.log
+    recording = read_messages(rec)
+    assert not recording.truncated and recording.has_footer
+    messages = list(recording)
+    topics = {m.topic for m in messages}
+    assert topics == {f"/parachute_sim/{t}" for t in ("load/pose", "canopy/pose", "load/twist",
+                                                      "canopy/twist", "state", "events")} | {
+        "/clock", "/diagnostics"}
+    recorded_t = [deserialize_message(m.data, Float64MultiArray).data[0] for m in messages
+                  if m.topic == "/parachute_sim/state"]
+    assert set(m.data[0] for m in states) <= set(recorded_t)     # all a subscriber saw
+    assert np.allclose(np.diff(recorded_t), 0.02, atol=1e-9)     # and no gap
+    last_event = deserialize_message([m for m in messages if m.topic.endswith("events")][-1].data,
+                                     DiagnosticStatus)
+    assert last_event.name == "end" and "shut down" in last_event.message
 
 
 def test_invalid_start_parameter_is_a_clear_error(start_node):
