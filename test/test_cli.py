@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from parachute_sim.aerodynamics import CoefficientTable
 from parachute_sim.dynamics import ParachuteModel
 from parachute_sim.parameters import Parameters
 
@@ -66,7 +67,8 @@ def test_coefficients_csv(cli, tmp_path):
     assert np.allclose(data[:, 3], -data[::-1, 3])      # C_M odd
     # C_M about the load point for s = 5 m: C_M_C + s/2R (C_D sin a - C_L cos a)
     a, C_D, C_L, C_M = data[mid + 20]
-    assert C_M == pytest.approx(5 / 6 * (C_D * math.sin(a) - C_L * math.cos(a)), abs=1e-9)
+    C_M_C = float(CoefficientTable.shipped(0.096).evaluate(a)[2])
+    assert C_M == pytest.approx(C_M_C + 5 / 6 * (C_D * math.sin(a) - C_L * math.cos(a)), abs=1e-9)
 
 
 @pytest.mark.parametrize("args, names", [

@@ -263,7 +263,6 @@ def test_R1_velocity_oscillates_at_twice_the_angle_frequency(studies):
     _check("R1", studies)
 
 
-@xfail("max|beta_c| / max|beta| = 0.35 > 0.3: " + TABLES_NOTE)
 def test_R2_canopy_swings_little_compared_to_the_load(studies):
     _check("R2", studies)
 
@@ -276,7 +275,6 @@ def test_R4_damping_falls_with_the_amplitude(studies):
     _check("R4", studies)
 
 
-@xfail("T varies by 4.7 % (not ~10 %) within a 60 s run: " + TABLES_NOTE)
 def test_R5_period_varies_about_ten_percent_with_amplitude(studies):
     _check("R5", studies)
 
@@ -285,7 +283,7 @@ def test_R6_damping_varies_up_to_about_fifty_percent_with_amplitude(studies):
     _check("R6", studies)
 
 
-@xfail("T varies by 8 % over 60-140 kg: " + TABLES_NOTE)
+@xfail("T varies by 7 % over 60-140 kg: " + TABLES_NOTE)
 def test_R7_period_hardly_depends_on_the_load(studies):
     _check("R7", studies)
 
@@ -314,12 +312,11 @@ def test_R13_damping_scarcely_affected_by_line_length(studies):
     _check("R13", studies)
 
 
-@xfail("k falls monotonically with s (maximum at 5 m): " + TABLES_NOTE)
 def test_R14_flat_damping_maximum_at_the_usual_line_length(studies):
     _check("R14", studies)
 
 
-@xfail("T varies by 11 % over mu_c = 0.5-2: " + TABLES_NOTE)
+@xfail("T varies by 9.5 % over mu_c = 0.5-2: " + TABLES_NOTE)
 def test_R15_period_practically_independent_of_apparent_mass(studies):
     _check("R15", studies)
 
@@ -368,8 +365,6 @@ def test_R25_linear_velocity_disturbance_splits_off_monotone():
     _check("R25", None)
 
 
-@xfail("linear period 5.49 s is 13 % above the formula's 4.84 s (the report does not say which "
-       "simplifying assumptions give the formula)")
 def test_R26_formula_from_the_linearised_equations():
     _check("R26", None)
 

@@ -64,6 +64,12 @@ def test_compute_shares_cases_between_studies():
     a = data["load"].run("W_l = 100 kp")
     b = data["trajectories"].run("eta = 0.096")
     assert a is b
-    assert data["load"].summary(load_mass_kg=100.0)[0]["T1_s"] == pytest.approx(5.25, abs=0.05)
+    # and its first period is the scalar core's
+    from parachute_sim.analysis import oscillations
+    from parachute_sim.parameters import Parameters
+    from parachute_sim.simulator import simulate
+    ref = simulate(Parameters.create(), 60.0, 0.02)
+    T1 = oscillations(ref["t"], ref["gamma"]).period[0]
+    assert data["load"].summary(load_mass_kg=100.0)[0]["T1_s"] == pytest.approx(T1, abs=1e-3)
     with pytest.raises(ValueError, match="unknown study"):
         compute(["nope"])
