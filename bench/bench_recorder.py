@@ -142,6 +142,10 @@ def main():
     per_msg = results["McapRecorder.write_many (6/call)"] / n * 1e6
     print(f"target write_many <= 3 us/msg: {'met' if per_msg <= 3 else 'MISSED'} "
           f"({per_msg:.2f} us/msg)")
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from common import summary
+    summary([["recorder write_many per message [us] (mcap Writer: "
+              f"{base / n * 1e6:.2f} us)", f"{per_msg:.2f}", "<= 3", per_msg <= 3]])
 
 
 if __name__ == "__main__":

@@ -239,6 +239,10 @@ def main(argv=None) -> int:
         return 0
     except KeyboardInterrupt:
         return 130
+    except Exception as exc:                     # noqa: BLE001 - a bug: one line, no traceback
+        print(f"{PROG}: internal error: {exc!r} (please report it with the command line)",
+              file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

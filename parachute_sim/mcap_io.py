@@ -60,7 +60,7 @@ def write_result_mcap(path, result, node_name: str = NODE_NAME, frame_id: str = 
         next_diag = 0
         for row in result.table:
             t_ns = int(round(row[0] * 1e9))
-            for name, data in msgs.fill(t_ns, row, altitude0).items():
+            for name, data in msgs.fill(t_ns, row, altitude0):
                 rec.write(channels[name], data, t_ns)
             if t_ns >= next_diag:
                 values = dict(zip(OUTPUT_NAMES, (float(v) for v in row)))

@@ -253,6 +253,7 @@ class ParachuteSimNode(Node):
         self._guard_parameter_services()
 
         self._thread = threading.Thread(target=self._run, name="simulation", daemon=True)
+        self._wall_start = time.monotonic()
 
     # -- parameters -------------------------------------------------------------------------------
 
@@ -444,15 +445,12 @@ class ParachuteSimNode(Node):
     def _emit(self, name: str, data: bytes, t_ns: int) -> None:
         """Publish serialized ``data`` on topic ``name`` and record the same bytes."""
         self._pubs[name].publish(data)
-        rec = self._recorder
-        if rec is not None and self._recording_error is None:
-            try:
-                rec.write(self._channels[name], data, t_ns)
-            except Exception as exc:            # noqa: BLE001 - storage fault: report, go on
-                self._recording_error = str(exc)
-                self.get_logger().error(f"recording failed, the simulation goes on without it: "
-                                        f"{exc}")
-                self._event("recording_error", f"recording failed: {exc}", "ERROR")
+        self._record([(self._channels.get(name), data, t_ns)])
+
+    def _recording_failed(self, exc: Exception) -> None:
+        self._recording_error = str(exc)
+        self.get_logger().error(f"recording failed, the simulation goes on without it: {exc}")
+        self._event("recording_error", f"recording failed: {exc}", "ERROR")
 
     def _event(self, kind: str, message: str, level: str = "OK", **values) -> None:
         msg = event_status(self._t_ns, kind, message, level, values)
@@ -506,6 +504,7 @@ class ParachuteSimNode(Node):
         self._event("start", "simulation started", **self._active_parameters())
         self._publish_state()
         self._publish_diagnostics()
+        self._wall_start = time.monotonic()
         self._thread.start()
 
     def stop(self) -> None:
@@ -640,10 +639,24 @@ class ParachuteSimNode(Node):
         if not all(math.isfinite(v) for v in row):    # never publish a non-finite value
             raise ArithmeticError(f"non-finite output at t = {self._t_ns * 1e-9:.6f} s")
         self._last_row = row
-        data = self._messages.fill(self._t_ns, row, self.sim.model.altitude0)
-        for name, payload in data.items():
-            if name in self._pubs:
-                self._emit(name, payload, self._t_ns)
+        t_ns, pubs, channels = self._t_ns, self._pubs, self._channels
+        batch = []
+        for name, payload in self._messages.fill(t_ns, row, self.sim.model.altitude0):
+            pub = pubs.get(name)
+            if pub is not None:
+                pub.publish(payload)
+                batch.append((channels.get(name), payload, t_ns))
+        self._record(batch)
+
+    def _record(self, batch) -> None:
+        """Record the (channel, bytes, t_ns) of messages just published, in one call."""
+        rec = self._recorder
+        if rec is None or self._recording_error is not None:
+            return
+        try:
+            rec.write_many(batch)
+        except Exception as exc:                # noqa: BLE001 - storage fault: report, go on
+            self._recording_failed(exc)
 
     def _level_key(self) -> tuple:
         """What decides the level of /diagnostics (cheap; published again when it changes)."""
@@ -710,6 +723,10 @@ class ParachuteSimNode(Node):
         self._publish_diagnostics()
 
     def _end(self, kind: str, reason: str) -> None:
+        wall = time.monotonic() - self._wall_start
+        sim_s = self._t_ns * 1e-9
+        self.get_logger().info(f"run ended ({reason}): {sim_s:.3f} s of simulation in {wall:.3f} s "
+                               f"of wall time ({sim_s / wall if wall > 0 else math.inf:.1f}x real time)")
         self._event("end", f"run ended: {reason}", "OK", reason=kind)
         self._publish_diagnostics()
         self._ended = kind

@@ -22,6 +22,7 @@ from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from . import cdr
 from .dynamics import OUTPUT_NAMES
 
 #: Message type of each state topic, relative names as published by the node.
@@ -56,47 +57,34 @@ def world_pose_and_velocity(row, altitude0: float):
 
 
 class StateMessages:
-    """Reusable messages of the state topics and /clock; ``fill`` refills and serializes them."""
+    """Serializers of the state topics and /clock; ``fill`` returns the CDR bytes of each.
+
+    The messages have a fixed layout once frame_id is known, so each is one precompiled struct
+    (:mod:`parachute_sim.cdr`): about 1 µs a message instead of rclpy's ~20 µs.
+    """
 
     def __init__(self, frame_id: str):
-        self.load_pose, self.canopy_pose = PoseStamped(), PoseStamped()
-        self.load_twist, self.canopy_twist = TwistStamped(), TwistStamped()
-        self.state = Float64MultiArray()
-        self.state.layout.dim = [MultiArrayDimension(label=",".join(OUTPUT_NAMES),
-                                                     size=len(OUTPUT_NAMES),
-                                                     stride=len(OUTPUT_NAMES))]
-        self.clock = Clock()
+        self._state = cdr.Float64MultiArraySerializer(",".join(OUTPUT_NAMES), len(OUTPUT_NAMES))
         self.set_frame_id(frame_id)
 
     def set_frame_id(self, frame_id: str) -> None:
-        for m in (self.load_pose, self.canopy_pose, self.load_twist, self.canopy_twist):
-            m.header.frame_id = frame_id
+        self._pose = cdr.pose_stamped(frame_id)
+        self._twist = cdr.twist_stamped(frame_id)
 
-    def fill(self, t_ns: int, row, altitude0: float) -> dict[str, bytes]:
-        """Serialized messages for one output row (see :data:`OUTPUT_NAMES`), stamped ``t_ns``."""
-        st = stamp(t_ns)
-        load, canopy, load_vel, canopy_vel = world_pose_and_velocity(row, altitude0)
+    def fill(self, t_ns: int, row, altitude0: float) -> list[tuple[str, bytes]]:
+        """(topic, serialized message) for one output row (see :data:`OUTPUT_NAMES`), stamped
+        ``t_ns``, in the order of :data:`STATE_TOPICS` and then /clock."""
+        sec, nanosec = divmod(t_ns, 1_000_000_000)
+        (xl, zl), (xc, zc), (vxl, vzl), (vxc, vzc) = world_pose_and_velocity(row, altitude0)
         gamma, omega = row[4], row[5]
         qy, qw = math.sin(0.5 * gamma), math.cos(0.5 * gamma)
-        out = {}
-        for name, msg, (px, pz) in (("~/load/pose", self.load_pose, load),
-                                    ("~/canopy/pose", self.canopy_pose, canopy)):
-            msg.header.stamp = st
-            p, q = msg.pose.position, msg.pose.orientation
-            p.x, p.z = px, pz
-            q.y, q.w = qy, qw
-            out[name] = serialize_message(msg)
-        for name, msg, (vx, vz) in (("~/load/twist", self.load_twist, load_vel),
-                                    ("~/canopy/twist", self.canopy_twist, canopy_vel)):
-            msg.header.stamp = st
-            msg.twist.linear.x, msg.twist.linear.z = vx, vz
-            msg.twist.angular.y = omega
-            out[name] = serialize_message(msg)
-        self.state.data = [float(v) for v in row]
-        out["~/state"] = serialize_message(self.state)
-        self.clock.clock = st
-        out["/clock"] = serialize_message(self.clock)
-        return out
+        pose, twist = self._pose, self._twist
+        return [("~/load/pose", pose(sec, nanosec, xl, 0.0, zl, 0.0, qy, 0.0, qw)),
+                ("~/canopy/pose", pose(sec, nanosec, xc, 0.0, zc, 0.0, qy, 0.0, qw)),
+                ("~/load/twist", twist(sec, nanosec, vxl, 0.0, vzl, 0.0, omega, 0.0)),
+                ("~/canopy/twist", twist(sec, nanosec, vxc, 0.0, vzc, 0.0, omega, 0.0)),
+                ("~/state", self._state(row)),
+                ("/clock", cdr.clock(sec, nanosec))]
 
 
 def diagnostic_array(t_ns: int, name: str, level: str, message: str, values: dict) -> DiagnosticArray:

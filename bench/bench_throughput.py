@@ -1,0 +1,98 @@
+#!/usr/bin/env python3
+"""Issue 6 item 1: accelerated throughput of the node against the floor of rclpy + MCAP.
+
+Three measurements in one run, each a separate process on its own ROS domain:
+  1. the node at real_time_factor 0, every topic at publish_rate 50 Hz, recording on, a flight of
+     DURATION s (default 600) of simulation time, no subscriber;
+  2. the same with a subscriber process receiving every state topic;
+  3. the floor (bench/floor.py): the same messages published and recorded, no physics.
+The node's speed is simulated seconds per wall second of its simulation loop, as it logs at the end
+of the run ("... x real time"); the floor's is ticks per second times the publish period.
+"""
+
+import argparse
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from common import node_command, print_table, ros_env, summary
+
+HERE = Path(__file__).resolve().parent
+SPEED = re.compile(r"([0-9.]+) s of simulation in ([0-9.]+) s")
+
+
+def run_node(duration: float, domain: int, subscriber: bool, tmp: Path) -> dict:
+    env = ros_env(domain)
+    sub = None
+    if subscriber:
+        sub = subprocess.Popen([sys.executable, str(HERE / "subscriber.py"), "parachute_sim",
+                                str(duration / 50 + 60)], env=env, stdout=subprocess.PIPE, text=True)
+        assert sub.stdout.readline().strip() == "ready"
+        time.sleep(1.0)
+    mcap = tmp / f"node_{domain}.mcap"
+    t0 = time.monotonic()
+    proc = subprocess.run(node_command() + [
+        "--ros-args", "-p", "real_time_factor:=0.0", "-p", "publish_rate:=50.0",
+        "-p", f"duration:={duration}", "-p", f"record_path:={mcap}", "-p", "publish_clock:=true",
+        "-p", f"altitude:={max(1000.0, duration * 9.0 + 500.0)}"],
+        env=env, capture_output=True, text=True)
+    wall_total = time.monotonic() - t0
+    m = SPEED.search(proc.stdout + proc.stderr)
+    if proc.returncode != 0 or not m:
+        raise SystemExit(f"node run failed (exit {proc.returncode}):\n{proc.stdout}{proc.stderr}")
+    sim_s, loop_s = float(m.group(1)), float(m.group(2))
+    received = None
+    if sub is not None:
+        sub.terminate()
+        out = sub.communicate(timeout=30)[0].strip().splitlines()
+        received = json.loads(out[-1]) if out and out[-1].startswith("{") else None
+    return {"speed": sim_s / loop_s, "loop_s": loop_s, "wall_total_s": wall_total,
+            "mcap_bytes": mcap.stat().st_size, "received": received}
+
+
+def run_floor(ticks: int, domain: int, tmp: Path) -> dict:
+    out = subprocess.run([sys.executable, str(HERE / "floor.py"), "--ticks", str(ticks),
+                          "--record", str(tmp / "floor.mcap")], env=ros_env(domain),
+                         capture_output=True, text=True, check=True).stdout
+    r = json.loads(out.strip().splitlines()[-1])
+    r["speed"] = r["ticks_per_s"] * 0.02
+    return r
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--duration", type=float, default=600.0)
+    args = ap.parse_args()
+    base = os.getpid() % 50 + 150
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        floor = run_floor(int(args.duration * 50), base, tmp)
+        alone = run_node(args.duration, base + 1, False, tmp)
+        with_sub = run_node(args.duration, base + 2, True, tmp)
+    rows = [["floor: publish + record, no physics", f"{floor['speed']:.0f}x", "1.00", "", ""],
+            ["node, no subscriber", f"{alone['speed']:.0f}x", f"{alone['speed'] / floor['speed']:.2f}",
+             ">= 200x, >= 0.70 of floor", f"{alone['mcap_bytes'] / 1e6:.1f} MB"],
+            ["node, subscriber on every state topic", f"{with_sub['speed']:.0f}x",
+             f"{with_sub['speed'] / floor['speed']:.2f}", ">= 100x", ""]]
+    print_table(f"accelerated throughput, {args.duration:g} s flight at 50 Hz, recording on "
+                "(simulated s per wall s)", ["run", "speed", "vs floor", "target", "recording"], rows)
+    if with_sub["received"]:
+        total = int(args.duration * 50) + 1
+        print("subscriber received per topic: " + ", ".join(
+            f"{k.rsplit('/', 2)[-2] + '/' + k.rsplit('/', 1)[-1]}: {v / total:.0%}"
+            for k, v in with_sub["received"].items()))
+    summary([["node throughput, no subscriber (x real time)", f"{alone['speed']:.0f}x", ">= 200x",
+              alone["speed"] >= 200],
+             ["node throughput with a subscriber (x real time)", f"{with_sub['speed']:.0f}x",
+              ">= 100x", with_sub["speed"] >= 100],
+             ["node speed / floor (rclpy + MCAP, no physics)",
+              f"{alone['speed'] / floor['speed']:.2f}", ">= 0.70", alone["speed"] / floor["speed"] >= 0.7]])
+
+
+if __name__ == "__main__":
+    main()

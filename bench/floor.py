@@ -1,0 +1,83 @@
+#!/usr/bin/env python3
+"""The floor of issue 6 item 1: what rclpy and the MCAP writer cost on this machine.
+
+Publishes and records the node's messages for N ticks with no physics: per tick the same six
+messages as the node (load/canopy pose and twist, state, /clock, built and serialized the way the
+node does it) go to rclpy publishers and to the recorder, plus /diagnostics once per simulated
+second. Prints one JSON line: ticks, wall time in the loop, ticks per second.
+"""
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+
+import rclpy  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import PoseStamped, TwistStamped  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+
+from parachute_sim.dynamics import OUTPUT_NAMES, ParachuteModel  # noqa: E402
+from parachute_sim.parameters import Parameters  # noqa: E402
+from parachute_sim.recorder import McapRecorder  # noqa: E402
+from parachute_sim.ros_messages import StateMessages, diagnostic_array  # noqa: E402
+
+TYPES = {"~/load/pose": (PoseStamped, "geometry_msgs/msg/PoseStamped"),
+         "~/canopy/pose": (PoseStamped, "geometry_msgs/msg/PoseStamped"),
+         "~/load/twist": (TwistStamped, "geometry_msgs/msg/TwistStamped"),
+         "~/canopy/twist": (TwistStamped, "geometry_msgs/msg/TwistStamped"),
+         "~/state": (Float64MultiArray, "std_msgs/msg/Float64MultiArray"),
+         "/clock": (Clock, "rosgraph_msgs/msg/Clock"),
+         "/diagnostics": (DiagnosticArray, "diagnostic_msgs/msg/DiagnosticArray")}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--ticks", type=int, default=30000)
+    ap.add_argument("--record", default="/tmp/parachute_floor.mcap")
+    ap.add_argument("--name", default="parachute_sim")
+    args = ap.parse_args()
+    rclpy.init()
+    node = rclpy.create_node(args.name)
+    pubs = {k: node.create_publisher(cls, k, 10) for k, (cls, _) in TYPES.items()}
+    rec = McapRecorder(args.record)
+    ch = {k: rec.add_topic(node.resolve_topic_name(k), t) for k, (_, t) in TYPES.items()}
+    model = ParachuteModel(Parameters.create())
+    row = model.output_row(0.0, model.initial_state())
+    msgs = StateMessages("world")
+    period = 20_000_000
+    write_many = getattr(rec, "write_many", None)
+    t0 = time.perf_counter()
+    for i in range(args.ticks):
+        t_ns = i * period
+        batch = []
+        for name, data in msgs.fill(t_ns, row, 1000.0):
+            pubs[name].publish(data)
+            batch.append((ch[name], data, t_ns))
+        if i % 50 == 0:
+            arr = diagnostic_array(t_ns, "/" + args.name, "OK", "floor",
+                                   dict(zip(OUTPUT_NAMES, row)))
+            data = serialize_message(arr)
+            pubs["/diagnostics"].publish(data)
+            batch.append((ch["/diagnostics"], data, t_ns))
+        if write_many:
+            write_many(batch)
+        else:
+            for c, d, t in batch:
+                rec.write(c, d, t)
+    dt = time.perf_counter() - t0
+    rec.close()
+    print(json.dumps({"ticks": args.ticks, "wall_s": dt, "ticks_per_s": args.ticks / dt}))
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,55 @@
+#!/usr/bin/env python3
+"""A subscriber process for the benchmarks: subscribes to every state topic of a node and counts.
+
+Usage: subscriber.py NODE_NAME SECONDS   -> prints one JSON line with the counts when done.
+Also records the arrival times of /clock and ~/state (monotonic clock) when --times FILE is given.
+"""
+
+import argparse
+import json
+import time
+
+import rclpy
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("node")
+    ap.add_argument("seconds", type=float)
+    ap.add_argument("--times", help="write arrival times of ~/state (JSON) here")
+    args = ap.parse_args()
+    rclpy.init()
+    node = rclpy.create_node("bench_subscriber")
+    counts, times = {}, []
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    for topic, mtype in (("load/pose", PoseStamped), ("canopy/pose", PoseStamped),
+                         ("load/twist", TwistStamped), ("canopy/twist", TwistStamped),
+                         ("state", Float64MultiArray)):
+        name = f"/{args.node}/{topic}"
+        counts[name] = 0
+
+        def cb(msg, name=name):
+            counts[name] += 1
+            if name.endswith("/state"):
+                times.append((time.monotonic(), msg.data[0]))
+        node.create_subscription(mtype, name, cb, qos)
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    print("ready", flush=True)
+    end = time.monotonic() + args.seconds
+    while time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.1)
+    if args.times:
+        with open(args.times, "w") as f:
+            json.dump(times, f)
+    print(json.dumps(counts), flush=True)
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
