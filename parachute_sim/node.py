@@ -42,6 +42,7 @@ import sys
 import threading
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -81,6 +82,9 @@ REJECTION_WARN_S = 1.0
 MAX_WAIT_S = 0.1
 HALF_PI = 0.5 * math.pi
 #: Beyond these the integration has diverged (no parachute gets there).
+#: How often (wall time, s) the simulation thread checks whether the diagnostics level changed;
+#: errors, refusals and ground contact publish diagnostics at once anyway.
+LEVEL_CHECK_S = 0.02
 MAX_SPEED = 1e4
 MAX_OMEGA = 1e3
 
@@ -132,9 +136,13 @@ class Settings:
     delta_omega: float
     model: ParachuteModel = field(compare=False, repr=False)
 
-    @property
+    @cached_property
     def publish_period_ns(self) -> int:
         return max(1, int(round(1e9 / self.publish_rate)))
+
+    @cached_property
+    def duration_ns(self) -> int:
+        return int(round(self.duration * 1e9))
 
     @classmethod
     def from_values(cls, values: dict) -> "Settings":
@@ -240,6 +248,10 @@ class ParachuteSimNode(Node):
         self._channels: dict[str, int] = {}
         if self._values["record"]:
             self._open_recorder(self._values["record_path"])
+        # per state message, in the order StateMessages.fill returns them: (publish, channel)
+        self._state_routes = [
+            (self._pubs[name].publish if name in self._pubs else None, self._channels.get(name))
+            for name in (*STATE_TOPICS, "/clock")]
 
         group = ReentrantCallbackGroup()
         self.create_service(Trigger, "~/apply_gust", self._srv_apply_gust, callback_group=group)
@@ -539,15 +551,19 @@ class ParachuteSimNode(Node):
     def _run(self) -> None:
         anchor = None                              # (wall time, sim time ns) of the time lock
         next_paused_diag = 0.0
+        next_level_check = 0.0
         while not self._stop.is_set():
             try:
-                self._wake.clear()
+                if self._wake.is_set():
+                    self._wake.clear()
                 if self._drain_requests():
                     anchor = None
                 if self._ended:
                     break
-                self._diagnostics_on_change()
                 now = time.monotonic()
+                if now >= next_level_check:        # a level change (e.g. a WARN that expires)
+                    self._diagnostics_on_change()
+                    next_level_check = now + LEVEL_CHECK_S
                 if self._paused:
                     anchor = None
                     if now >= next_paused_diag:
@@ -577,6 +593,12 @@ class ParachuteSimNode(Node):
 
     def _domain_problem(self, state) -> str | None:
         """Why ``state`` is outside what the model can represent, or None."""
+        v_x, v_y, omega, gamma, x, y = state
+        # fast path, every tick: all finite (NaN fails every comparison) and inside the limits
+        if (0.0 < v_x <= MAX_SPEED and -MAX_SPEED <= v_y <= MAX_SPEED
+                and -MAX_OMEGA <= omega <= MAX_OMEGA and -HALF_PI < gamma < HALF_PI
+                and -math.inf < x + y < math.inf):
+            return None
         if not all(math.isfinite(v) for v in state):
             return "the state became non-finite"
         v_x, v_y, omega, gamma = state[0], state[1], state[2], state[3]
@@ -598,7 +620,7 @@ class ParachuteSimNode(Node):
         s = self.settings
         period_ns = s.publish_period_ns
         if s.duration > 0:
-            remaining = int(round(s.duration * 1e9)) - self._t_ns
+            remaining = s.duration_ns - self._t_ns
             period_ns = max(0, min(period_ns, remaining))
             if period_ns == 0:
                 self._end("duration", f"duration of {s.duration:g} s reached")
@@ -631,21 +653,22 @@ class ParachuteSimNode(Node):
                 self._do_reset("auto_reset after ground contact")
             else:
                 self._end("ground_contact", "ground contact")
-        elif s.duration > 0 and self._t_ns >= int(round(s.duration * 1e9)):
+        elif s.duration > 0 and self._t_ns >= s.duration_ns:
             self._end("duration", f"duration of {s.duration:g} s reached")
 
     def _publish_state(self) -> None:
         row = self.sim.model.output_row(self._t_ns * 1e-9, self.sim.state)
-        if not all(math.isfinite(v) for v in row):    # never publish a non-finite value
+        total = sum(row)
+        if total - total != 0.0:                        # never publish a non-finite value
             raise ArithmeticError(f"non-finite output at t = {self._t_ns * 1e-9:.6f} s")
         self._last_row = row
-        t_ns, pubs, channels = self._t_ns, self._pubs, self._channels
+        t_ns = self._t_ns
         batch = []
-        for name, payload in self._messages.fill(t_ns, row, self.sim.model.altitude0):
-            pub = pubs.get(name)
-            if pub is not None:
-                pub.publish(payload)
-                batch.append((channels.get(name), payload, t_ns))
+        for (publish, channel), (_, payload) in zip(
+                self._state_routes, self._messages.fill(t_ns, row, self.sim.model.altitude0)):
+            if publish is not None:
+                publish(payload)
+                batch.append((channel, payload, t_ns))
         self._record(batch)
 
     def _record(self, batch) -> None:
@@ -747,6 +770,8 @@ class ParachuteSimNode(Node):
 
     def _drain_requests(self) -> bool:
         """Apply every queued request; returns True when the time lock must be re-anchored."""
+        if self._requests.empty():
+            return False
         reanchor = False
         while True:
             try:
