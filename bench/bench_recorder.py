@@ -64,7 +64,6 @@ def payloads():
 
 def bench_mcap_writer(path, n, blobs):
     with open(path, "wb") as f:
-        t0 = time.perf_counter()
         w = Writer(f, chunk_size=DEFAULT_CHUNK_SIZE, compression=CompressionType.NONE)
         w.start(profile="ros2", library="bench")
         schemas, ids = {}, []

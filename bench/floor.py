@@ -20,14 +20,13 @@ os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PoseStamped, TwistStamped  # noqa: E402
-from rclpy.serialization import serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from parachute_sim.dynamics import OUTPUT_NAMES, ParachuteModel  # noqa: E402
 from parachute_sim.parameters import Parameters  # noqa: E402
 from parachute_sim.recorder import McapRecorder  # noqa: E402
-from parachute_sim.ros_messages import StateMessages, diagnostic_array  # noqa: E402
+from parachute_sim.ros_messages import StateMessages, diagnostics_message  # noqa: E402
 
 TYPES = {"~/load/pose": (PoseStamped, "geometry_msgs/msg/PoseStamped"),
          "~/canopy/pose": (PoseStamped, "geometry_msgs/msg/PoseStamped"),
@@ -62,9 +61,8 @@ def main():
             pubs[name].publish(data)
             batch.append((ch[name], data, t_ns))
         if i % 50 == 0:
-            arr = diagnostic_array(t_ns, "/" + args.name, "OK", "floor",
-                                   dict(zip(OUTPUT_NAMES, row)))
-            data = serialize_message(arr)
+            data = diagnostics_message(t_ns, "/" + args.name, "OK", "floor",
+                                       dict(zip(OUTPUT_NAMES, row)))
             pubs["/diagnostics"].publish(data)
             batch.append((ch["/diagnostics"], data, t_ns))
         if write_many:

@@ -119,3 +119,47 @@ _CLOCK = struct.Struct("<4siI")
 def clock(sec: int, nanosec: int) -> bytes:
     """rosgraph_msgs/Clock."""
     return _CLOCK.pack(ENCAPSULATION, sec, nanosec)
+
+
+_U32 = struct.Struct("<I")
+_STAMP = struct.Struct("<iI")
+
+
+def _put_string(body: bytearray, text: str) -> None:
+    data = text.encode("utf-8")
+    body += b"\x00" * ((-len(body)) % 4)
+    body += _U32.pack(len(data) + 1)
+    body += data
+    body += b"\x00"
+
+
+def diagnostic_status_body(body: bytearray, level: int, name: str, message: str,
+                           hardware_id: str, values) -> None:
+    """Append one diagnostic_msgs/DiagnosticStatus to a CDR body (``values``: (key, value) str)."""
+    body += bytes((level,))
+    _put_string(body, name)
+    _put_string(body, message)
+    _put_string(body, hardware_id)
+    body += b"\x00" * ((-len(body)) % 4)
+    body += _U32.pack(len(values))
+    for key, value in values:
+        _put_string(body, key)
+        _put_string(body, value)
+
+
+def diagnostic_array(sec: int, nanosec: int, level: int, name: str, message: str,
+                     hardware_id: str, values) -> bytes:
+    """diagnostic_msgs/DiagnosticArray with one status (frame_id empty)."""
+    body = bytearray(_STAMP.pack(sec, nanosec))
+    _put_string(body, "")
+    body += b"\x00" * ((-len(body)) % 4)
+    body += _U32.pack(1)
+    diagnostic_status_body(body, level, name, message, hardware_id, values)
+    return ENCAPSULATION + bytes(body)
+
+
+def diagnostic_status(level: int, name: str, message: str, hardware_id: str, values) -> bytes:
+    """diagnostic_msgs/DiagnosticStatus (the ~/events message)."""
+    body = bytearray()
+    diagnostic_status_body(body, level, name, message, hardware_id, values)
+    return ENCAPSULATION + bytes(body)

@@ -33,9 +33,8 @@ def write_result_mcap(path, result, node_name: str = NODE_NAME, frame_id: str = 
     of simulation time) and ``/<node>/events`` (start, ground contact, end). Returns the count of
     messages per topic.
     """
-    from rclpy.serialization import serialize_message
 
-    from .ros_messages import STATE_TOPICS, StateMessages, diagnostic_array, event_status
+    from .ros_messages import STATE_TOPICS, StateMessages, diagnostics_message, event_message
 
     def full(name):
         return f"/{node_name}/{name[2:]}" if name.startswith("~/") else name
@@ -54,7 +53,7 @@ def write_result_mcap(path, result, node_name: str = NODE_NAME, frame_id: str = 
 
         def event(t_ns, kind, message, level="OK", **values):
             rec.write(channels["~/events"],
-                      serialize_message(event_status(t_ns, kind, message, level, values)), t_ns)
+                      event_message(t_ns, kind, message, level, values), t_ns)
 
         event(0, "start", "batch run started", **params)
         next_diag = 0
@@ -65,8 +64,8 @@ def write_result_mcap(path, result, node_name: str = NODE_NAME, frame_id: str = 
             if t_ns >= next_diag:
                 values = dict(zip(OUTPUT_NAMES, (float(v) for v in row)))
                 values.update(params)
-                arr = diagnostic_array(t_ns, f"/{node_name}", "OK", "batch run", values)
-                rec.write(channels["/diagnostics"], serialize_message(arr), t_ns)
+                rec.write(channels["/diagnostics"],
+                          diagnostics_message(t_ns, f"/{node_name}", "OK", "batch run", values), t_ns)
                 next_diag = t_ns + int(round(diagnostics_period * 1e9))
         t_end = int(round(result.table[-1, 0] * 1e9))
         if result.ground_contact is not None:

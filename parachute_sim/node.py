@@ -53,7 +53,6 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, Float64MultiArray
@@ -62,7 +61,7 @@ from std_srvs.srv import SetBool, Trigger
 from .dynamics import OUTPUT_NAMES, ParachuteModel
 from .parameters import ParameterError, Parameters, parameter_specs
 from .recorder import McapRecorder, QosDescription, RecorderError
-from .ros_messages import STATE_TOPICS, StateMessages, diagnostic_array, event_status
+from .ros_messages import STATE_TOPICS, StateMessages, diagnostics_message, event_message
 from .simulator import GammaLimitError, Simulator
 
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
@@ -465,8 +464,7 @@ class ParachuteSimNode(Node):
         self._event("recording_error", f"recording failed: {exc}", "ERROR")
 
     def _event(self, kind: str, message: str, level: str = "OK", **values) -> None:
-        msg = event_status(self._t_ns, kind, message, level, values)
-        self._emit("~/events", serialize_message(msg), self._t_ns)
+        self._emit("~/events", event_message(self._t_ns, kind, message, level, values), self._t_ns)
 
     # -- services (executor threads): queue a request and wait for the simulation thread ----------
 
@@ -721,8 +719,8 @@ class ParachuteSimNode(Node):
         values.update(self._active_parameters())
         if self.record_path:
             values["record_path"] = self.record_path
-        arr = diagnostic_array(self._t_ns, self.get_fully_qualified_name(), level, message, values)
-        self._emit("/diagnostics", serialize_message(arr), self._t_ns)
+        self._emit("/diagnostics", diagnostics_message(
+            self._t_ns, self.get_fully_qualified_name(), level, message, values), self._t_ns)
         self._next_diag_ns = self._t_ns + int(round(1e9 / self.settings.diagnostics_rate))
 
     def _active_parameters(self) -> dict:

@@ -16,11 +16,6 @@ from __future__ import annotations
 import math
 
 from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped, TwistStamped
-from rclpy.serialization import serialize_message
-from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from . import cdr
 from .dynamics import OUTPUT_NAMES
@@ -33,8 +28,7 @@ STATE_TOPICS = {
     "~/canopy/twist": "geometry_msgs/msg/TwistStamped",
     "~/state": "std_msgs/msg/Float64MultiArray",
 }
-LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN,
-          "ERROR": DiagnosticStatus.ERROR}
+LEVELS = {"OK": 0, "WARN": 1, "ERROR": 2}        # diagnostic_msgs/DiagnosticStatus levels
 
 
 def stamp(t_ns: int) -> Time:
@@ -87,26 +81,20 @@ class StateMessages:
                 ("/clock", cdr.clock(sec, nanosec))]
 
 
-def diagnostic_array(t_ns: int, name: str, level: str, message: str, values: dict) -> DiagnosticArray:
-    """A DiagnosticArray with one status; ``values`` are formatted with 12 significant digits."""
-    status = DiagnosticStatus(level=LEVELS[level], name=name, message=message,
-                              hardware_id="parachute_sim")
-    status.values = [KeyValue(key=k, value=(f"{v:.12g}" if isinstance(v, float) else str(v)))
-                     for k, v in values.items()]
-    arr = DiagnosticArray()
-    arr.header.stamp = stamp(t_ns)
-    arr.status = [status]
-    return arr
+def _text(v) -> str:
+    return f"{v:.12g}" if isinstance(v, float) else str(v)
 
 
-def event_status(t_ns: int, kind: str, message: str, level: str = "OK",
-                 values: dict | None = None) -> DiagnosticStatus:
-    """An ``~/events`` message: diagnostic_msgs/DiagnosticStatus with name = the event kind,
+def diagnostics_message(t_ns: int, name: str, level: str, message: str, values: dict) -> bytes:
+    """Serialized DiagnosticArray with one status; floats with 12 significant digits."""
+    sec, nanosec = divmod(t_ns, 1_000_000_000)
+    return cdr.diagnostic_array(sec, nanosec, LEVELS[level], name, message, "parachute_sim",
+                                [(k, _text(v)) for k, v in values.items()])
+
+
+def event_message(t_ns: int, kind: str, message: str, level: str = "OK",
+                  values: dict | None = None) -> bytes:
+    """Serialized ``~/events`` message: diagnostic_msgs/DiagnosticStatus with name = the event kind,
     message = what happened, values = [t (s of simulation time), then details]."""
-    status = DiagnosticStatus(level=LEVELS[level], name=kind, message=message,
-                              hardware_id="parachute_sim")
-    kv = [KeyValue(key="t", value=f"{t_ns * 1e-9:.9f}")]
-    for k, v in (values or {}).items():
-        kv.append(KeyValue(key=k, value=(f"{v:.12g}" if isinstance(v, float) else str(v))))
-    status.values = kv
-    return status
+    pairs = [("t", f"{t_ns * 1e-9:.9f}")] + [(k, _text(v)) for k, v in (values or {}).items()]
+    return cdr.diagnostic_status(LEVELS[level], kind, message, "parachute_sim", pairs)

@@ -7,7 +7,6 @@ parallel runs do not cross-talk. Every process started here is stopped by the fi
 from __future__ import annotations
 
 import os
-import shutil
 import signal
 import subprocess
 import sys

@@ -34,6 +34,8 @@ finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 frames = st.text(alphabet=st.characters(min_codepoint=33, max_codepoint=126), max_size=20)
 secs = st.integers(min_value=0, max_value=2**31 - 1)
 nsecs = st.integers(min_value=0, max_value=999_999_999)
+# characters a C string (and UTF-8) can hold
+C_CHARS = st.characters(blacklist_categories=("Cs",), blacklist_characters="\x00")
 
 
 @settings(max_examples=200, deadline=None)
@@ -57,7 +59,8 @@ def test_twist_stamped_bytes_equal_rclpy(frame, sec, nsec, v):
 
 
 @settings(max_examples=100, deadline=None)
-@given(st.text(max_size=90), st.lists(finite, min_size=16, max_size=16))
+@given(st.text(alphabet=C_CHARS, max_size=90),
+       st.lists(finite, min_size=16, max_size=16))
 def test_float64_multiarray_bytes_equal_rclpy(label, values):
     m = Float64MultiArray()
     m.layout.dim = [MultiArrayDimension(label=label, size=16, stride=16)]
@@ -79,3 +82,23 @@ def test_non_finite_values_round_trip():
     data = cdr.pose_stamped("world")(1, 2, math.nan, math.inf, -math.inf, 0, 0, 0, 1)
     back = deserialize_message(data, PoseStamped)
     assert math.isnan(back.pose.position.x) and back.pose.position.y == math.inf
+
+
+texts = st.text(alphabet=C_CHARS, max_size=30)
+
+
+@settings(max_examples=100, deadline=None)
+@given(secs, nsecs, st.integers(min_value=0, max_value=3), texts, texts, texts,
+       st.lists(st.tuples(texts, texts), max_size=12))
+def test_diagnostics_round_trip_through_rclpy(sec, nsec, level, name, message, hw, values):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    data = cdr.diagnostic_array(sec, nsec, level, name, message, hw, values)
+    m = DiagnosticArray()
+    m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
+    m.status = [DiagnosticStatus(level=bytes((level,)), name=name, message=message, hardware_id=hw,
+                                 values=[KeyValue(key=k, value=v) for k, v in values])]
+    assert deserialize_message(data, DiagnosticArray) == m
+    assert len(data) == len(serialize_message(m))
+    status = cdr.diagnostic_status(level, name, message, hw, values)
+    assert deserialize_message(status, DiagnosticStatus) == m.status[0]
+    assert len(status) == len(serialize_message(m.status[0]))

@@ -53,7 +53,6 @@ def test_topics_types_frames_and_rate(start_node, ros_client):
     p, cp = poses[-1], cposes[-1]
     assert p.header.frame_id == "earth"
     # canopy above the load along body +z, at distance s
-    row = dict(zip(OUTPUT_NAMES, msg.data))
     d = np.array([cp.pose.position.x - p.pose.position.x, cp.pose.position.z - p.pose.position.z])
     assert np.hypot(*d) == pytest.approx(9.1, abs=1e-6)
     q = p.pose.orientation

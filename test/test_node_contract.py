@@ -1,7 +1,6 @@
 """Issue 3, line by line: the node as its own process, driven over DDS from a separate rclpy node."""
 
 import math
-import shutil
 import time
 
 import numpy as np

@@ -35,7 +35,7 @@ from std_srvs.srv import SetBool, Trigger
 from parachute_sim.dynamics import OUTPUT_NAMES
 from parachute_sim.parameters import parameter_specs
 from parachute_sim.recorder import TruncatedRecording, read_messages
-from ros_helpers import REPO, ROS_ENV, NodeProcess, RosClient, diag_values, rss_kib, stamp_s
+from ros_helpers import ROS_ENV, NodeProcess, RosClient, diag_values, rss_kib, stamp_s
 
 pytestmark = pytest.mark.ros
 NS = "/parachute_sim"
@@ -605,17 +605,22 @@ def _soak(start_node, tmp_path, sim_seconds):
     pid = node.proc.pid
     samples = []
     t_start = time.monotonic()
+    t_running = None                     # when the node had finished starting (imports, DDS)
     while node.proc.poll() is None:
         try:
             samples.append((time.monotonic() - t_start, rss_kib(pid)))
         except (OSError, RuntimeError):
             break
+        if t_running is None and "recording to" in node.log:
+            t_running = time.monotonic() - t_start
         time.sleep(0.05)
     assert node.wait(30) == 0, node.log
     assert "Traceback" not in node.log
     wall = time.monotonic() - t_start
-    # memory: after a warm-up of a quarter of the run, growth < 10 MB
-    warm = [r for t, r in samples if t >= 0.25 * wall]
+    # memory: after a warm-up (a quarter of the run, and at least 1 s after the node has started:
+    # start-up itself, imports and DDS, takes ~70 MB in the first second), growth < 10 MB
+    assert t_running is not None, node.log
+    warm = [r for t, r in samples if t >= max(0.25 * wall, t_running + 1.0)]
     assert len(warm) > 10, samples
     growth_mb = (max(warm) - warm[0]) / 1024
     assert growth_mb < 10, f"RSS grew by {growth_mb:.1f} MB"
@@ -643,8 +648,8 @@ def _soak(start_node, tmp_path, sim_seconds):
     return wall, growth_mb, size
 
 
-def test_shortened_soak_five_minutes_of_simulation(start_node, tmp_path):
-    _soak(start_node, tmp_path, 300.0)
+def test_shortened_soak_twenty_minutes_of_simulation(start_node, tmp_path):
+    _soak(start_node, tmp_path, 1200.0)
 
 
 @pytest.mark.soak
