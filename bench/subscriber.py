@@ -7,9 +7,11 @@ Also records the arrival times of /clock and ~/state (monotonic clock) when --ti
 
 import argparse
 import json
+import signal
 import time
 
 import rclpy
+import rclpy.signals
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -22,7 +24,9 @@ def main():
     ap.add_argument("seconds", type=float)
     ap.add_argument("--times", help="write arrival times of ~/state (JSON) here")
     args = ap.parse_args()
-    rclpy.init()
+    rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    stop = []
+    signal.signal(signal.SIGTERM, lambda *a: stop.append(1))
     node = rclpy.create_node("bench_subscriber")
     counts, times = {}, []
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -41,7 +45,7 @@ def main():
     ex.add_node(node)
     print("ready", flush=True)
     end = time.monotonic() + args.seconds
-    while time.monotonic() < end:
+    while time.monotonic() < end and not stop:
         ex.spin_once(timeout_sec=0.1)
     if args.times:
         with open(args.times, "w") as f:

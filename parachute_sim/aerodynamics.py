@@ -118,6 +118,11 @@ class CoefficientTable:
             return cd, -cl, -cm
         return cd, cl, cm
 
+    def compiled_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """(knots (n+1,), polynomial coefficients (n, 3, 4)) of the right half, for the compiled
+        integrator; the same numbers :meth:`__call__` uses."""
+        return np.array(self._knots), np.array(self._poly, dtype=float)
+
     def evaluate(self, alpha_c) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(C_D, C_L, C_M_C) for an array of angles of attack (rad); vectorised (the spline's own
         evaluation on |alpha_c|, end values held beyond the table, odd columns signed)."""

@@ -138,6 +138,21 @@ class ParachuteModel:
         self.altitude0 = p.altitude
         #: Time derivative of the state (v_x, v_y, omega, gamma, x, y): floats in, tuple out.
         self.rhs = self._make_rhs()
+        self._advance = False
+
+    @property
+    def advance(self):
+        """Compiled ``advance(state, h, n)`` (RK4, see :mod:`parachute_sim.compiled`), or None when
+        numba is not installed or ``PARACHUTE_SIM_COMPILED=0``."""
+        if self._advance is False:
+            import os
+
+            from . import compiled
+            enabled = os.environ.get("PARACHUTE_SIM_COMPILED", "1") != "0"
+            self._advance = compiled.make_advance(self) if enabled else None
+            if self._advance is not None:    # compile (or load from numba's cache) now, not
+                self._advance(self.steady_state(), 0.02, 0)   # in the first step of a run
+        return self._advance
 
     # -- atmosphere -------------------------------------------------------------------------------
 

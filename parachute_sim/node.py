@@ -33,6 +33,7 @@ ever published.
 from __future__ import annotations
 
 import datetime
+import gc
 import functools
 import math
 import os
@@ -84,6 +85,9 @@ HALF_PI = 0.5 * math.pi
 #: How often (wall time, s) the simulation thread checks whether the diagnostics level changed;
 #: errors, refusals and ground contact publish diagnostics at once anyway.
 LEVEL_CHECK_S = 0.02
+#: At real_time_factor 0, ticks run in bursts of at most this many between checks of the loop
+#: (requests wake the thread and end a burst at once).
+BURST_TICKS = 100
 MAX_SPEED = 1e4
 MAX_OMEGA = 1e3
 
@@ -263,7 +267,9 @@ class ParachuteSimNode(Node):
         self.add_post_set_parameters_callback(self._after_set_parameters)
         self._guard_parameter_services()
 
-        self._thread = threading.Thread(target=self._run, name="simulation", daemon=True)
+        self._thread = threading.Thread(target=self._run_guarded, name="simulation", daemon=True)
+        self.sim.model.advance                     # compile the integrator before the clock runs
+        self._diag_params = (None, {})
         self._wall_start = time.monotonic()
 
     # -- parameters -------------------------------------------------------------------------------
@@ -546,6 +552,18 @@ class ParachuteSimNode(Node):
         """Why the run ended (duration, ground contact), or None while it goes on."""
         return self._ended
 
+    def _run_guarded(self) -> None:
+        """The simulation thread: whatever happens, the run ends instead of hanging the node."""
+        try:
+            gc.freeze()     # start-up objects out of the collector's way: shorter pauses per tick
+            self._run()
+        except BaseException as exc:               # noqa: BLE001 - reported, never a traceback
+            self._ended = f"internal error: {exc!r}"
+            try:
+                self.get_logger().error(f"simulation thread stopped: {exc!r}")
+            except Exception:                      # noqa: BLE001
+                pass
+
     def _run(self) -> None:
         anchor = None                              # (wall time, sim time ns) of the time lock
         next_paused_diag = 0.0
@@ -570,6 +588,13 @@ class ParachuteSimNode(Node):
                     self._wake.wait(min(MAX_WAIT_S, max(0.0, next_paused_diag - now)))
                     continue
                 rtf = self.settings.real_time_factor
+                if rtf == 0.0:                     # as fast as possible: a burst of ticks, until
+                    wake, stop, tick = self._wake, self._stop, self._tick     # a request or
+                    for _ in range(BURST_TICKS):                              # an end arrives
+                        tick()
+                        if wake.is_set() or stop.is_set() or self._ended or self._paused:
+                            break
+                    continue
                 if rtf > 0.0:
                     if anchor is None:
                         anchor = (now, self._t_ns)
@@ -716,12 +741,20 @@ class ParachuteSimNode(Node):
         values = dict(zip(OUTPUT_NAMES, self._last_row or ()))
         values.update({"paused": self._paused, "rejected_requests": self._rejected,
                        "altitude": self.sim.altitude})
-        values.update(self._active_parameters())
-        if self.record_path:
-            values["record_path"] = self.record_path
+        values.update(self._parameter_values())
         self._emit("/diagnostics", diagnostics_message(
             self._t_ns, self.get_fully_qualified_name(), level, message, values), self._t_ns)
         self._next_diag_ns = self._t_ns + int(round(1e9 / self.settings.diagnostics_rate))
+
+    def _parameter_values(self) -> dict:
+        """The active parameters (and record_path) for /diagnostics, built again only when the
+        settings change (every accepted change replaces them)."""
+        if self._diag_params[0] is not self.settings:
+            values = self._active_parameters()
+            if self.record_path:
+                values["record_path"] = self.record_path
+            self._diag_params = (self.settings, values)
+        return self._diag_params[1]
 
     def _active_parameters(self) -> dict:
         return {k: (float(v) if isinstance(v, float) else v) for k, v in self._values.items()}

@@ -108,12 +108,25 @@ class Simulator:
         if duration is not None:
             n = max(1, math.ceil(duration / h - 1e-9))
             h = duration / n
+        if self.ground_contact is not None:
+            return 0
+        advance = self.model.advance
+        if advance is not None:                  # compiled RK4: the same steps, in one call
+            y, k, previous = advance(self.state, h, n)
+            t = self.t
+            for _ in range(k - 1):
+                t += h
+            altitude0 = self.model.altitude0
+            if altitude0 - y[4] <= 0.0 < altitude0 - previous[4]:
+                self.t, self.state = self._locate_contact(previous, t, h)
+                self.ground_contact = self.t
+            else:
+                self.state, self.t = y, t + h
+            return k
         rhs = self.model.rhs
         altitude0 = self.model.altitude0
         y, t = self.state, self.t
         for i in range(n):
-            if self.ground_contact is not None:
-                return i
             y_new = rk4_step(rhs, y, h)
             if altitude0 - y_new[4] <= 0.0 < altitude0 - y[4]:
                 self.t, self.state = self._locate_contact(y, t, h)
