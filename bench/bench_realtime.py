@@ -47,14 +47,15 @@ def main():
     rclpy.init()
     client = rclpy.create_node("bench_realtime_client")
     arrivals = []
-    client.create_subscription(Float64MultiArray, "/bench_rt/state",
-                               lambda m: arrivals.append((time.monotonic(), m.data[0])), 100)
+    client.create_subscription(
+        Float64MultiArray, "/bench_rt/state",
+        lambda m: arrivals.append((time.monotonic(), m.data[0], m.data[4])), 100)
     ex = SingleThreadedExecutor()
     ex.add_node(client)
     spin = threading.Thread(target=ex.spin, daemon=True)
     spin.start()
     try:
-        while len(arrivals) < 50:
+        while len(arrivals) < 50:                # warm-up
             time.sleep(0.05)
         arrivals.clear()
         time.sleep(args.duration)
@@ -70,9 +71,13 @@ def main():
             while not fut.done():
                 time.sleep(0.0002)
             rtt.append(time.monotonic() - sent)
-            t_kick = float(re.search(r"t = ([0-9.]+) s", fut.result().message).group(1))
+            text = fut.result().message
+            t_kick = float(re.search(r"t = ([0-9.]+) s", text).group(1))
+            g_kick = float(re.search(r"new gamma = ([-0-9.e]+) rad", text).group(1))
             while True:
-                seen = [a for a, t in arrivals[n0:] if t > t_kick + 1e-9]
+                # the state that contains the kick: stamped t_kick with the new gamma, or later
+                seen = [a for a, t, g in arrivals[n0:]
+                        if t > t_kick + 1e-9 or (t > t_kick - 1e-9 and abs(g - g_kick) < 1e-8)]
                 if seen:
                     to_state.append(seen[0] - sent)
                     break
@@ -83,8 +88,8 @@ def main():
         node.wait(20)
         ex.shutdown()
         rclpy.try_shutdown()
-    wall = np.array([a for a, _ in timing])
-    sim = np.array([t for _, t in timing])
+    wall = np.array([a for a, _, _ in timing])
+    sim = np.array([t for _, t, _ in timing])
     dev = np.abs(np.diff(wall) - 0.01) * 1e3
     lag = wall - sim
     window = 100                                   # 1 s of samples at 100 Hz

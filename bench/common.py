@@ -54,4 +54,5 @@ def git_rev() -> str:
 def summary(rows: list[list]) -> None:
     """Print the figures for bench/run_all.py's table: [figure, value, target, met(bool|None)]."""
     import json
-    print("SUMMARY " + json.dumps(rows))
+    print("SUMMARY " + json.dumps([[f, v, t, None if ok is None else bool(ok)]
+                                   for f, v, t, ok in rows]))

@@ -841,10 +841,11 @@ class ParachuteSimNode(Node):
             gamma = self.sim.state[3]
             self._event("gust", f"gamma kick of {dg:g} rad ({source})", delta_gamma=dg,
                         delta_omega=dw, gamma=gamma)
+            # the kicked state goes out at once, stamped with the same time (as reset and pause
+            # do), so the kick is on ~/state within the delivery latency, not a publish period
+            self._publish_state()
             req.finish(True, f"gust applied at t = {t:.6f} s: delta_gamma = {dg:g} rad, "
                        f"delta_omega = {dw:g} rad/s, new gamma = {gamma:.9f} rad")
-            if self._paused:
-                self._publish_state()
             return False
         if req.kind == "reset":
             self._do_reset("reset requested")
