@@ -8,6 +8,7 @@ second. Prints one JSON line: ticks, wall time in the loop, ticks per second.
 """
 
 import argparse
+import gc
 import json
 import os
 import sys
@@ -53,6 +54,8 @@ def main():
     msgs = StateMessages("world")
     period = 20_000_000
     write_many = getattr(rec, "write_many", None)
+    gc.freeze()                          # the same collector settings as the node's run
+    gc.set_threshold(50_000, 20, 20)
     t0 = time.perf_counter()
     for i in range(args.ticks):
         t_ns = i * period

@@ -556,6 +556,7 @@ class ParachuteSimNode(Node):
         """The simulation thread: whatever happens, the run ends instead of hanging the node."""
         try:
             gc.freeze()     # start-up objects out of the collector's way: shorter pauses per tick
+            gc.set_threshold(50_000, 20, 20)   # the ticks make few cycles: collect rarely
             self._run()
         except BaseException as exc:               # noqa: BLE001 - reported, never a traceback
             self._ended = f"internal error: {exc!r}"
