@@ -19,6 +19,7 @@ STEPS = (0.1, 0.05, 0.04, 0.02, 0.01, 0.005)
 
 def main():
     rows, cost = [], {}
+    simulate(Parameters.create(), 1.0, 0.02, method="rk4")   # compile the integrator first
     for h in STEPS:
         errs = []
         elapsed = 0.0

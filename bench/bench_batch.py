@@ -30,7 +30,7 @@ from parachute_sim.simulator import simulate
 
 DURATION, OUTPUT_DT = 60.0, 0.1
 GOAL = 1e-6          # rad, gamma against the reference over 60 s
-LOOP_TOLERANCES = (1e-8, 1e-9, 1e-10)
+LOOP_TOLERANCES = (1e-8, 1e-9, 1e-10, 1e-11)
 
 
 def monte_carlo(n: int, seed: int) -> list[Parameters]:
