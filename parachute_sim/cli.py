@@ -184,7 +184,7 @@ def cmd_demo(args) -> int:
     except ImportError:
         have_ros = False
     if have_ros:
-        cmd = [sys.executable, "-m", "parachute_sim.node", "--ros-args",
+        cmd = [sys.executable, "-m", "parachute_sim.node_entry", "--ros-args",
                "-p", "real_time_factor:=0.0", "-p", f"duration:={args.duration}",
                "-p", f"record_path:={mcap}"]
         for name, value in params.items():
