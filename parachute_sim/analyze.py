@@ -12,7 +12,7 @@ import json
 import math
 import sys
 
-from .analysis import oscillations, summarize
+from .analysis import summarize
 from .dynamics import OUTPUT_NAMES
 from .mcap_io import RecordingError, read_run
 
@@ -81,8 +81,3 @@ def run(args) -> int:
         print(f"wrote {p}")
     return 0
 
-
-def oscillation_table(run) -> object:
-    """Per-oscillation figures of a recorded run (for tests and studies)."""
-    cols = run.columns()
-    return oscillations(cols["t"], cols["gamma"])

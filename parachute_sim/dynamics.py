@@ -54,7 +54,7 @@ import math
 import numpy as np
 
 from .aerodynamics import CoefficientTable, CoefficientTableError
-from .atmosphere import isa_density, isa_density_scalar
+from .atmosphere import isa_density_scalar
 from .parameters import RHO0, ParameterError, Parameters
 
 #: Integrated state, in this order.
@@ -242,14 +242,3 @@ class ParachuteModel:
         return (t, math.hypot(v_x, v_y), v_x, v_y, gamma, omega, gamma - alpha, alpha, x, y,
                 math.hypot(v_x, v_cy), v_cy, alpha_c, gamma - alpha_c,
                 x - s * math.cos(gamma), y + s * math.sin(gamma))
-
-    def altitude_of(self, x):
-        """Load altitude above the ground in m for depth x' (float or array)."""
-        return self.altitude0 - np.asarray(x) if not isinstance(x, float) else self.altitude0 - x
-
-    def density_profile(self, x):
-        """Vectorised :meth:`density` (kg/m^3) for an array of x' (m)."""
-        x = np.asarray(x, float)
-        if self.isa:
-            return isa_density(self.altitude0 - x)
-        return np.full_like(x, self.params.air_density)

@@ -27,12 +27,6 @@ def _save(fig, filename) -> Path:
     return path
 
 
-def columns(table, names) -> dict:
-    """Dict of columns from an (n, len(names)) table."""
-    table = np.asarray(table)
-    return {n: table[:, i] for i, n in enumerate(names)}
-
-
 def time_histories(run: dict, filename, title: str = "") -> Path:
     """Fig. 5: v, v_x, v_c; v_y, v_cy (m/s) and gamma, beta, alpha, beta_c, alpha_c (deg) against t (s)."""
     plt = _pyplot()

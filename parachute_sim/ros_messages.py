@@ -7,15 +7,14 @@ World frame (REP 103, ENU), the motion in the x-z plane:
   canopy; quaternion (x, y, z, w) = (0, sin(gamma/2), 0, cos(gamma/2));
 * twist: linear velocity in the world frame (x: dy'/dt, z: -dx'/dt), angular.y = omega.
 
-Messages are built once and refilled every tick; :meth:`StateMessages.fill` returns the serialized
-CDR bytes of each topic, so one serialization serves both the publisher and the recorder.
+:meth:`StateMessages.fill` returns the serialized CDR bytes of each topic (precompiled structs, see
+:mod:`parachute_sim.cdr`), so one serialization serves both the publisher and the recorder; it
+imports no rclpy.
 """
 
 from __future__ import annotations
 
 import math
-
-from builtin_interfaces.msg import Time
 
 from . import cdr
 from .dynamics import OUTPUT_NAMES
@@ -29,11 +28,6 @@ STATE_TOPICS = {
     "~/state": "std_msgs/msg/Float64MultiArray",
 }
 LEVELS = {"OK": 0, "WARN": 1, "ERROR": 2}        # diagnostic_msgs/DiagnosticStatus levels
-
-
-def stamp(t_ns: int) -> Time:
-    """builtin_interfaces/Time from integer nanoseconds."""
-    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
 
 
 def world_pose_and_velocity(row, altitude0: float):
