@@ -1,7 +1,8 @@
 """ICAO standard atmosphere (ISA), density as a function of altitude, 0 to 20 km.
 
-Geometric altitude in, converted to geopotential altitude H = r0 h / (r0 + h); troposphere (lapse rate 6.5 K/km up to 11 km) and the isothermal lower
-stratosphere (216.65 K, 11 to 20 km). Reference: ICAO Doc 7488, Manual of the ICAO Standard Atmosphere.
+Geometric altitude in, converted to geopotential altitude H = r0 h / (r0 + h); troposphere (lapse
+rate 6.5 K/km up to 11 km) and the isothermal lower stratosphere (216.65 K, 11 to 20 km).
+Reference: ICAO Doc 7488, Manual of the ICAO Standard Atmosphere.
 """
 
 from __future__ import annotations

@@ -270,9 +270,10 @@ def simulate_batch(params_list, duration: float = 60.0, output_dt: float = 0.1,
     ``method``: 'abm6' or 'rk4' (fixed step, each output interval split into equal steps no longer
     than ``integration_step`` s) or 'dopri5' (shared adaptive step with ``rtol``/``atol``).
     ``tables``: optional sequence of N :class:`CoefficientTable` (or None entries) overriding each
-    case's table (e.g. a modified table built in memory); by default each case's table is its ``coefficients_file`` or the shipped table
-    for its porosity. ``progress``: optional callable, called with the fraction of the duration
-    done (0 to 1) after each output instant. Raises ValueError on bad input.
+    case's table (e.g. a modified table built in memory); by default each case's table is its
+    ``coefficients_file`` or the shipped table for its porosity. ``progress``: optional callable,
+    called with the fraction of the duration done (0 to 1) after each output instant. Raises
+    ValueError on bad input.
     """
     params_list = list(params_list)
     if not params_list:

@@ -138,22 +138,22 @@ def modes(J: np.ndarray, v0: float) -> list[Mode]:
     lam, vec = np.linalg.eig(J)
     out = []
     scale = np.array([1.0 / v0, 1.0 / v0, 1.0, 1.0])
-    for k, l in enumerate(lam):
-        if l.imag < -1e-12:
+    for k, eig in enumerate(lam):
+        if eig.imag < -1e-12:
             continue
         w = np.abs(vec[:, k]) * scale
         w = w / w.sum()
         shares = {n: float(x) for n, x in zip(LINEAR_STATES, w)}
-        osc = l.imag > 1e-12
+        osc = eig.imag > 1e-12
         if osc:
             name = "swing"
         elif shares["v_x"] > 0.999:
             name = "velocity (v_x)"
         else:
             name = "lateral"
-        re = float(l.real)
-        out.append(Mode("oscillatory" if osc else "monotone", name, (re, float(l.imag) if osc else 0.0),
-                        2.0 * math.pi / l.imag if osc else None, -re,
+        re = float(eig.real)
+        out.append(Mode("oscillatory" if osc else "monotone", name, (re, float(eig.imag) if osc else 0.0),
+                        2.0 * math.pi / eig.imag if osc else None, -re,
                         1.0 / abs(re) if re != 0.0 else math.inf, shares))
     out.sort(key=lambda m: (m.kind != "oscillatory", m.name))
     return out
@@ -244,7 +244,7 @@ def analyse(params: Parameters, amplitudes=DEFAULT_AMPLITUDES, duration: float =
         "jacobian": J.tolist(),
         "jacobian_numerical": Jn.tolist(),
         "jacobian_difference": float(np.max(np.abs(J - Jn)) / np.max(np.abs(J))),
-        "eigenvalues": [[float(l.real), float(l.imag)] for l in np.linalg.eigvals(J)],
+        "eigenvalues": [[float(e.real), float(e.imag)] for e in np.linalg.eigvals(J)],
         "modes": [asdict(m) for m in ms],
         "nonlinear": [asdict(c) for c in cases],
         "summary": summary,

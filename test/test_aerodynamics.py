@@ -92,7 +92,8 @@ def write(tmp_path, text, name="table.csv"):
     return p
 
 
-GOOD = "alpha_deg,C_D,C_L,C_M_C\n0,0.8,0,0\n10,0.79,0.05,0\n20,0.77,0.1,0\n30,0.75,0.12,0\n"
+H = "alpha_deg,C_D,C_L,C_M_C\n"
+GOOD = H + "0,0.8,0,0\n10,0.79,0.05,0\n20,0.77,0.1,0\n30,0.75,0.12,0\n"
 
 
 def test_user_table_loads_and_runs(tmp_path):
@@ -105,14 +106,14 @@ def test_user_table_loads_and_runs(tmp_path):
 
 @pytest.mark.parametrize("text, line, problem", [
     ("alpha_deg,C_D,C_L\n0,0.8,0\n10,0.8,0.1\n20,0.8,0.1\n30,0.8,0.1\n", 1, "missing column 'C_M_C'"),
-    ("alpha_deg,C_D,C_L,C_M_C\n0,0.8,0,0\n20,0.79,0.05,0\n10,0.77,0.1,0\n30,0.75,0.12,0\n", 4, "not sorted"),
-    ("alpha_deg,C_D,C_L,C_M_C\n0,0.8,0,0\n10,0.79,0.05,0\n10,0.77,0.1,0\n30,0.75,0.12,0\n", 4, "duplicate alpha"),
-    ("alpha_deg,C_D,C_L,C_M_C\n0,0.8,0,0\n10,nan,0.05,0\n20,0.77,0.1,0\n30,0.75,0.12,0\n", 3, "not finite"),
-    ("alpha_deg,C_D,C_L,C_M_C\n0,0.8,0,0\n10,0.79,inf,0\n20,0.77,0.1,0\n30,0.75,0.12,0\n", 3, "not finite"),
-    ("alpha_deg,C_D,C_L,C_M_C\n0,0.8,0,0\n5,0.79,0.05,0\n10,0.77,0.1,0\n15,0.75,0.12,0\n", 5, "range too small"),
-    ("alpha_deg,C_D,C_L,C_M_C\n0,0.8,0,0\n10,abc,0.05,0\n20,0.77,0.1,0\n30,0.75,0.12,0\n", 3, "not a number"),
-    ("alpha_deg,C_D,C_L,C_M_C\n0,0.8,0,0\n10,0.79,0.05\n20,0.77,0.1,0\n30,0.75,0.12,0\n", 3, "expected 4 values"),
-    ("alpha_deg,C_D,C_L,C_M_C\n5,0.8,0,0\n10,0.79,0.05,0\n20,0.77,0.1,0\n30,0.75,0.12,0\n", 2, "alpha = 0"),
+    (H + "0,0.8,0,0\n20,0.79,0.05,0\n10,0.77,0.1,0\n30,0.75,0.12,0\n", 4, "not sorted"),
+    (H + "0,0.8,0,0\n10,0.79,0.05,0\n10,0.77,0.1,0\n30,0.75,0.12,0\n", 4, "duplicate alpha"),
+    (H + "0,0.8,0,0\n10,nan,0.05,0\n20,0.77,0.1,0\n30,0.75,0.12,0\n", 3, "not finite"),
+    (H + "0,0.8,0,0\n10,0.79,inf,0\n20,0.77,0.1,0\n30,0.75,0.12,0\n", 3, "not finite"),
+    (H + "0,0.8,0,0\n5,0.79,0.05,0\n10,0.77,0.1,0\n15,0.75,0.12,0\n", 5, "range too small"),
+    (H + "0,0.8,0,0\n10,abc,0.05,0\n20,0.77,0.1,0\n30,0.75,0.12,0\n", 3, "not a number"),
+    (H + "0,0.8,0,0\n10,0.79,0.05\n20,0.77,0.1,0\n30,0.75,0.12,0\n", 3, "expected 4 values"),
+    (H + "5,0.8,0,0\n10,0.79,0.05,0\n20,0.77,0.1,0\n30,0.75,0.12,0\n", 2, "alpha = 0"),
     ("alpha_deg,C_D,C_L,C_M_C\n0,0.8,0.1,0\n10,0.79,0.05,0\n20,0.77,0.1,0\n30,0.75,0.12,0\n", 2, "odd"),
     ("beta,C_D,C_L,C_M_C\n0,0.8,0,0\n", 1, "first column"),
 ])

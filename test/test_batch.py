@@ -94,8 +94,8 @@ def test_table_override_and_user_file(tmp_path):
     table = CoefficientTable(alpha=alpha, C_D=C_D, C_L=C_L, C_M_C=C_M_C, source="memory")
     path = tmp_path / "table.csv"
     path.write_text("alpha,C_D,C_L,C_M_C\n" + "".join(
-        f"{float(a)!r},{float(d)!r},{float(l)!r},{float(m)!r}\n"
-        for a, d, l, m in zip(alpha, C_D, C_L, C_M_C)))
+        f"{float(a)!r},{float(d)!r},{float(lift)!r},{float(m)!r}\n"
+        for a, d, lift, m in zip(alpha, C_D, C_L, C_M_C)))
     shipped = Parameters.create()
     user = Parameters.create(coefficients_file=str(path))
     b = simulate_batch([shipped, shipped, user], 30.0, 0.1, tables=[None, table, None])

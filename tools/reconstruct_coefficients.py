@@ -72,8 +72,8 @@ def main():
             "# the moment about the load point is computed for the current line length.",
             "alpha_deg,C_D,C_L,C_M_C",
         ]
-        for a, d, l, m in zip(ALPHA_DEG, C_D, C_L, C_M_C):
-            lines.append(f"{a:g},{d:.6f},{l:.6f},{m:.6f}")
+        for a, d, lift, m in zip(ALPHA_DEG, C_D, C_L, C_M_C):
+            lines.append(f"{a:g},{d:.6f},{lift:.6f},{m:.6f}")
         path = out_dir / f"porosity_{eta:.3f}.csv"
         path.write_text("\n".join(lines) + "\n", encoding="utf-8")
         lever = 9.1 / 6.0                       # s / 2R at the report's s = 9.1 m, R = 3 m
