@@ -232,11 +232,11 @@ def main(argv=None) -> int:
         if hasattr(args, "run"):
             return args.run(args)
         return COMMANDS[args.command](args)
+    except BrokenPipeError:                      # output piped into e.g. head: not an error
+        return 0
     except (UsageError, ParameterError, CoefficientTableError, ValueError, OSError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
-    except BrokenPipeError:
-        return 0
     except KeyboardInterrupt:
         return 130
     except Exception as exc:                     # noqa: BLE001 - a bug: one line, no traceback
