@@ -19,23 +19,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
 import rclpy  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from geometry_msgs.msg import PoseStamped, TwistStamped  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from parachute_sim.dynamics import OUTPUT_NAMES, ParachuteModel  # noqa: E402
 from parachute_sim.parameters import Parameters  # noqa: E402
 from parachute_sim.recorder import McapRecorder  # noqa: E402
-from parachute_sim.ros_messages import StateMessages, diagnostics_message  # noqa: E402
+from parachute_sim.ros_messages import (  # noqa: E402
+    TOPIC_TYPES, StateMessages, diagnostics_message, message_class)
 
-TYPES = {"~/load/pose": (PoseStamped, "geometry_msgs/msg/PoseStamped"),
-         "~/canopy/pose": (PoseStamped, "geometry_msgs/msg/PoseStamped"),
-         "~/load/twist": (TwistStamped, "geometry_msgs/msg/TwistStamped"),
-         "~/canopy/twist": (TwistStamped, "geometry_msgs/msg/TwistStamped"),
-         "~/state": (Float64MultiArray, "std_msgs/msg/Float64MultiArray"),
-         "/clock": (Clock, "rosgraph_msgs/msg/Clock"),
-         "/diagnostics": (DiagnosticArray, "diagnostic_msgs/msg/DiagnosticArray")}
 
 
 def main():
@@ -46,9 +36,10 @@ def main():
     args = ap.parse_args()
     rclpy.init()
     node = rclpy.create_node(args.name)
-    pubs = {k: node.create_publisher(cls, k, 10) for k, (cls, _) in TYPES.items()}
+    topics = {k: t for k, t in TOPIC_TYPES.items() if k != "~/events"}
+    pubs = {k: node.create_publisher(message_class(t), k, 10) for k, t in topics.items()}
     rec = McapRecorder(args.record)
-    ch = {k: rec.add_topic(node.resolve_topic_name(k), t) for k, (_, t) in TYPES.items()}
+    ch = {k: rec.add_topic(node.resolve_topic_name(k), t) for k, t in topics.items()}
     model = ParachuteModel(Parameters.create())
     row = model.output_row(0.0, model.initial_state())
     msgs = StateMessages("world")

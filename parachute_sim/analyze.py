@@ -44,6 +44,14 @@ def analyze_file(path, node_name=None) -> tuple[dict, object]:
     return summary, run
 
 
+def print_oscillations(summary: dict) -> None:
+    """The per-oscillation table of a summary (t_m, T, k, amplitude), one row an oscillation."""
+    print("   t_m [s]    T [s]   k [1/s]  amplitude [rad]")
+    for o in summary["oscillations"]:
+        print(f"  {o['t_m_s']:8.2f} {o['period_s']:8.3f} {o['damping_per_s']:9.4f} "
+              f"{o['amplitude_rad']:12.4f}")
+
+
 def run(args) -> int:
     try:
         summary, recorded = analyze_file(args.recording, args.node)
@@ -62,10 +70,8 @@ def run(args) -> int:
         return 0
     print(f"recording {summary['source']}: {summary['samples']} states over "
           f"{summary['duration_s']:.2f} s" + (" (truncated)" if recorded.truncated else ""))
-    print("oscillations of gamma:\n   t_m [s]    T [s]   k [1/s]  amplitude [rad]")
-    for o in summary["oscillations"]:
-        print(f"  {o['t_m_s']:8.2f} {o['period_s']:8.3f} {o['damping_per_s']:9.4f} "
-              f"{o['amplitude_rad']:12.4f}")
+    print("oscillations of gamma:")
+    print_oscillations(summary)
     print(f"velocity / angle frequency ratio: {summary['velocity_to_angle_frequency_ratio']:.3f}")
     print(f"max |beta| = {summary['beta_max_rad']:.4f} rad, max |beta_c| = "
           f"{summary['beta_c_max_rad']:.4f} rad, ratio {summary['beta_c_to_beta_ratio']:.3f}")

@@ -168,7 +168,7 @@ def cmd_demo(args) -> int:
     import subprocess
     from pathlib import Path
 
-    from .analyze import analyze_file
+    from .analyze import analyze_file, print_oscillations
     from .plots import run_figures
     params = parse_assignments(args.param)
     Parameters.create(params)                              # refuse bad input before starting
@@ -208,10 +208,7 @@ def cmd_demo(args) -> int:
     (out / "analysis.json").write_text(json.dumps(_clean(summary), indent=2) + "\n")
     print(f"{summary['samples']} states recorded over {summary['duration_s']:.1f} s; "
           f"{len(summary['oscillations'])} oscillations of gamma")
-    print("   t_m [s]    T [s]   k [1/s]  amplitude [rad]")
-    for o in summary["oscillations"]:
-        print(f"  {o['t_m_s']:8.2f} {o['period_s']:8.3f} {o['damping_per_s']:9.4f} "
-              f"{o['amplitude_rad']:12.4f}")
+    print_oscillations(summary)
     print(f"velocity / angle frequency ratio {summary['velocity_to_angle_frequency_ratio']:.3f}; "
           f"max |beta_c| / max |beta| = {summary['beta_c_to_beta_ratio']:.3f}")
     for p in [mcap, out / "run.csv", out / "analysis.json", *paths]:

@@ -13,12 +13,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .dynamics import OUTPUT_NAMES
-from .recorder import McapRecorder, QosDescription, RecorderError, TruncatedRecording, read_messages
+from .recorder import McapRecorder, RecorderError, TruncatedRecording, read_messages
 
 NODE_NAME = "parachute_sim"
-STATE_QOS = QosDescription()
-CLOCK_QOS = QosDescription(depth=1)
-EVENTS_QOS = QosDescription(durability="transient_local", depth=1000)
 
 
 class RecordingError(ValueError):
@@ -34,7 +31,7 @@ def write_result_mcap(path, result, node_name: str = NODE_NAME, frame_id: str = 
     messages per topic.
     """
 
-    from .ros_messages import STATE_TOPICS, StateMessages, diagnostics_message, event_message
+    from .ros_messages import TOPIC_QOS, TOPIC_TYPES, StateMessages, diagnostics_message, event_message
 
     def full(name):
         return f"/{node_name}/{name[2:]}" if name.startswith("~/") else name
@@ -43,13 +40,8 @@ def write_result_mcap(path, result, node_name: str = NODE_NAME, frame_id: str = 
     altitude0 = params["altitude"]
     msgs = StateMessages(frame_id)
     with McapRecorder(path) as rec:
-        channels = {name: rec.add_topic(full(name), mtype, STATE_QOS)
-                    for name, mtype in STATE_TOPICS.items()}
-        channels["/clock"] = rec.add_topic("/clock", "rosgraph_msgs/msg/Clock", CLOCK_QOS)
-        channels["/diagnostics"] = rec.add_topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray",
-                                                 STATE_QOS)
-        channels["~/events"] = rec.add_topic(full("~/events"), "diagnostic_msgs/msg/DiagnosticStatus",
-                                             EVENTS_QOS)
+        channels = {name: rec.add_topic(full(name), mtype, TOPIC_QOS[name])
+                    for name, mtype in TOPIC_TYPES.items()}
 
         def event(t_ns, kind, message, level="OK", **values):
             rec.write(channels["~/events"],

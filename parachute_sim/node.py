@@ -46,7 +46,6 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import (FloatingPointRange, ParameterDescriptor, ParameterType,
                                 SetParametersResult)
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
@@ -55,25 +54,16 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
-from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64, Float64MultiArray
+from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
 from .dynamics import OUTPUT_NAMES, ParachuteModel
 from .parameters import ParameterError, Parameters, parameter_specs
 from .recorder import McapRecorder, QosDescription, RecorderError
-from .ros_messages import STATE_TOPICS, StateMessages, diagnostics_message, event_message
+from .ros_messages import (STATE_TOPICS, TOPIC_QOS, TOPIC_TYPES, StateMessages, diagnostics_message,
+                           event_message, message_class)
 from .simulator import GammaLimitError, Simulator
 
-STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-#: Reliable keep-last 1: serves rclpy's and rclcpp's time sources (best-effort subscribers) and
-#: reliable subscribers alike.
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-EVENTS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                        reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: How long a service waits for the simulation thread to apply its request.
 REQUEST_TIMEOUT = 10.0
 #: How long /diagnostics reports WARN after a refused request (s of wall time).
@@ -81,24 +71,26 @@ REJECTION_WARN_S = 1.0
 #: Longest wait of the simulation thread between looks at its request queue (s).
 MAX_WAIT_S = 0.1
 HALF_PI = 0.5 * math.pi
-#: Beyond these the integration has diverged (no parachute gets there).
 #: How often (wall time, s) the simulation thread checks whether the diagnostics level changed;
 #: errors, refusals and ground contact publish diagnostics at once anyway.
 LEVEL_CHECK_S = 0.02
 #: At real_time_factor 0, ticks run in bursts of at most this many between checks of the loop
 #: (requests wake the thread and end a burst at once).
 BURST_TICKS = 100
+#: Beyond these the integration has diverged (no parachute gets there).
 MAX_SPEED = 1e4
 MAX_OMEGA = 1e3
 
 
-def _qos_description(qos: QoSProfile) -> QosDescription:
-    return QosDescription(
-        reliability="reliable" if qos.reliability == ReliabilityPolicy.RELIABLE else "best_effort",
-        durability=("transient_local" if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
-                    else "volatile"),
-        history="keep_last" if qos.history == HistoryPolicy.KEEP_LAST else "keep_all",
-        depth=qos.depth)
+def _qos_profile(qos: QosDescription) -> QoSProfile:
+    """The rclpy QoS profile of a topic's QoS description (ros_messages.TOPIC_QOS)."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST if qos.history == "keep_last" else HistoryPolicy.KEEP_ALL,
+        depth=qos.depth,
+        reliability=(ReliabilityPolicy.RELIABLE if qos.reliability == "reliable"
+                     else ReliabilityPolicy.BEST_EFFORT),
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if qos.durability == "transient_local"
+                    else DurabilityPolicy.VOLATILE))
 
 
 class _Request:
@@ -236,15 +228,11 @@ class ParachuteSimNode(Node):
         self.record_path: str | None = None
 
         self._messages = StateMessages(s.frame_id)
-        self._pubs = {name: self.create_publisher(
-            Float64MultiArray if name == "~/state" else _msg_class(mtype), name, STATE_QOS)
-            for name, mtype in STATE_TOPICS.items()}
         self._publish_clock = self._values["publish_clock"]
-        if self._publish_clock:
-            self._pubs["/clock"] = self.create_publisher(Clock, "/clock", CLOCK_QOS)
-        self._pubs["/diagnostics"] = self.create_publisher(DiagnosticArray, "/diagnostics",
-                                                           STATE_QOS)
-        self._pubs["~/events"] = self.create_publisher(DiagnosticStatus, "~/events", EVENTS_QOS)
+        self._pubs = {name: self.create_publisher(message_class(mtype), name,
+                                                  _qos_profile(TOPIC_QOS[name]))
+                      for name, mtype in TOPIC_TYPES.items()
+                      if name != "/clock" or self._publish_clock}
         self._topic_names = {n: self.resolve_topic_name(n) for n in self._pubs}
 
         self._recorder: McapRecorder | None = None
@@ -445,14 +433,9 @@ class ParachuteSimNode(Node):
                 record_path, k = f"{base}_{k}.mcap", k + 1
         try:
             self._recorder = McapRecorder(record_path)
-            qos = {"~/events": EVENTS_QOS, "/clock": CLOCK_QOS}
-            types = {**STATE_TOPICS, "/clock": "rosgraph_msgs/msg/Clock",
-                     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
-                     "~/events": "diagnostic_msgs/msg/DiagnosticStatus"}
             for name in self._pubs:
                 self._channels[name] = self._recorder.add_topic(
-                    self._topic_names[name], types[name],
-                    _qos_description(qos.get(name, STATE_QOS)))
+                    self._topic_names[name], TOPIC_TYPES[name], TOPIC_QOS[name])
         except (RecorderError, OSError) as exc:
             raise ParameterError("record_path", f"{exc}; expected a writable file path (or "
                                  "record:=false)") from None
@@ -902,12 +885,6 @@ class ParachuteSimNode(Node):
         self._note_rejection(reason, source)
         req.finish(False, reason)
         return False
-
-
-def _msg_class(msg_type: str):
-    from geometry_msgs.msg import PoseStamped, TwistStamped
-    return {"geometry_msgs/msg/PoseStamped": PoseStamped,
-            "geometry_msgs/msg/TwistStamped": TwistStamped}[msg_type]
 
 
 def main(args=None) -> int:

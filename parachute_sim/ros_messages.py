@@ -16,8 +16,11 @@ from __future__ import annotations
 
 import math
 
+import importlib
+
 from . import cdr
 from .dynamics import OUTPUT_NAMES
+from .recorder import QosDescription
 
 #: Message type of each state topic, relative names as published by the node.
 STATE_TOPICS = {
@@ -27,6 +30,22 @@ STATE_TOPICS = {
     "~/canopy/twist": "geometry_msgs/msg/TwistStamped",
     "~/state": "std_msgs/msg/Float64MultiArray",
 }
+#: Every topic the node publishes (and records): its message type, relative names as above.
+TOPIC_TYPES = {**STATE_TOPICS, "/clock": "rosgraph_msgs/msg/Clock",
+               "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+               "~/events": "diagnostic_msgs/msg/DiagnosticStatus"}
+#: Offered QoS of each topic: reliable keep-last 10, except /clock (keep-last 1, which serves
+#: rclpy's and rclcpp's best-effort time sources and reliable subscribers alike) and the latched
+#: ~/events (transient local, the last 1000).
+TOPIC_QOS = {name: QosDescription() for name in TOPIC_TYPES}
+TOPIC_QOS["/clock"] = QosDescription(depth=1)
+TOPIC_QOS["~/events"] = QosDescription(durability="transient_local", depth=1000)
+
+
+def message_class(type_name: str):
+    """The Python class of a message type such as 'geometry_msgs/msg/PoseStamped'."""
+    package, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.msg"), name)
 LEVELS = {"OK": 0, "WARN": 1, "ERROR": 2}        # diagnostic_msgs/DiagnosticStatus levels
 
 
