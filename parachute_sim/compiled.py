@@ -2,12 +2,13 @@
 
 The node advances one RK4 step per publish tick at up to 10,000 ticks per second; in pure Python a
 step costs ~20 µs, a third of the time left for publishing and recording. When numba is installed,
-:func:`make_advance` returns a compiled ``advance(state, h, n)`` built from the *same* functions:
+:func:`make_compiled` returns a :class:`CompiledModel` built from the *same* functions:
 :func:`parachute_sim.dynamics.accelerations` (the one place of (A.11)-(A.13)) and
 :func:`parachute_sim.atmosphere.isa_density_scalar` are compiled as they are; only the few lines
 that assemble the derivative (A.14)-(A.20) and the spline evaluation of the coefficient table are
-restated here, and ``test/test_compiled.py`` checks the result against the Python path.
-Without numba everything runs in Python (``make_advance`` returns None).
+restated here (and, for :meth:`CompiledModel.run_ahead`, the output row), and
+``test/test_compiled.py`` checks the results against the Python path.
+Without numba everything runs in Python (``make_compiled`` returns None).
 """
 
 from __future__ import annotations
@@ -97,18 +98,71 @@ if numba is not None:
         return (y0, y1, y2, y3, y4, y5), n, (p0, p1, p2, p3, p4, p5)
 
 
-def make_advance(model):
-    """A compiled ``advance(state, h, n) -> (state, steps, previous state)`` for ``model`` (a
-    :class:`~parachute_sim.dynamics.ParachuteModel`), or None without numba."""
-    if numba is None:
-        return None
-    p = model.params
-    consts = np.array([model.s, model.S, model.two_R, model.i2, model.g, model.m_l,
-                       p.apparent_mass / RHO0, p.air_density, model.altitude0,
-                       1.0 if model.isa else 0.0])
-    knots, poly = model.table.compiled_arrays()
+    @_jit
+    def _run_ahead(y0, y1, y2, y3, y4, y5, t, h, n, max_speed, max_omega, c, knots, poly,
+                   times, states, rows):
+        """Periods of n RK4 steps of size h from (t, y), as many as ``times`` holds: after each,
+        the time, the state and the output row (ParachuteModel.output_row, row[0] = t). Stops
+        before a period that reaches the ground or ends outside the limits (|v| <= max_speed,
+        |omega| <= max_omega, v_x > 0, |gamma| < pi/2, everything finite). Returns the number
+        of periods computed."""
+        altitude0 = c[8]
+        s = c[0]
+        half_pi = 0.5 * math.pi
+        for j in range(times.shape[0]):
+            (z0, z1, z2, z3, z4, z5), k, _ = _advance(y0, y1, y2, y3, y4, y5, h, n, c, knots,
+                                                      poly)
+            if altitude0 - z4 <= 0.0:
+                return j
+            if not (0.0 < z0 <= max_speed and -max_speed <= z1 <= max_speed
+                    and -max_omega <= z2 <= max_omega and -half_pi < z3 < half_pi
+                    and math.isfinite(z4) and math.isfinite(z5)):
+                return j
+            for _ in range(n):                   # the same additions as Simulator.step
+                t += h
+            v_cy = z1 - s * z2
+            alpha = math.atan2(-z1, z0)
+            alpha_c = math.atan2(-v_cy, z0)
+            times[j] = t
+            states[j, 0], states[j, 1], states[j, 2] = z0, z1, z2
+            states[j, 3], states[j, 4], states[j, 5] = z3, z4, z5
+            r = rows[j]
+            r[0], r[1], r[2], r[3], r[4], r[5] = t, math.hypot(z0, z1), z0, z1, z3, z2
+            r[6], r[7], r[8], r[9] = z3 - alpha, alpha, z4, z5
+            r[10], r[11], r[12], r[13] = math.hypot(z0, v_cy), v_cy, alpha_c, z3 - alpha_c
+            r[14], r[15] = z4 - s * math.cos(z3), z5 + s * math.sin(z3)
+            y0, y1, y2, y3, y4, y5 = z0, z1, z2, z3, z4, z5
+        return times.shape[0]
 
-    def advance(state, h, n):
+
+class CompiledModel:
+    """The compiled integrator of one :class:`~parachute_sim.dynamics.ParachuteModel`."""
+
+    def __init__(self, model):
+        p = model.params
+        self._consts = np.array([model.s, model.S, model.two_R, model.i2, model.g, model.m_l,
+                                 p.apparent_mass / RHO0, p.air_density, model.altitude0,
+                                 1.0 if model.isa else 0.0])
+        self._knots, self._poly = model.table.compiled_arrays()
+
+    def advance(self, state, h: float, n: int):
+        """Up to ``n`` RK4 steps of ``h`` s from ``state``; stops after the step that reaches the
+        ground. Returns (state, steps taken, state before the last step)."""
         y0, y1, y2, y3, y4, y5 = state
-        return _advance(y0, y1, y2, y3, y4, y5, h, n, consts, knots, poly)
-    return advance
+        return _advance(y0, y1, y2, y3, y4, y5, h, n, self._consts, self._knots, self._poly)
+
+    def run_ahead(self, t: float, state, h: float, n: int, count: int, max_speed: float,
+                  max_omega: float):
+        """``count`` periods of ``n`` RK4 steps of ``h`` s from (t, state) in one call, for as
+        long as the motion stays inside the limits and above the ground (see ``_run_ahead``).
+        Returns (times, states, rows): lists of the periods computed (possibly none)."""
+        times, states, rows = np.empty(count), np.empty((count, 6)), np.empty((count, 16))
+        y0, y1, y2, y3, y4, y5 = state
+        k = _run_ahead(y0, y1, y2, y3, y4, y5, t, h, n, max_speed, max_omega, self._consts,
+                       self._knots, self._poly, times, states, rows)
+        return times[:k].tolist(), states[:k].tolist(), rows[:k].tolist()
+
+
+def make_compiled(model) -> CompiledModel | None:
+    """The compiled integrator for ``model``, or None without numba."""
+    return CompiledModel(model) if numba is not None else None

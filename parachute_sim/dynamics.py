@@ -138,21 +138,23 @@ class ParachuteModel:
         self.altitude0 = p.altitude
         #: Time derivative of the state (v_x, v_y, omega, gamma, x, y): floats in, tuple out.
         self.rhs = self._make_rhs()
-        self._advance = False
+        self._compiled = False
 
     @property
-    def advance(self):
-        """Compiled ``advance(state, h, n)`` (RK4, see :mod:`parachute_sim.compiled`), or None when
-        numba is not installed or ``PARACHUTE_SIM_COMPILED=0``."""
-        if self._advance is False:
+    def compiled(self):
+        """The compiled integrator (:class:`~parachute_sim.compiled.CompiledModel`: RK4 steps and
+        look-ahead), or None when numba is not installed or ``PARACHUTE_SIM_COMPILED=0``."""
+        if self._compiled is False:
             import os
 
             from . import compiled
             enabled = os.environ.get("PARACHUTE_SIM_COMPILED", "1") != "0"
-            self._advance = compiled.make_advance(self) if enabled else None
-            if self._advance is not None:    # compile (or load from numba's cache) now, not
-                self._advance(self.steady_state(), 0.02, 0)   # in the first step of a run
-        return self._advance
+            self._compiled = compiled.make_compiled(self) if enabled else None
+            if self._compiled is not None:   # compile (or load from numba's cache) now, not
+                state = self.steady_state()  # in the first step of a run
+                self._compiled.advance(state, 0.02, 0)
+                self._compiled.run_ahead(0.0, state, 0.02, 1, 1, 1.0, 1.0)
+        return self._compiled
 
     # -- atmosphere -------------------------------------------------------------------------------
 

@@ -80,6 +80,8 @@ BURST_TICKS = 100
 #: Beyond these the integration has diverged (no parachute gets there).
 MAX_SPEED = 1e4
 MAX_OMEGA = 1e3
+#: Publish periods computed ahead in one call of the compiled integrator (see _Lookahead).
+LOOKAHEAD_TICKS = 50
 
 
 def _qos_profile(qos: QosDescription) -> QoSProfile:
@@ -106,6 +108,24 @@ class _Request:
     def finish(self, ok: bool, message: str) -> None:
         self.ok, self.message = ok, message
         self.done.set()
+
+
+class _Lookahead:
+    """Publish periods computed ahead by :meth:`Simulator.run_ahead`, taken one per tick.
+
+    They are exactly the periods :meth:`Simulator.step` would take, so they are valid for as long
+    as nothing else changes the simulator: ``key`` (the state after the last period taken, the
+    model, the period and the integration step) is checked before every tick, and anything that
+    changes one of them (a gust, a reset, a parameter) makes the next tick compute afresh.
+    """
+
+    __slots__ = ("after", "model", "period_ns", "step", "times", "states", "rows", "index")
+
+    def __init__(self, sim: Simulator, period_ns: int, computed):
+        self.after, self.model = sim.state, sim.model
+        self.period_ns, self.step = period_ns, sim.integration_step
+        self.times, self.states, self.rows = computed
+        self.index = 0
 
 
 def _normalize(spec, value):
@@ -225,6 +245,7 @@ class ParachuteSimNode(Node):
         self._next_diag_ns = 0
         self._diag_key = None
         self._last_row = None
+        self._ahead: _Lookahead | None = None
         self.record_path: str | None = None
 
         self._messages = StateMessages(s.frame_id)
@@ -256,7 +277,7 @@ class ParachuteSimNode(Node):
         self._guard_parameter_services()
 
         self._thread = threading.Thread(target=self._run_guarded, name="simulation", daemon=True)
-        self.sim.model.advance                     # compile the integrator before the clock runs
+        self.sim.model.compiled                    # compile the integrator before the clock runs
         self._diag_params = (None, {})
         self._wall_start = time.monotonic()
 
@@ -632,6 +653,16 @@ class ParachuteSimNode(Node):
             if period_ns == 0:
                 self._end("duration", f"duration of {s.duration:g} s reached")
                 return
+        row = self._from_lookahead(period_ns)
+        if row is not None:                    # the usual case: a period computed ahead
+            self._t_ns += period_ns
+            row[0] = self._t_ns * 1e-9
+            self._publish_state(row)
+            if self._t_ns >= self._next_diag_ns:
+                self._publish_diagnostics()
+            if s.duration > 0 and self._t_ns >= s.duration_ns:
+                self._end("duration", f"duration of {s.duration:g} s reached")
+            return
         before = (self.sim.t, self.sim.state, self.sim.ground_contact)
         try:
             self.sim.step(period_ns * 1e-9)
@@ -663,11 +694,36 @@ class ParachuteSimNode(Node):
         elif s.duration > 0 and self._t_ns >= s.duration_ns:
             self._end("duration", f"duration of {s.duration:g} s reached")
 
-    def _publish_state(self) -> None:
-        row = self.sim.model.output_row(self._t_ns * 1e-9, self.sim.state)
-        total = sum(row)
-        if total - total != 0.0:                        # never publish a non-finite value
-            raise ArithmeticError(f"non-finite output at t = {self._t_ns * 1e-9:.6f} s")
+    def _from_lookahead(self, period_ns: int) -> list | None:
+        """Advance the simulator by the next period computed ahead and return its output row
+        (time not set), computing periods ahead first when there are none valid; None when the
+        period must be taken by Simulator.step (no compiled integrator, ground contact or the
+        edge of the limits next, or a period shortened by the end of the run)."""
+        sim, ahead = self.sim, self._ahead
+        if (ahead is None or ahead.index >= len(ahead.rows) or ahead.after is not sim.state
+                or ahead.model is not sim.model or ahead.period_ns != period_ns
+                or ahead.step != sim.integration_step):
+            if period_ns != self.settings.publish_period_ns:
+                return None
+            computed = sim.run_ahead(period_ns * 1e-9, LOOKAHEAD_TICKS, MAX_SPEED, MAX_OMEGA)
+            if not computed or not computed[0]:
+                self._ahead = None
+                return None
+            ahead = self._ahead = _Lookahead(sim, period_ns, computed)
+        i = ahead.index
+        ahead.index = i + 1
+        sim.t = ahead.times[i]
+        sim.state = ahead.after = tuple(ahead.states[i])
+        return ahead.rows[i]
+
+    def _publish_state(self, row=None) -> None:
+        """Publish (and record) the state topics and /clock for the current state; ``row`` is its
+        output row when already computed (finite)."""
+        if row is None:
+            row = self.sim.model.output_row(self._t_ns * 1e-9, self.sim.state)
+            total = sum(row)
+            if total - total != 0.0:                    # never publish a non-finite value
+                raise ArithmeticError(f"non-finite output at t = {self._t_ns * 1e-9:.6f} s")
         self._last_row = row
         t_ns = self._t_ns
         batch = []

@@ -103,16 +103,12 @@ class Simulator:
         advances by exactly ``duration`` with steps no longer than ``integration_step``. Stops
         early at ground contact (the state is then the state at contact).
         """
-        h = self.integration_step
-        n = 1
-        if duration is not None:
-            n = max(1, math.ceil(duration / h - 1e-9))
-            h = duration / n
+        h, n = self._substeps(duration)
         if self.ground_contact is not None:
             return 0
-        advance = self.model.advance
-        if advance is not None:                  # compiled RK4: the same steps, in one call
-            y, k, previous = advance(self.state, h, n)
+        compiled = self.model.compiled
+        if compiled is not None:                 # compiled RK4: the same steps, in one call
+            y, k, previous = compiled.advance(self.state, h, n)
             t = self.t
             for _ in range(k - 1):
                 t += h
@@ -135,6 +131,27 @@ class Simulator:
             y, t = y_new, t + h
             self.state, self.t = y, t
         return n
+
+    def _substeps(self, duration: float | None) -> tuple[float, int]:
+        """(h, n): ``duration`` as n equal steps no longer than ``integration_step``."""
+        if duration is None:
+            return self.integration_step, 1
+        n = max(1, math.ceil(duration / self.integration_step - 1e-9))
+        return duration / n, n
+
+    def run_ahead(self, duration: float, count: int, max_speed: float, max_omega: float):
+        """The next ``count`` periods of ``duration`` s, computed in one call without changing the
+        simulator: lists (times, states, rows), each row the 16 values of
+        :data:`~parachute_sim.dynamics.OUTPUT_NAMES`. Each period is what :meth:`step` would
+        take (the same steps, the same results); the lists stop before a period that reaches the
+        ground or ends outside the limits (speeds in m/s, omega in rad/s; v_x > 0, |gamma| <
+        pi/2, finite), which :meth:`step` must then take. None without the compiled integrator.
+        """
+        compiled = self.model.compiled
+        if compiled is None or self.ground_contact is not None:
+            return None
+        h, n = self._substeps(duration)
+        return compiled.run_ahead(self.t, self.state, h, n, count, max_speed, max_omega)
 
     def _locate_contact(self, y0, t0: float, h: float):
         """Ground contact within the step from (t0, y0): Illinois (modified regula falsi) search

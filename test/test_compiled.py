@@ -15,7 +15,7 @@ pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is not i
 def run(params, python: bool, seconds=60.0, period=0.02, kick_at=None):
     sim = Simulator(params, 0.02)
     if python:
-        sim.model._advance = None
+        sim.model._compiled = None
     rows = []
     for k in range(int(round(seconds / period))):
         if kick_at is not None and k == kick_at:
@@ -52,3 +52,42 @@ def test_nan_angle_of_attack_gives_nan_not_a_crash():
     sim.state = (math.nan, 0.0, 0.0, 0.1, 0.0, 0.0)
     sim.step(0.02)
     assert math.isnan(sim.state[0])
+
+
+@pytest.mark.parametrize("kw, period", [(dict(), 0.02), (dict(porosity=0.0, gamma0=0.4), 0.05),
+                                        (dict(atmosphere="isa", altitude=8000.0), 0.01)])
+def test_run_ahead_is_what_step_would_take(kw, period):
+    """The node's look-ahead: the same times, states (to the last bit) and output rows."""
+    sim = Simulator(Parameters.create(**kw), 0.02)
+    sim.step(period)
+    sim.apply_gust(0.2, 0.05)
+    times, states, rows = sim.run_ahead(period, 200, 1e4, 1e3)
+    assert len(times) == len(states) == len(rows) == 200
+    for t, state, row in zip(times, states, rows):
+        sim.step(period)
+        assert t == sim.t and tuple(state) == sim.state
+        assert row == pytest.approx(sim.model.output_row(sim.t, sim.state), rel=1e-14, abs=1e-14)
+
+
+def test_run_ahead_stops_before_ground_contact_and_outside_the_limits():
+    sim = Simulator(Parameters.create(altitude=20.0), 0.02)
+    t0, state0 = sim.t, sim.state
+    times, states, _ = sim.run_ahead(0.02, 1000, 1e4, 1e3)
+    assert (sim.t, sim.state) == (t0, state0)                    # the simulator is unchanged
+    k = len(times)
+    for _ in range(k):
+        sim.step(0.02)
+    assert sim.ground_contact is None and tuple(states[-1]) == sim.state
+    sim.step(0.02)                                               # the next period reaches the
+    assert sim.ground_contact is not None                        # ground: step() takes it
+    assert sim.run_ahead(0.02, 10, 1e4, 1e3) is None
+    sim = Simulator(Parameters.create(gamma0=0.5), 0.02)
+    assert sim.run_ahead(0.02, 10, 1e4, 1e-3) == ([], [], [])     # |omega| > 1e-3 at once
+    _, states, _ = sim.run_ahead(0.02, 500, 1e4, 0.5)
+    assert 0 < len(states) < 500 and all(abs(s[2]) <= 0.5 for s in states)
+
+
+def test_no_run_ahead_without_the_compiled_integrator():
+    sim = Simulator(Parameters.create(), 0.02)
+    sim.model._compiled = None
+    assert sim.run_ahead(0.02, 10, 1e4, 1e3) is None
