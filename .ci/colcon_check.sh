@@ -15,6 +15,7 @@ fail=0
 for f in install/parachute_sim/share/ament_index/resource_index/packages/parachute_sim \
          install/parachute_sim/share/parachute_sim/package.xml \
          install/parachute_sim/share/parachute_sim/config/parameters.yaml \
+         install/parachute_sim/share/parachute_sim/config/fastdds_profile.xml \
          install/parachute_sim/share/parachute_sim/config/coefficients/porosity_0.096.csv; do
   if [ -e "$ws/$f" ]; then echo "colcon: ok   $f"; else echo "colcon: MISSING $f"; fail=1; fi
 done

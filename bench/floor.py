@@ -21,6 +21,7 @@ os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 import rclpy  # noqa: E402
 
 from parachute_sim.dynamics import OUTPUT_NAMES, ParachuteModel  # noqa: E402
+from parachute_sim.middleware import use_fastdds_profile  # noqa: E402
 from parachute_sim.parameters import Parameters  # noqa: E402
 from parachute_sim.recorder import McapRecorder  # noqa: E402
 from parachute_sim.ros_messages import (  # noqa: E402
@@ -34,6 +35,7 @@ def main():
     ap.add_argument("--record", default="/tmp/parachute_floor.mcap")
     ap.add_argument("--name", default="parachute_sim")
     args = ap.parse_args()
+    use_fastdds_profile()                # the node's middleware settings, as the node does
     rclpy.init()
     node = rclpy.create_node(args.name)
     topics = {k: t for k, t in TOPIC_TYPES.items() if k != "~/events"}

@@ -58,6 +58,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
 from .dynamics import OUTPUT_NAMES, ParachuteModel
+from .middleware import use_fastdds_profile
 from .parameters import ParameterError, Parameters, parameter_specs
 from .recorder import McapRecorder, QosDescription, RecorderError
 from .ros_messages import (STATE_TOPICS, TOPIC_QOS, TOPIC_TYPES, StateMessages, diagnostics_message,
@@ -953,6 +954,7 @@ def main(args=None) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, on_signal)
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    use_fastdds_profile()                         # before rclpy.init creates the participant
     node = None
     status = 0
     try:

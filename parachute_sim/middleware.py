@@ -1,0 +1,35 @@
+"""Middleware settings of the node: the Fast DDS profile in ``config/fastdds_profile.xml``.
+
+Fast DDS reads its XML profiles when the first participant is created (``rclpy.init``), from the
+file named by ``FASTRTPS_DEFAULT_PROFILES_FILE`` (Fast DDS 2, ROS 2 Jazzy) or
+``FASTDDS_DEFAULT_PROFILES_FILE`` (Fast DDS 3), else from ``DEFAULT_FASTRTPS_PROFILES.xml`` in the
+working directory. :func:`use_fastdds_profile` points both variables at the node's profile unless
+the user has chosen a profile in one of these ways; other middlewares ignore them. Imports no ROS.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from .parameters import config_dir
+
+PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+WORKING_DIRECTORY_PROFILE = "DEFAULT_FASTRTPS_PROFILES.xml"
+
+
+def use_fastdds_profile(environ=None, cwd: str | None = None) -> str | None:
+    """Set the profile variables in ``environ`` (default ``os.environ``) to the node's profile
+    and return its path; change nothing and return None when the user's own profile applies."""
+    environ = os.environ if environ is None else environ
+    if any(environ.get(name) for name in PROFILE_VARIABLES):
+        return None
+    if (Path(cwd or os.getcwd()) / WORKING_DIRECTORY_PROFILE).exists():
+        return None
+    path = config_dir() / "fastdds_profile.xml"
+    if not path.is_file():                        # a user's config directory without one
+        return None
+    path = str(path)
+    for name in PROFILE_VARIABLES:
+        environ[name] = path
+    return path

@@ -1,0 +1,94 @@
+"""The node's Fast DDS profile (config/fastdds_profile.xml, parachute_sim/middleware.py).
+
+The profile widens Fast DDS's NACK suppression window so that a reliable reader does not cost an
+event-thread wake-up per sample at maximum speed. Checked here: the choice of profile (the user's
+own wins), the file itself, and the effect in a real node process: the voluntary context switches
+of its DDS event thread per published ~/state sample, read from /proc, with a subscriber in this
+process (a count, not a timing).
+"""
+
+import os
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+from parachute_sim.middleware import PROFILE_VARIABLES, WORKING_DIRECTORY_PROFILE, use_fastdds_profile
+from parachute_sim.parameters import config_dir
+
+NS = "{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}"
+
+
+def test_profile_is_set_when_the_user_has_none(tmp_path):
+    env = {}
+    path = use_fastdds_profile(env, cwd=str(tmp_path))
+    assert path == str(config_dir() / "fastdds_profile.xml") and Path(path).is_file()
+    assert all(env[name] == path for name in PROFILE_VARIABLES)
+
+
+@pytest.mark.parametrize("name", PROFILE_VARIABLES)
+def test_the_users_profile_variable_wins(tmp_path, name):
+    env = {name: "/somewhere/my_profiles.xml"}
+    assert use_fastdds_profile(env, cwd=str(tmp_path)) is None
+    assert env == {name: "/somewhere/my_profiles.xml"}
+
+
+def test_a_profile_in_the_working_directory_wins(tmp_path):
+    (tmp_path / WORKING_DIRECTORY_PROFILE).write_text("<profiles/>")
+    env = {}
+    assert use_fastdds_profile(env, cwd=str(tmp_path)) is None and env == {}
+
+
+def test_profile_file_is_a_default_writer_profile_with_a_nack_suppression_window():
+    root = ET.parse(config_dir() / "fastdds_profile.xml").getroot()
+    writers = root.findall(f"{NS}data_writer")
+    assert len(writers) == 1 and writers[0].get("is_default_profile") == "true"
+    window = writers[0].find(f"{NS}times/{NS}nackSupressionDuration")
+    seconds = int(window.find(f"{NS}sec").text) + int(window.find(f"{NS}nanosec").text) * 1e-9
+    assert 0.0 < seconds <= 0.02        # short against any repair time, long against a tick
+    assert root.find(f"{NS}participant") is None       # nothing else of the user's setup changes
+
+
+def event_thread_wakeups(pid: int) -> int:
+    """Voluntary context switches of the Fast DDS event thread(s) ("dds.ev.*") of a process."""
+    total = 0
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            status = Path(f"/proc/{pid}/task/{tid}/status").read_text()
+        except OSError:
+            continue
+        fields = dict(line.split(":\t", 1) for line in status.splitlines() if ":\t" in line)
+        if fields.get("Name", "").startswith("dds.ev"):
+            total += int(fields["voluntary_ctxt_switches"])
+    return total
+
+
+def wakeups_per_sample(start_node, ros_client, **kw) -> float:
+    from std_msgs.msg import Float64MultiArray
+    node = start_node("-p", "real_time_factor:=0.0", "-p", "publish_rate:=50.0", "-p",
+                      "altitude:=20000.0", "-p", "auto_reset:=true", "-p", "record:=false", **kw)
+    received = ros_client.subscribe(Float64MultiArray, "/parachute_sim/state")
+    assert ros_client.wait_for(lambda: len(received) > 100, timeout=30), node.log
+    time.sleep(0.5)
+    w0, t0 = event_thread_wakeups(node.proc.pid), received[-1].data[0]
+    time.sleep(2.0)
+    w1, t1 = event_thread_wakeups(node.proc.pid), received[-1].data[0]
+    samples = (t1 - t0) * 50.0
+    assert samples > 2000, f"only {samples:.0f} samples in 2 s"
+    return (w1 - w0) / samples
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
+def test_event_thread_does_not_wake_per_sample(start_node, ros_client):
+    assert wakeups_per_sample(start_node, ros_client) < 0.1
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
+def test_without_the_profile_it_wakes_per_sample(start_node, ros_client, tmp_path):
+    """The contrast (and the user's own profile winning): with an empty profile of the user's in
+    the working directory, Fast DDS's default window of 0 s wakes the event thread per sample."""
+    (tmp_path / WORKING_DIRECTORY_PROFILE).write_text(
+        '<?xml version="1.0" encoding="UTF-8" ?>\n'
+        '<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"/>\n')
+    assert wakeups_per_sample(start_node, ros_client) > 0.5
