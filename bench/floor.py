@@ -3,8 +3,9 @@
 
 Publishes and records the node's messages for N ticks with no physics: per tick the same six
 messages as the node (load/canopy pose and twist, state, /clock, built and serialized the way the
-node does it) go to rclpy publishers and to the recorder, plus /diagnostics once per simulated
-second. Prints one JSON line: ticks, wall time in the loop, ticks per second.
+node does it) go to rclpy publishers (the node's QoS, middleware profile and publish call) and to
+the recorder, plus /diagnostics once per simulated second. Prints one JSON line: ticks, wall time
+in the loop, ticks per second.
 """
 
 import argparse
@@ -22,10 +23,11 @@ import rclpy  # noqa: E402
 
 from parachute_sim.dynamics import OUTPUT_NAMES, ParachuteModel  # noqa: E402
 from parachute_sim.middleware import use_fastdds_profile  # noqa: E402
+from parachute_sim.node import qos_profile  # noqa: E402
 from parachute_sim.parameters import Parameters  # noqa: E402
 from parachute_sim.recorder import McapRecorder  # noqa: E402
 from parachute_sim.ros_messages import (  # noqa: E402
-    TOPIC_TYPES, StateMessages, diagnostics_message, message_class)
+    TOPIC_QOS, TOPIC_TYPES, StateMessages, diagnostics_message, message_class, raw_publish)
 
 
 
@@ -39,7 +41,9 @@ def main():
     rclpy.init()
     node = rclpy.create_node(args.name)
     topics = {k: t for k, t in TOPIC_TYPES.items() if k != "~/events"}
-    pubs = {k: node.create_publisher(message_class(t), k, 10) for k, t in topics.items()}
+    pubs = {k: node.create_publisher(message_class(t), k, qos_profile(TOPIC_QOS[k]))
+            for k, t in topics.items()}
+    publish = {k: raw_publish(p) for k, p in pubs.items()}    # the node's call for state topics
     rec = McapRecorder(args.record)
     ch = {k: rec.add_topic(node.resolve_topic_name(k), t) for k, t in topics.items()}
     model = ParachuteModel(Parameters.create())
@@ -54,7 +58,7 @@ def main():
         t_ns = i * period
         batch = []
         for name, data in msgs.fill(t_ns, row, 1000.0):
-            pubs[name].publish(data)
+            publish[name](data)
             batch.append((ch[name], data, t_ns))
         if i % 50 == 0:
             data = diagnostics_message(t_ns, "/" + args.name, "OK", "floor",

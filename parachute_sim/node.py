@@ -62,7 +62,7 @@ from .middleware import use_fastdds_profile
 from .parameters import ParameterError, Parameters, parameter_specs
 from .recorder import McapRecorder, QosDescription, RecorderError
 from .ros_messages import (STATE_TOPICS, TOPIC_QOS, TOPIC_TYPES, StateMessages, diagnostics_message,
-                           event_message, message_class)
+                           event_message, message_class, raw_publish)
 from .simulator import GammaLimitError, Simulator
 
 #: How long a service waits for the simulation thread to apply its request.
@@ -85,7 +85,7 @@ MAX_OMEGA = 1e3
 LOOKAHEAD_TICKS = 50
 
 
-def _qos_profile(qos: QosDescription) -> QoSProfile:
+def qos_profile(qos: QosDescription) -> QoSProfile:
     """The rclpy QoS profile of a topic's QoS description (ros_messages.TOPIC_QOS)."""
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST if qos.history == "keep_last" else HistoryPolicy.KEEP_ALL,
@@ -252,7 +252,7 @@ class ParachuteSimNode(Node):
         self._messages = StateMessages(s.frame_id)
         self._publish_clock = self._values["publish_clock"]
         self._pubs = {name: self.create_publisher(message_class(mtype), name,
-                                                  _qos_profile(TOPIC_QOS[name]))
+                                                  qos_profile(TOPIC_QOS[name]))
                       for name, mtype in TOPIC_TYPES.items()
                       if name != "/clock" or self._publish_clock}
         self._topic_names = {n: self.resolve_topic_name(n) for n in self._pubs}
@@ -263,8 +263,8 @@ class ParachuteSimNode(Node):
             self._open_recorder(self._values["record_path"])
         # per state message, in the order StateMessages.fill returns them: (publish, channel)
         self._state_routes = [
-            (self._pubs[name].publish if name in self._pubs else None, self._channels.get(name))
-            for name in (*STATE_TOPICS, "/clock")]
+            (raw_publish(self._pubs[name]) if name in self._pubs else None,
+             self._channels.get(name)) for name in (*STATE_TOPICS, "/clock")]
 
         group = ReentrantCallbackGroup()
         self.create_service(Trigger, "~/apply_gust", self._srv_apply_gust, callback_group=group)

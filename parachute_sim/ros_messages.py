@@ -46,6 +46,16 @@ def message_class(type_name: str):
     """The Python class of a message type such as 'geometry_msgs/msg/PoseStamped'."""
     package, _, name = type_name.split("/")
     return getattr(importlib.import_module(f"{package}.msg"), name)
+def raw_publish(publisher):
+    """The cheapest call that publishes serialized bytes on an rclpy ``publisher``: its handle's
+    ``publish_raw``, which ``Publisher.publish`` calls for bytes after a type check and with the
+    handle held (about 1.8 of its 3.6 us here). Only for a publisher that is not destroyed while
+    the call can run (the node destroys its publishers after the simulation thread has stopped).
+    ``publisher.publish`` where the handle has no ``publish_raw``."""
+    raw = getattr(getattr(publisher, "handle", None), "publish_raw", None)
+    return raw if callable(raw) else publisher.publish
+
+
 LEVELS = {"OK": 0, "WARN": 1, "ERROR": 2}        # diagnostic_msgs/DiagnosticStatus levels
 
 
