@@ -1,11 +1,12 @@
 #!/usr/bin/env python3
 """Issue 6 item 1: accelerated throughput of the node against the floor of rclpy + MCAP.
 
-Three measurements in one run, each a separate process on its own ROS domain:
-  1. the node at real_time_factor 0, every topic at publish_rate 50 Hz, recording on, a flight of
+Four measurements in one run, each a separate process on its own ROS domain:
+  1. the floor (bench/floor.py): the same messages published and recorded, no physics;
+  2. the node at real_time_factor 0, every topic at publish_rate 50 Hz, recording on, a flight of
      DURATION s (default 600) of simulation time, no subscriber;
-  2. the same with a subscriber process receiving every state topic;
-  3. the floor (bench/floor.py): the same messages published and recorded, no physics.
+  3. the same with a subscriber process receiving every state topic (reliable, the ROS default);
+  4. the same with a best-effort subscriber.
 The node's speed is simulated seconds per wall second of its simulation loop, as it logs at the end
 of the run ("... x real time"); the floor's is ticks per second times the publish period.
 """
@@ -26,12 +27,27 @@ HERE = Path(__file__).resolve().parent
 SPEED = re.compile(r"([0-9.]+) s of simulation in ([0-9.]+) s")
 
 
-def run_node(duration: float, domain: int, subscriber: bool, tmp: Path) -> dict:
+def run_node(duration: float, domain: int, subscriber: str | None, tmp: Path) -> dict:
+    """One flight; ``subscriber``: None, "reliable" or "best_effort". With a subscriber the flight
+    is flown again (up to three times) until the subscriber received ~/state over at least 95 % of
+    it: discovery can take long enough on a loaded machine to miss the start of a 1.5 s flight."""
+    for attempt in range(3):
+        run = _run_node_once(duration, domain, subscriber, tmp)
+        if subscriber is None or run["covered"] >= 0.95:
+            break
+        print(f"(the {subscriber} subscriber received ~/state over {run['covered']:.0%} of the "
+              "flight: flying again)", flush=True)
+    return run
+
+
+def _run_node_once(duration: float, domain: int, subscriber: str | None, tmp: Path) -> dict:
     env = ros_env(domain)
     sub = None
     if subscriber:
         sub = subprocess.Popen([sys.executable, str(HERE / "subscriber.py"), "parachute_sim",
-                                str(duration / 50 + 60)], env=env, stdout=subprocess.PIPE, text=True)
+                                str(duration / 50 + 60)]
+                               + (["--best-effort"] if subscriber == "best_effort" else []),
+                               env=env, stdout=subprocess.PIPE, text=True)
         assert sub.stdout.readline().strip() == "ready"
         time.sleep(1.0)
     mcap = tmp / f"node_{domain}.mcap"
@@ -46,13 +62,16 @@ def run_node(duration: float, domain: int, subscriber: bool, tmp: Path) -> dict:
     if proc.returncode != 0 or not m:
         raise SystemExit(f"node run failed (exit {proc.returncode}):\n{proc.stdout}{proc.stderr}")
     sim_s, loop_s = float(m.group(1)), float(m.group(2))
-    received = None
+    received, covered = None, 0.0
     if sub is not None:
         sub.terminate()
         out = sub.communicate(timeout=30)[0].strip().splitlines()
-        received = json.loads(out[-1]) if out and out[-1].startswith("{") else None
+        report = json.loads(out[-1]) if out and out[-1].startswith("{") else {}
+        received = report.get("counts")
+        if report.get("first"):
+            covered = (report["last"][1] - report["first"][1]) / duration
     return {"speed": sim_s / loop_s, "loop_s": loop_s, "wall_total_s": wall_total,
-            "mcap_bytes": mcap.stat().st_size, "received": received}
+            "mcap_bytes": mcap.stat().st_size, "received": received, "covered": covered}
 
 
 def run_floor(ticks: int, domain: int, tmp: Path) -> dict:
@@ -72,24 +91,31 @@ def main():
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         floor = run_floor(int(args.duration * 50), base, tmp)
-        alone = run_node(args.duration, base + 1, False, tmp)
-        with_sub = run_node(args.duration, base + 2, True, tmp)
+        alone = run_node(args.duration, base + 1, None, tmp)
+        with_sub = run_node(args.duration, base + 2, "reliable", tmp)
+        with_be = run_node(args.duration, base + 3, "best_effort", tmp)
     rows = [["floor: publish + record, no physics", f"{floor['speed']:.0f}x", "1.00", "", ""],
             ["node, no subscriber", f"{alone['speed']:.0f}x", f"{alone['speed'] / floor['speed']:.2f}",
              ">= 200x, >= 0.70 of floor", f"{alone['mcap_bytes'] / 1e6:.1f} MB"],
             ["node, subscriber on every state topic", f"{with_sub['speed']:.0f}x",
-             f"{with_sub['speed'] / floor['speed']:.2f}", ">= 100x", ""]]
+             f"{with_sub['speed'] / floor['speed']:.2f}", ">= 100x", ""],
+            ["  the same, best-effort subscriber", f"{with_be['speed']:.0f}x",
+             f"{with_be['speed'] / floor['speed']:.2f}", ">= 100x", ""]]
     print_table(f"accelerated throughput, {args.duration:g} s flight at 50 Hz, recording on "
                 "(simulated s per wall s)", ["run", "speed", "vs floor", "target", "recording"], rows)
-    if with_sub["received"]:
-        total = int(args.duration * 50) + 1
-        print("subscriber received per topic: " + ", ".join(
-            f"{k.rsplit('/', 2)[-2] + '/' + k.rsplit('/', 1)[-1]}: {v / total:.0%}"
-            for k, v in with_sub["received"].items()))
+    total = int(args.duration * 50) + 1
+    for label, run in (("reliable", with_sub), ("best-effort", with_be)):
+        if run["received"]:
+            print(f"{label} subscriber: received ~/state over {run['covered']:.0%} of the flight; "
+                  "messages received per topic: " + ", ".join(
+                      f"{k.rsplit('/', 2)[-2] + '/' + k.rsplit('/', 1)[-1]}: {v / total:.0%}"
+                      for k, v in run["received"].items()))
     summary([["node throughput, no subscriber (x real time)", f"{alone['speed']:.0f}x", ">= 200x",
               alone["speed"] >= 200],
              ["node throughput with a subscriber (x real time)", f"{with_sub['speed']:.0f}x",
-              ">= 100x", with_sub["speed"] >= 100],
+              ">= 100x", with_sub["speed"] >= 100 and with_sub["covered"] >= 0.95],
+             ["node throughput with a best-effort subscriber (x real time)",
+              f"{with_be['speed']:.0f}x", ">= 100x", with_be["speed"] >= 100 and with_be["covered"] >= 0.95],
              ["node speed / floor (rclpy + MCAP, no physics)",
               f"{alone['speed'] / floor['speed']:.2f}", ">= 0.70", alone["speed"] / floor["speed"] >= 0.7]])
 
