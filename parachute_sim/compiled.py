@@ -1,7 +1,7 @@
 """Optional compiled fixed-step RK4 (numba): the same equations, about 10x faster per step.
 
-The node advances one RK4 step per publish tick at up to 10,000 ticks per second; in pure Python a
-step costs ~20 µs, a third of the time left for publishing and recording. When numba is installed,
+At maximum speed the node runs over 20,000 publish ticks a second, one RK4 step each; in pure
+Python a step costs ~20 µs, about half of what a whole tick may cost. When numba is installed,
 :func:`make_compiled` returns a :class:`CompiledModel` built from the *same* functions:
 :func:`parachute_sim.dynamics.accelerations` (the one place of (A.11)-(A.13)) and
 :func:`parachute_sim.atmosphere.isa_density_scalar` are compiled as they are; only the few lines
