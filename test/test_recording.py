@@ -14,7 +14,7 @@ from parachute_sim.analysis import summarize
 from parachute_sim.dynamics import OUTPUT_NAMES
 from parachute_sim.mcap_io import read_run
 from parachute_sim.parameters import Parameters
-from parachute_sim.simulator import simulate
+from parachute_sim.simulator import Simulator, simulate
 
 STATE_TOPICS = ["/parachute_sim/load/pose", "/parachute_sim/canopy/pose",
                 "/parachute_sim/load/twist", "/parachute_sim/canopy/twist",
@@ -85,6 +85,52 @@ def test_node_recording_counts_and_equals_the_core(start_node, tmp_path):
         assert x == pytest.approx(y, rel=1e-9)
     assert a["velocity_to_angle_frequency_ratio"] == pytest.approx(
         b["velocity_to_angle_frequency_ratio"], rel=1e-9)
+
+
+def test_node_after_gusts_and_a_live_change_equals_the_core_replaying_them(start_node, ros_client,
+                                                                          tmp_path):
+    """What the node computes ahead is dropped at every gust and live change: the recorded
+    ~/state equals a core Simulator that replays the recorded events at their times."""
+    from std_msgs.msg import Float64MultiArray
+    from std_srvs.srv import Trigger
+    path = tmp_path / "events.mcap"
+    node = start_node("-p", "real_time_factor:=2.0", "-p", "duration:=20.0",
+                      "-p", "gust.delta_gamma:=0.1", "-p", "gust.delta_omega:=0.05",
+                      record_path=path)
+    c = ros_client
+    states = c.subscribe(Float64MultiArray, "/parachute_sim/state", 100)
+    assert c.wait_for(lambda: len(states) > 5, 30), node.log
+    for k in range(4):
+        time.sleep(0.3)
+        if k == 2:
+            res = c.set_parameters("/parachute_sim", {"load_mass": 120.0, "line_length": 8.0})
+            assert all(r.successful for r in res), res
+            time.sleep(0.3)                       # ticks with the new model before the next gust
+        assert c.call(Trigger, "/parachute_sim/apply_gust").success
+    assert node.wait(60) == 0, node.log
+    run = read_run(path)
+    events = [e for e in run.events if e["kind"] in ("gust", "parameter")]
+    assert [e["kind"] for e in events].count("gust") == 4 and len(events) >= 5, events
+    assert events[-1]["t_s"] < 19.0                   # all of them inside the flight
+
+    sim, values, rows = Simulator(Parameters.create(), 0.02), {}, []
+    pending = list(events)
+    for k in range(1001):
+        t_ns = k * 20_000_000
+        if k:
+            sim.step(0.02)
+        rows.append(sim.model.output_row(t_ns * 1e-9, sim.state))
+        while pending and round(pending[0]["t_s"] * 1e9) == t_ns:
+            e = pending.pop(0)
+            if e["kind"] == "gust":
+                sim.apply_gust(float(e["values"]["delta_gamma"]), float(e["values"]["delta_omega"]))
+                rows.append(sim.model.output_row(t_ns * 1e-9, sim.state))   # republished
+            else:
+                values.update({k: float(v) for k, v in e["values"].items()})
+                sim.set_params(Parameters.create(**values))
+    assert not pending
+    assert run.table.shape == (len(rows), len(OUTPUT_NAMES))
+    assert np.max(np.abs(run.table - np.array(rows))) < 1e-9
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
