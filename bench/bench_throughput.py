@@ -29,14 +29,15 @@ SPEED = re.compile(r"([0-9.]+) s of simulation in ([0-9.]+) s")
 
 def run_node(duration: float, domain: int, subscriber: str | None, tmp: Path) -> dict:
     """One flight; ``subscriber``: None, "reliable" or "best_effort". With a subscriber the flight
-    is flown again (up to three times) until the subscriber received ~/state over at least 95 % of
-    it: discovery can take long enough on a loaded machine to miss the start of a 1.5 s flight."""
+    is flown again (up to three times) until the subscriber received ~/state in at least 95 of the
+    flight's 100 equal parts: discovery can take long enough on a loaded machine to miss the start
+    of a 1.5 s flight."""
     for attempt in range(3):
         run = _run_node_once(duration, domain, subscriber, tmp)
         if subscriber is None or run["covered"] >= 0.95:
             break
-        print(f"(the {subscriber} subscriber received ~/state over {run['covered']:.0%} of the "
-              "flight: flying again)", flush=True)
+        print(f"(the {subscriber} subscriber received ~/state in {round(run['covered'] * 100)} of "
+              "the flight's 100 parts: flying again)", flush=True)
     return run
 
 
@@ -45,7 +46,7 @@ def _run_node_once(duration: float, domain: int, subscriber: str | None, tmp: Pa
     sub = None
     if subscriber:
         sub = subprocess.Popen([sys.executable, str(HERE / "subscriber.py"), "parachute_sim",
-                                str(duration / 50 + 60)]
+                                str(duration / 50 + 60), "--flight", str(duration)]
                                + (["--best-effort"] if subscriber == "best_effort" else []),
                                env=env, stdout=subprocess.PIPE, text=True)
         assert sub.stdout.readline().strip() == "ready"
@@ -68,8 +69,7 @@ def _run_node_once(duration: float, domain: int, subscriber: str | None, tmp: Pa
         out = sub.communicate(timeout=30)[0].strip().splitlines()
         report = json.loads(out[-1]) if out and out[-1].startswith("{") else {}
         received = report.get("counts")
-        if report.get("first"):
-            covered = (report["last"][1] - report["first"][1]) / duration
+        covered = report.get("covered", 0.0)
     return {"speed": sim_s / loop_s, "loop_s": loop_s, "wall_total_s": wall_total,
             "mcap_bytes": mcap.stat().st_size, "received": received, "covered": covered}
 
@@ -106,8 +106,8 @@ def main():
     total = int(args.duration * 50) + 1
     for label, run in (("reliable", with_sub), ("best-effort", with_be)):
         if run["received"]:
-            print(f"{label} subscriber: received ~/state over {run['covered']:.0%} of the flight; "
-                  "messages received per topic: " + ", ".join(
+            print(f"{label} subscriber: received ~/state in {round(run['covered'] * 100)} of the "
+                  "flight's 100 parts; messages received per topic: " + ", ".join(
                       f"{k.rsplit('/', 2)[-2] + '/' + k.rsplit('/', 1)[-1]}: {v / total:.0%}"
                       for k, v in run["received"].items()))
     summary([["node throughput, no subscriber (x real time)", f"{alone['speed']:.0f}x", ">= 200x",

@@ -2,8 +2,10 @@
 """A subscriber process for the benchmarks: subscribes to every state topic of a node and counts.
 
 Usage: subscriber.py NODE_NAME SECONDS [--best-effort]   -> prints one JSON line when done: the
-count per topic ("counts") and the (arrival monotonic time, stamp) of the first and the last
-~/state received ("first", "last"). Reliable keep-last 10 (the ROS default) unless --best-effort.
+count per topic ("counts"), the (arrival monotonic time, stamp) of the first and the last ~/state
+received ("first", "last") and, with --flight S, the share of the 100 equal parts of [0, S] s in
+which a ~/state was received ("covered"). Reliable keep-last 10 (the ROS default) unless
+--best-effort.
 Also records the arrival times of /clock and ~/state (monotonic clock) when --times FILE is given.
 """
 
@@ -26,6 +28,8 @@ def main():
     ap.add_argument("seconds", type=float)
     ap.add_argument("--times", help="write arrival times of ~/state (JSON) here")
     ap.add_argument("--best-effort", action="store_true", help="best-effort subscriptions")
+    ap.add_argument("--flight", type=float, help="the flight's simulated duration (s): report the "
+                    "share of its 100 equal parts in which a ~/state was received")
     args = ap.parse_args()
     rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     stop = []
@@ -54,8 +58,12 @@ def main():
     if args.times:
         with open(args.times, "w") as f:
             json.dump(times, f)
-    print(json.dumps({"counts": counts, "first": times[0] if times else None,
-                      "last": times[-1] if times else None}), flush=True)
+    report = {"counts": counts, "first": times[0] if times else None,
+              "last": times[-1] if times else None}
+    if args.flight:
+        parts = {min(99, int(stamp / args.flight * 100)) for _, stamp in times if stamp >= 0}
+        report["covered"] = len(parts) / 100
+    print(json.dumps(report), flush=True)
     node.destroy_node()
     rclpy.try_shutdown()
 

@@ -127,9 +127,10 @@ if numba is not None:
             states[j, 0], states[j, 1], states[j, 2] = z0, z1, z2
             states[j, 3], states[j, 4], states[j, 5] = z3, z4, z5
             r = rows[j]
-            r[0], r[1], r[2], r[3], r[4], r[5] = t, math.hypot(z0, z1), z0, z1, z3, z2
+            r[0], r[1], r[2], r[3], r[4], r[5] = t, math.sqrt(z0 * z0 + z1 * z1), z0, z1, z3, z2
             r[6], r[7], r[8], r[9] = z3 - alpha, alpha, z4, z5
-            r[10], r[11], r[12], r[13] = math.hypot(z0, v_cy), v_cy, alpha_c, z3 - alpha_c
+            r[10], r[11], r[12] = math.sqrt(z0 * z0 + v_cy * v_cy), v_cy, alpha_c
+            r[13] = z3 - alpha_c
             r[14], r[15] = z4 - s * math.cos(z3), z5 + s * math.sin(z3)
             y0, y1, y2, y3, y4, y5 = z0, z1, z2, z3, z4, z5
         return times.shape[0]

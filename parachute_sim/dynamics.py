@@ -241,6 +241,8 @@ class ParachuteModel:
         v_cy = v_y - s * omega
         alpha = math.atan2(-v_y, v_x)
         alpha_c = math.atan2(-v_cy, v_x)
-        return (t, math.hypot(v_x, v_y), v_x, v_y, gamma, omega, gamma - alpha, alpha, x, y,
-                math.hypot(v_x, v_cy), v_cy, alpha_c, gamma - alpha_c,
+        # sqrt of the sum of squares (not math.hypot): the compiled look-ahead computes the same
+        # operations, so both give the same bits
+        return (t, math.sqrt(v_x * v_x + v_y * v_y), v_x, v_y, gamma, omega, gamma - alpha, alpha,
+                x, y, math.sqrt(v_x * v_x + v_cy * v_cy), v_cy, alpha_c, gamma - alpha_c,
                 x - s * math.cos(gamma), y + s * math.sin(gamma))

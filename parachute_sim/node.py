@@ -81,8 +81,11 @@ BURST_TICKS = 100
 #: Beyond these the integration has diverged (no parachute gets there).
 MAX_SPEED = 1e4
 MAX_OMEGA = 1e3
-#: Publish periods computed ahead in one call of the compiled integrator (see _Lookahead).
+#: Publish periods computed ahead in one call of the compiled integrator (see _Lookahead), and
+#: the most RK4 steps one call may take (~3 ms; with many substeps a period, fewer periods), so
+#: that a request never waits long for the simulation thread.
 LOOKAHEAD_TICKS = 50
+LOOKAHEAD_STEPS = 2_000
 
 
 def qos_profile(qos: QosDescription) -> QoSProfile:
@@ -528,13 +531,19 @@ class ParachuteSimNode(Node):
         self._wall_start = time.monotonic()
         self._thread.start()
 
-    def stop(self) -> None:
-        """Stop the simulation thread and finish the recording (idempotent)."""
+    def stop(self) -> bool:
+        """Stop the simulation thread and finish the recording (idempotent). Returns False, and
+        leaves the recording and the publishers alone, when the thread did not stop within 30 s
+        (the recording then stays readable up to its last chunk)."""
         already = self._stop.is_set()
         self._stop.set()
         self._wake.set()
         if self._thread.is_alive():
             self._thread.join(timeout=30)
+        if self._thread.is_alive():
+            self.get_logger().error("the simulation thread did not stop within 30 s; the recording "
+                                    "is left as it is (readable up to its last chunk)")
+            return False
         if not already and self._ended is None:
             try:
                 self._event("end", "run ended: node shut down", reason="shutdown")
@@ -551,6 +560,7 @@ class ParachuteSimNode(Node):
                 self._recorder.close()
             except Exception as exc:              # noqa: BLE001 - reported, never a traceback
                 self.get_logger().error(f"recording could not be finished: {exc}")
+        return True
 
     @property
     def ended(self) -> str | None:
@@ -706,7 +716,8 @@ class ParachuteSimNode(Node):
                 or ahead.step != sim.integration_step):
             if period_ns != self.settings.publish_period_ns:
                 return None
-            computed = sim.run_ahead(period_ns * 1e-9, LOOKAHEAD_TICKS, MAX_SPEED, MAX_OMEGA)
+            computed = sim.run_ahead(period_ns * 1e-9, LOOKAHEAD_TICKS, MAX_SPEED, MAX_OMEGA,
+                                     LOOKAHEAD_STEPS)
             if not computed or not computed[0]:
                 self._ahead = None
                 return None
@@ -984,8 +995,7 @@ def main(args=None) -> int:
         print(f"parachute_sim_node: error: {exc}", file=sys.stderr)
         status = 2 if node is None else 1
     finally:
-        if node is not None:
-            node.stop()
+        if node is not None and node.stop():      # publishers go only once the thread has stopped
             node.destroy_node()
         rclpy.try_shutdown()
     return status

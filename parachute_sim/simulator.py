@@ -139,8 +139,10 @@ class Simulator:
         n = max(1, math.ceil(duration / self.integration_step - 1e-9))
         return duration / n, n
 
-    def run_ahead(self, duration: float, count: int, max_speed: float, max_omega: float):
-        """The next ``count`` periods of ``duration`` s, computed in one call without changing the
+    def run_ahead(self, duration: float, count: int, max_speed: float, max_omega: float,
+                  max_steps: int | None = None):
+        """The next ``count`` periods of ``duration`` s (fewer, at least one, when ``max_steps``
+        RK4 steps would not cover them), computed in one call without changing the
         simulator: lists (times, states, rows), each row the 16 values of
         :data:`~parachute_sim.dynamics.OUTPUT_NAMES`. Each period is what :meth:`step` would
         take (the same steps, the same results); the lists stop before a period that reaches the
@@ -151,6 +153,8 @@ class Simulator:
         if compiled is None or self.ground_contact is not None:
             return None
         h, n = self._substeps(duration)
+        if max_steps is not None:
+            count = max(1, min(count, max_steps // n))
         return compiled.run_ahead(self.t, self.state, h, n, count, max_speed, max_omega)
 
     def _locate_contact(self, y0, t0: float, h: float):

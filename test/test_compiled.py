@@ -66,7 +66,7 @@ def test_run_ahead_is_what_step_would_take(kw, period):
     for t, state, row in zip(times, states, rows):
         sim.step(period)
         assert t == sim.t and tuple(state) == sim.state
-        assert row == pytest.approx(sim.model.output_row(sim.t, sim.state), rel=1e-14, abs=1e-14)
+        assert row == list(sim.model.output_row(sim.t, sim.state))          # the same bits
 
 
 def test_run_ahead_stops_before_ground_contact_and_outside_the_limits():
@@ -85,6 +85,13 @@ def test_run_ahead_stops_before_ground_contact_and_outside_the_limits():
     assert sim.run_ahead(0.02, 10, 1e4, 1e-3) == ([], [], [])     # |omega| > 1e-3 at once
     _, states, _ = sim.run_ahead(0.02, 500, 1e4, 0.5)
     assert 0 < len(states) < 500 and all(abs(s[2]) <= 0.5 for s in states)
+
+
+def test_run_ahead_keeps_to_its_budget_of_steps():
+    sim = Simulator(Parameters.create(), 0.001)            # 20 steps a period of 0.02 s
+    assert len(sim.run_ahead(0.02, 50, 1e4, 1e3, max_steps=200)[0]) == 10
+    assert len(sim.run_ahead(0.02, 50, 1e4, 1e3, max_steps=10)[0]) == 1     # at least one
+    assert len(sim.run_ahead(0.02, 50, 1e4, 1e3)[0]) == 50
 
 
 def test_no_run_ahead_without_the_compiled_integrator():

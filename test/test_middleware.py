@@ -27,11 +27,12 @@ def test_profile_is_set_when_the_user_has_none(tmp_path):
     assert all(env[name] == path for name in PROFILE_VARIABLES)
 
 
-@pytest.mark.parametrize("name", PROFILE_VARIABLES)
-def test_the_users_profile_variable_wins(tmp_path, name):
-    env = {name: "/somewhere/my_profiles.xml"}
+@pytest.mark.parametrize("name, value", [(n, "/somewhere/my_profiles.xml") for n in PROFILE_VARIABLES]
+                         + [("SKIP_DEFAULT_XML_FILE", "1")])
+def test_the_users_choice_wins(tmp_path, name, value):
+    env = {name: value}
     assert use_fastdds_profile(env, cwd=str(tmp_path)) is None
-    assert env == {name: "/somewhere/my_profiles.xml"}
+    assert env == {name: value}
 
 
 def test_a_profile_in_the_working_directory_wins(tmp_path):
@@ -52,7 +53,7 @@ def test_profile_file_is_a_default_writer_profile_with_a_nack_suppression_window
 
 def event_thread_wakeups(pid: int) -> int:
     """Voluntary context switches of the Fast DDS event thread(s) ("dds.ev.*") of a process."""
-    total = 0
+    total, threads = 0, 0
     for tid in os.listdir(f"/proc/{pid}/task"):
         try:
             status = Path(f"/proc/{pid}/task/{tid}/status").read_text()
@@ -61,6 +62,8 @@ def event_thread_wakeups(pid: int) -> int:
         fields = dict(line.split(":\t", 1) for line in status.splitlines() if ":\t" in line)
         if fields.get("Name", "").startswith("dds.ev"):
             total += int(fields["voluntary_ctxt_switches"])
+            threads += 1
+    assert threads, "no Fast DDS event thread (dds.ev.*) in the node process"
     return total
 
 

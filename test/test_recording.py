@@ -90,7 +90,8 @@ def test_node_recording_counts_and_equals_the_core(start_node, tmp_path):
 def test_node_after_gusts_and_a_live_change_equals_the_core_replaying_them(start_node, ros_client,
                                                                           tmp_path):
     """What the node computes ahead is dropped at every gust and live change: the recorded
-    ~/state equals a core Simulator that replays the recorded events at their times."""
+    ~/state equals a core Simulator that replays the recorded events at their times. (Without
+    numba the node takes every period with Simulator.step, and this checks that path.)"""
     from std_msgs.msg import Float64MultiArray
     from std_srvs.srv import Trigger
     path = tmp_path / "events.mcap"
