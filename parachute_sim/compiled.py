@@ -110,7 +110,7 @@ if numba is not None:
         s = c[0]
         half_pi = 0.5 * math.pi
         for j in range(times.shape[0]):
-            (z0, z1, z2, z3, z4, z5), k, _ = _advance(y0, y1, y2, y3, y4, y5, h, n, c, knots,
+            (z0, z1, z2, z3, z4, z5), _, _ = _advance(y0, y1, y2, y3, y4, y5, h, n, c, knots,
                                                       poly)
             if altitude0 - z4 <= 0.0:
                 return j

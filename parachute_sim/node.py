@@ -668,29 +668,24 @@ class ParachuteSimNode(Node):
         if row is not None:                    # the usual case: a period computed ahead
             self._t_ns += period_ns
             row[0] = self._t_ns * 1e-9
-            self._publish_state(row)
-            if self._t_ns >= self._next_diag_ns:
-                self._publish_diagnostics()
-            if s.duration > 0 and self._t_ns >= s.duration_ns:
-                self._end("duration", f"duration of {s.duration:g} s reached")
-            return
-        before = (self.sim.t, self.sim.state, self.sim.ground_contact)
-        try:
-            self.sim.step(period_ns * 1e-9)
-            problem = self._domain_problem(self.sim.state)
-        except Exception as exc:               # noqa: BLE001 - e.g. a NaN in the table lookup
-            problem = f"the integration failed ({exc!r})"
-        if problem is not None:
-            self.sim.t, self.sim.state, self.sim.ground_contact = before
-            self._fail(f"{problem} in the step after t = {self._t_ns * 1e-9:.6f} s; the simulation "
-                       "is paused at the last good state (reset to recover)")
-            return
-        if self.sim.ground_contact is not None:
-            contact_ns = self._t_ns + int(round((self.sim.t - before[0]) * 1e9))
-            self._t_ns = max(contact_ns, self._t_ns + 1)
-        else:
-            self._t_ns += period_ns
-        self._publish_state()
+        else:                                  # the period taken (and checked) here
+            before = (self.sim.t, self.sim.state, self.sim.ground_contact)
+            try:
+                self.sim.step(period_ns * 1e-9)
+                problem = self._domain_problem(self.sim.state)
+            except Exception as exc:           # noqa: BLE001 - e.g. a NaN in the table lookup
+                problem = f"the integration failed ({exc!r})"
+            if problem is not None:
+                self.sim.t, self.sim.state, self.sim.ground_contact = before
+                self._fail(f"{problem} in the step after t = {self._t_ns * 1e-9:.6f} s; the "
+                           "simulation is paused at the last good state (reset to recover)")
+                return
+            if self.sim.ground_contact is not None:
+                contact_ns = self._t_ns + int(round((self.sim.t - before[0]) * 1e9))
+                self._t_ns = max(contact_ns, self._t_ns + 1)
+            else:
+                self._t_ns += period_ns
+        self._publish_state(row)
         if self._t_ns >= self._next_diag_ns:
             self._publish_diagnostics()
         if self.sim.ground_contact is not None:
