@@ -12,24 +12,26 @@ from pathlib import Path
 import numpy as np
 
 
-def _pyplot():
+def pyplot():
+    """matplotlib.pyplot with the Agg backend (imported on first use)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     return plt
 
 
-def _save(fig, filename) -> Path:
+def save_figure(fig, filename) -> Path:
+    """Write ``fig`` as a PNG (110 dpi), creating the folder, close it and return the path."""
     path = Path(filename)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
-    _pyplot().close(fig)
+    pyplot().close(fig)
     return path
 
 
 def time_histories(run: dict, filename, title: str = "") -> Path:
     """Fig. 5: v, v_x, v_c; v_y, v_cy (m/s) and gamma, beta, alpha, beta_c, alpha_c (deg) against t (s)."""
-    plt = _pyplot()
+    plt = pyplot()
     t = run["t"]
     fig, (ax0, ax1, ax2) = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
     for name, label in (("v", "v (load speed)"), ("v_x", "v_x (along axis)"),
@@ -54,12 +56,12 @@ def time_histories(run: dict, filename, title: str = "") -> Path:
     ax2.grid(alpha=0.3)
     fig.suptitle(title or "Time histories (report Fig. 5)")
     fig.tight_layout()
-    return _save(fig, filename)
+    return save_figure(fig, filename)
 
 
 def phase_plane(run: dict, filename, title: str = "", mark_every: float = 1.0) -> Path:
     """Fig. 7: omega (deg/s) against gamma (deg), with a time mark every ``mark_every`` s."""
-    plt = _pyplot()
+    plt = pyplot()
     t, g, w = run["t"], np.degrees(run["gamma"]), np.degrees(run["omega"])
     fig, ax = plt.subplots(figsize=(7, 6))
     ax.plot(g, w, lw=1)
@@ -77,13 +79,13 @@ def phase_plane(run: dict, filename, title: str = "", mark_every: float = 1.0) -
     ax.grid(alpha=0.3)
     ax.set_title(title or "Phase plane (report Fig. 7)")
     fig.tight_layout()
-    return _save(fig, filename)
+    return save_figure(fig, filename)
 
 
 def trajectories(runs: dict, filename, title: str = "", every: float = 1.0) -> Path:
     """Fig. 9: trajectories of load and canopy (y' horizontal, x' down) with the parachute drawn
     every ``every`` s. ``runs`` maps a label to a run's columns."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(runs), figsize=(3.2 * len(runs) + 1, 7), squeeze=False,
                              sharey=True)
     for ax, (label, run) in zip(axes[0], runs.items()):
@@ -106,7 +108,7 @@ def trajectories(runs: dict, filename, title: str = "", every: float = 1.0) -> P
     fig.suptitle(title or f"Trajectories (Fig. 9); parachute every {every:g} s;\n"
                  "horizontal scale exaggerated", fontsize=10)
     fig.tight_layout()
-    return _save(fig, filename)
+    return save_figure(fig, filename)
 
 
 def period_and_damping(series: dict, filename, title: str = "") -> Path:
@@ -114,7 +116,7 @@ def period_and_damping(series: dict, filename, title: str = "") -> Path:
 
     ``series`` maps a label to an :class:`~parachute_sim.analysis.Oscillations`.
     """
-    plt = _pyplot()
+    plt = pyplot()
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
     for label, osc in series.items():
         ax1.plot(osc.t_m, osc.period, "o-", ms=3, label=label)
@@ -127,7 +129,7 @@ def period_and_damping(series: dict, filename, title: str = "") -> Path:
         ax.legend(fontsize=8)
     fig.suptitle(title or "Period and damping per oscillation (report Fig. 8)")
     fig.tight_layout()
-    return _save(fig, filename)
+    return save_figure(fig, filename)
 
 
 def run_figures(run: dict, out_dir, label: str = "run") -> list[Path]:

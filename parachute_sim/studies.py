@@ -203,23 +203,28 @@ def _plots():
     return plots
 
 
-def _pyplot():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
-
-
 def _t(text: str, width: int = 80) -> str:
     """A figure title wrapped to lines of at most ``width`` characters."""
     import textwrap
     return textwrap.fill(text, width)
 
 
-def _save(fig, path: Path) -> Path:
-    fig.savefig(path, dpi=110)
-    _pyplot().close(fig)
-    return path
+def _finish(fig, axes, title: str, path: Path, **legend) -> Path:
+    """Grid on every axis (and a legend with the options ``legend``, when given), the title
+    wrapped, laid out and saved; returns the path."""
+    for a in axes:
+        a.grid(alpha=0.3)
+        if legend:
+            a.legend(**legend)
+    fig.suptitle(_t(title), fontsize=10)
+    fig.tight_layout()
+    return _plots().save_figure(fig, path)
+
+
+#: The panels of the summary figures: (column of the study's summary table, axis label).
+SUMMARY_PANELS = (("T1_s", "period T (first oscillation) [s]"),
+                  ("k1_per_s", "damping k (first oscillation) [1/s]"),
+                  ("max_beta_c_rad", "max |beta_c| [deg]"))
 
 
 def _extra_time_histories(data: StudyData) -> None:
@@ -229,7 +234,7 @@ def _extra_time_histories(data: StudyData) -> None:
 
 
 def _fig_time_histories(data: StudyData, out: Path) -> list[Path]:
-    plt = _pyplot()
+    plt = _plots().pyplot()
     run = data.runs[0]
     paths = [_plots().time_histories(run, out / "time_histories.png",
                                      _t("Time histories (Fig. 5): W_l = 100 kp, gamma0 = 0.25, "
@@ -243,13 +248,9 @@ def _fig_time_histories(data: StudyData, out: Path) -> list[Path]:
     a2.set_ylabel("horizontal velocity v'_y [m/s]")
     a2.set_xlabel("time t [s]")
     ratio = data.tables["summary"][0]["f_v_to_f_gamma"]
-    for a in (a1, a2):
-        a.grid(alpha=0.3)
-        a.legend(loc="upper right", fontsize=8)
-    fig.suptitle(_t(f"Velocity components of the load in earth axes (Fig. 6, calculated); the speed v "
-                    f"oscillates at {ratio:.2f} x the frequency of gamma"), fontsize=10)
-    fig.tight_layout()
-    paths.append(_save(fig, out / "velocities_earth.png"))
+    paths.append(_finish(fig, (a1, a2), f"Velocity components of the load in earth axes (Fig. 6, "
+                         f"calculated); the speed v oscillates at {ratio:.2f} x the frequency of "
+                         "gamma", out / "velocities_earth.png", loc="upper right", fontsize=8))
     return paths
 
 
@@ -270,7 +271,7 @@ def _extra_phase_plane(data: StudyData) -> None:
 
 
 def _fig_phase_plane(data: StudyData, out: Path) -> list[Path]:
-    plt = _pyplot()
+    plt = _plots().pyplot()
     paths = [_plots().phase_plane(data.run("gamma0 = 0.25 rad"), out / "phase_plane.png",
                                   "Phase plane (Fig. 7): W_l = 100 kp, eta = 0.096, gamma0 = 0.25")]
     lin = data.tables["linear"][0]
@@ -284,13 +285,9 @@ def _fig_phase_plane(data: StudyData, out: Path) -> list[Path]:
     a1.set_ylabel("period T [s]")
     a2.set_ylabel("damping k [1/s]")
     a2.set_xlabel("amplitude of the oscillation (mean of two maxima of gamma) [deg]")
-    for a in (a1, a2):
-        a.grid(alpha=0.3)
-        a.legend(fontsize=8)
-    fig.suptitle(_t("Period and damping against amplitude (W_l = 100 kp, eta = 0.096); dashed: the "
-                    "linearised equations"), fontsize=10)
-    fig.tight_layout()
-    paths.append(_save(fig, out / "period_damping_vs_amplitude.png"))
+    paths.append(_finish(fig, (a1, a2), "Period and damping against amplitude (W_l = 100 kp, eta = "
+                         "0.096); dashed: the linearised equations",
+                         out / "period_damping_vs_amplitude.png", fontsize=8))
     return paths
 
 
@@ -327,7 +324,7 @@ def _extra_line_length(data: StudyData) -> None:
 
 
 def _fig_line_length(data: StudyData, out: Path) -> list[Path]:
-    plt = _pyplot()
+    plt = _plots().pyplot()
     paths = []
     # Fig. 10: time histories for a few line lengths at eta = 0.096
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
@@ -338,13 +335,9 @@ def _fig_line_length(data: StudyData, out: Path) -> list[Path]:
     a1.set_ylabel("gamma [deg]")
     a2.set_ylabel("load speed v [m/s]")
     a2.set_xlabel("time t [s]")
-    for a in (a1, a2):
-        a.grid(alpha=0.3)
-        a.legend(fontsize=8, loc="upper right")
-    fig.suptitle(_t("Time histories for different suspension line lengths (Fig. 10): W_l = 100 kp, "
-                    "gamma0 = 0.25, eta = 0.096"), fontsize=10)
-    fig.tight_layout()
-    paths.append(_save(fig, out / "time_histories_line_length.png"))
+    paths.append(_finish(fig, (a1, a2), "Time histories for different suspension line lengths "
+                         "(Fig. 10): W_l = 100 kp, gamma0 = 0.25, eta = 0.096",
+                         out / "time_histories_line_length.png", fontsize=8, loc="upper right"))
     # Fig. 11: T^2 against s with the formula, k against s
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 8), sharex=True)
     for i, e in enumerate(POROSITIES):
@@ -360,18 +353,14 @@ def _fig_line_length(data: StudyData, out: Path) -> list[Path]:
     a2.set_xlabel("line length s (load point to canopy centre) [m]")
     a1.set_xlim(left=0)
     a1.set_ylim(bottom=0)
-    for a in (a1, a2):
-        a.grid(alpha=0.3)
-        a.legend(fontsize=7)
-    fig.suptitle(_t("Oscillation period and damping against line length (Fig. 11): W_l = 100 kp, "
-                    "gamma0 = 0.25; dashed: the report's formula"), fontsize=10)
-    fig.tight_layout()
-    paths.append(_save(fig, out / "period_damping_vs_line_length.png"))
+    paths.append(_finish(fig, (a1, a2), "Oscillation period and damping against line length "
+                         "(Fig. 11): W_l = 100 kp, gamma0 = 0.25; dashed: the report's formula",
+                         out / "period_damping_vs_line_length.png", fontsize=7))
     return paths
 
 
 def _fig_beta_c(data: StudyData, out: Path, name: str, title: str, which=None) -> Path:
-    plt = _pyplot()
+    plt = _plots().pyplot()
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
     for case, run in zip(data.cases, data.runs):
         if which is not None and not which(case):
@@ -381,31 +370,21 @@ def _fig_beta_c(data: StudyData, out: Path, name: str, title: str, which=None) -
     a1.set_ylabel("beta_c (canopy velocity from vertical) [deg]")
     a2.set_ylabel("gamma (axis from vertical) [deg]")
     a2.set_xlabel("time t [s]")
-    for a in (a1, a2):
-        a.grid(alpha=0.3)
-        a.legend(fontsize=7, loc="upper right", ncol=2)
-    fig.suptitle(_t(title), fontsize=10)
-    fig.tight_layout()
-    return _save(fig, out / name)
+    return _finish(fig, (a1, a2), title, out / name, fontsize=7, loc="upper right", ncol=2)
 
 
 def _fig_summary_vs(data: StudyData, out: Path, name: str, x: str, xlabel: str, title: str,
                     rows=None, scale: float = 1.0) -> Path:
-    plt = _pyplot()
+    plt = _plots().pyplot()
     rows = rows if rows is not None else data.tables["summary"]
     xs = np.array([r[x] for r in rows]) * scale
     fig, axes = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
-    for a, key, label in zip(axes, ("T1_s", "k1_per_s", "max_beta_c_rad"),
-                             ("period T (first oscillation) [s]", "damping k (first oscillation) [1/s]",
-                              "max |beta_c| [deg]")):
+    for a, (key, label) in zip(axes, SUMMARY_PANELS):
         ys = np.array([r[key] for r in rows])
         a.plot(xs, np.degrees(ys) if key.endswith("_rad") else ys, "o-", ms=4)
         a.set_ylabel(label)
-        a.grid(alpha=0.3)
     axes[-1].set_xlabel(xlabel)
-    fig.suptitle(_t(title), fontsize=10)
-    fig.tight_layout()
-    return _save(fig, out / name)
+    return _finish(fig, axes, title, out / name)
 
 
 def _fig_apparent_mass(data: StudyData, out: Path) -> list[Path]:
@@ -421,7 +400,7 @@ def _fig_apparent_mass(data: StudyData, out: Path) -> list[Path]:
 
 
 def _fig_altitude(data: StudyData, out: Path) -> list[Path]:
-    plt = _pyplot()
+    plt = _plots().pyplot()
     paths = [_fig_beta_c(data, out, "beta_c.png", "Angle between the canopy velocity and the vertical, "
                          "altitude varied (Fig. 13): W_l = 100 kp, gamma0 = 0.25, eta = 0.096; "
                          "density of the ISA held constant, m_c = rho/rho0 m_c0",
@@ -430,21 +409,16 @@ def _fig_altitude(data: StudyData, out: Path) -> list[Path]:
     gnd = data.summary(where="ground")
     h = np.array([r["altitude_m"] for r in alt]) / 1000.0
     fig, axes = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
-    for a, key, label in zip(axes, ("T1_s", "k1_per_s", "max_beta_c_rad"),
-                             ("period T (first oscillation) [s]", "damping k (first oscillation) [1/s]",
-                              "max |beta_c| [deg]")):
+    for a, (key, label) in zip(axes, SUMMARY_PANELS):
         conv = np.degrees if key.endswith("_rad") else (lambda v: v)
         a.plot(h, conv(np.array([r[key] for r in alt])), "o-", ms=4, label="at altitude (rho, m_c scaled)")
         a.plot(h, conv(np.array([r[key] for r in gnd])), "s--", ms=4,
                label="on the ground (rho0) with the same mu_c")
         a.set_ylabel(label)
-        a.grid(alpha=0.3)
-        a.legend(fontsize=7)
     axes[-1].set_xlabel("altitude h [km]")
-    fig.suptitle(_t("Period, damping and canopy swing against altitude (W_l = 100 kp, eta = 0.096, "
-                    "gamma0 = 0.25)"), fontsize=10)
-    fig.tight_layout()
-    paths.append(_save(fig, out / "period_damping_vs_altitude.png"))
+    paths.append(_finish(fig, axes, "Period, damping and canopy swing against altitude (W_l = 100 "
+                         "kp, eta = 0.096, gamma0 = 0.25)", out / "period_damping_vs_altitude.png",
+                         fontsize=7))
     return paths
 
 
