@@ -56,6 +56,11 @@ def _col(rows, key):
     return np.array([r[key] for r in rows], float)
 
 
+def _spread(values):
+    """(max - min) / mean: how much a quantity changes across a study."""
+    return float((values.max() - values.min()) / values.mean())
+
+
 # -- measurements ---------------------------------------------------------------------------------
 
 def measure_R1(d):
@@ -101,7 +106,7 @@ def measure_R6(d):
 
 def measure_R7(d):
     T = _col(d["load"].tables["summary"], "T1_s")
-    x = float((T.max() - T.min()) / T.mean())
+    x = _spread(T)
     return x, x < HARDLY
 
 
@@ -145,7 +150,7 @@ def measure_R12(d):
 
 def measure_R13(d):
     k = _col(d["line-length"].summary(porosity=0.096), "k1_per_s")
-    x = float((k.max() - k.min()) / k.mean())
+    x = _spread(k)
     return x, x <= SCARCELY
 
 
@@ -158,7 +163,7 @@ def measure_R14(d):
 
 def measure_R15(d):
     T = _col(d["apparent-mass"].tables["summary"], "T1_s")
-    x = float((T.max() - T.min()) / T.mean())
+    x = _spread(T)
     return x, x < HARDLY
 
 
@@ -239,8 +244,8 @@ def measure_R26(d=None):
 def measure_R27(d):
     rows = d["apparent-mass"].tables["summary"]
     T, k = _col(rows, "T1_s"), _col(rows, "k1_per_s")
-    dT, dk = (T.max() - T.min()) / T.mean(), (k.max() - k.min()) / k.mean()
-    return (float(dk), float(dT)), dk > dT
+    dT, dk = _spread(T), _spread(k)
+    return (dk, dT), dk > dT
 
 
 def measure_R28(d=None):
