@@ -25,7 +25,7 @@ setup(
     entry_points={
         "console_scripts": [
             "parachute-sim = parachute_sim.cli:main",
-            "parachute_sim_node = parachute_sim.node_entry:main",
+            "parachute_sim_node = parachute_sim.ros.entry:main",
         ],
     },
 )

@@ -11,8 +11,8 @@ import time
 import numpy as np
 from common import print_table, summary
 
-from parachute_sim.parameters import Parameters
-from parachute_sim.simulator import DEFAULT_STEP, simulate
+from parachute_sim.physics.parameters import Parameters
+from parachute_sim.physics.simulator import DEFAULT_STEP, simulate
 
 STEPS = (0.1, 0.05, 0.04, 0.02, 0.01, 0.005)
 

@@ -4,8 +4,8 @@
 A Monte Carlo over the load (60-140 kg), the line length (5-15 m), the porosity (0, 0.042, 0.096)
 and gamma0 (0.05-0.5 rad), every case with 60 s of flight and output every 0.1 s:
 
-* ``batch``: :func:`parachute_sim.batch.simulate_batch`, all cases in one vectorised integration;
-* ``loop``: one :func:`parachute_sim.simulator.simulate` call (scipy ``solve_ivp``, DOP853, dense
+* ``batch``: :func:`parachute_sim.physics.batch.simulate_batch`, all cases in one vectorised integration;
+* ``loop``: one :func:`parachute_sim.physics.simulator.simulate` call (scipy ``solve_ivp``, DOP853, dense
   output) per case, timed on a subsample (default 50 cases) and scaled to the full count.
 
 Accuracy: the largest |gamma - gamma_ref| over the subsample and all output instants, gamma_ref from
@@ -21,12 +21,11 @@ import argparse
 import time
 
 import numpy as np
+from common import machine, print_table, summary
 
-from common import summary, machine, print_table
-
-from parachute_sim.batch import simulate_batch
-from parachute_sim.parameters import Parameters
-from parachute_sim.simulator import simulate
+from parachute_sim.physics.batch import simulate_batch
+from parachute_sim.physics.parameters import Parameters
+from parachute_sim.physics.simulator import simulate
 
 DURATION, OUTPUT_DT = 60.0, 0.1
 GOAL = 1e-6          # rad, gamma against the reference over 60 s

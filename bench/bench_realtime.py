@@ -21,9 +21,8 @@ import threading
 import time
 
 import numpy as np
-from common import node_command, print_table, ros_env, summary
-
 import rclpy
+from common import node_command, print_table, ros_env, summary
 from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger

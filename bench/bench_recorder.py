@@ -21,9 +21,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from mcap.writer import CompressionType, Writer  # noqa: E402
 
-from parachute_sim.recorder import (  # noqa: E402
-    DEFAULT_CHUNK_SIZE, McapRecorder, message_definition, render_qos_profiles,
-    type_description_hash, QosDescription)
+from parachute_sim.recording.rosbag2 import (  # noqa: E402
+    DEFAULT_CHUNK_SIZE,
+    McapRecorder,
+    QosDescription,
+    message_definition,
+    render_qos_profiles,
+    type_description_hash,
+)
 
 TOPICS = [  # 6 topics per tick, like the node's state/clock/... topics
     ("/pose", "geometry_msgs/msg/PoseStamped"),

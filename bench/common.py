@@ -21,7 +21,7 @@ def ros_env(domain: int) -> dict:
 
 def node_command() -> list[str]:
     exe = Path(sys.prefix) / "lib" / "parachute_sim" / "parachute_sim_node"
-    return [str(exe)] if exe.exists() else [sys.executable, "-m", "parachute_sim.node_entry"]
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "parachute_sim.ros.entry"]
 
 
 def machine() -> str:

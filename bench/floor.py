@@ -21,14 +21,19 @@ os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
 import rclpy  # noqa: E402
 
-from parachute_sim.dynamics import OUTPUT_NAMES, ParachuteModel  # noqa: E402
-from parachute_sim.middleware import use_fastdds_profile  # noqa: E402
-from parachute_sim.node import qos_profile  # noqa: E402
-from parachute_sim.parameters import Parameters  # noqa: E402
-from parachute_sim.recorder import McapRecorder  # noqa: E402
-from parachute_sim.ros_messages import (  # noqa: E402
-    TOPIC_QOS, TOPIC_TYPES, StateMessages, diagnostics_message, message_class, raw_publish)
-
+from parachute_sim.physics.model import OUTPUT_NAMES, ParachuteModel  # noqa: E402
+from parachute_sim.physics.parameters import Parameters  # noqa: E402
+from parachute_sim.recording.rosbag2 import McapRecorder  # noqa: E402
+from parachute_sim.ros.messages import (  # noqa: E402
+    TOPIC_QOS,
+    TOPIC_TYPES,
+    StateMessages,
+    diagnostics_message,
+    message_class,
+    raw_publish,
+)
+from parachute_sim.ros.middleware import use_fastdds_profile  # noqa: E402
+from parachute_sim.ros.node import qos_profile  # noqa: E402
 
 
 def main():

@@ -29,7 +29,7 @@ def node_executable() -> list[str]:
         exe = d / "parachute_sim_node"
         if exe.exists():
             return [str(exe)]
-    return [sys.executable, "-m", "parachute_sim.node_entry"]
+    return [sys.executable, "-m", "parachute_sim.ros.entry"]
 
 
 class NodeProcess:

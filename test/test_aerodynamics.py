@@ -5,11 +5,15 @@ import math
 import numpy as np
 import pytest
 
-from parachute_sim.aerodynamics import CoefficientTable, CoefficientTableError, moment_about_load_point
-from parachute_sim.analysis import oscillations
-from parachute_sim.dynamics import ParachuteModel
-from parachute_sim.parameters import Parameters
-from parachute_sim.simulator import simulate
+from parachute_sim.analysis.oscillations import oscillations
+from parachute_sim.physics.aerodynamics import (
+    CoefficientTable,
+    CoefficientTableError,
+    moment_about_load_point,
+)
+from parachute_sim.physics.model import ParachuteModel
+from parachute_sim.physics.parameters import Parameters
+from parachute_sim.physics.simulator import simulate
 
 S_9_1, R = 9.1, 3.0
 

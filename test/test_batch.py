@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from parachute_sim.aerodynamics import CoefficientTable
-from parachute_sim.batch import METHODS, simulate_batch
-from parachute_sim.dynamics import OUTPUT_NAMES
-from parachute_sim.parameters import Parameters
-from parachute_sim.simulator import simulate
+from parachute_sim.physics.aerodynamics import CoefficientTable
+from parachute_sim.physics.batch import METHODS, simulate_batch
+from parachute_sim.physics.model import OUTPUT_NAMES
+from parachute_sim.physics.parameters import Parameters
+from parachute_sim.physics.simulator import simulate
 
 #: A mixed batch: the three porosities (interleaved), loads, line lengths, gamma0 of both signs,
 #: omega0, a light apparent mass, the ISA atmosphere, and runs that reach the ground.

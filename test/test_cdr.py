@@ -13,7 +13,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from parachute_sim import cdr
+from parachute_sim.ros import cdr
 
 
 def same_cdr(ours: bytes, msg) -> bool:
@@ -26,7 +26,7 @@ def same_cdr(ours: bytes, msg) -> bool:
 
 def padding_mask(msg_type, data: bytes):
     """True at the alignment-padding bytes of ``data`` (zero in ours, free in Fast CDR's)."""
-    from parachute_sim.cdr import padding_positions
+    from parachute_sim.ros.cdr import padding_positions
     pads = padding_positions(msg_type.__name__, data)
     return [i in pads for i in range(len(data))]
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from parachute_sim.aerodynamics import CoefficientTable
-from parachute_sim.dynamics import ParachuteModel
-from parachute_sim.parameters import Parameters
+from parachute_sim.physics.aerodynamics import CoefficientTable
+from parachute_sim.physics.model import ParachuteModel
+from parachute_sim.physics.parameters import Parameters
 
 HEADER = "t,v,v_x,v_y,gamma,omega,beta,alpha,x,y,v_c,v_cy,alpha_c,beta_c,x_c,y_c"
 

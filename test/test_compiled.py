@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from parachute_sim import compiled
-from parachute_sim.parameters import Parameters
-from parachute_sim.simulator import Simulator
+from parachute_sim.physics import compiled
+from parachute_sim.physics.parameters import Parameters
+from parachute_sim.physics.simulator import Simulator
 
 pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is not installed")
 

@@ -8,10 +8,10 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.special import ellipk
 
-from parachute_sim.aerodynamics import CoefficientTable
-from parachute_sim.dynamics import ParachuteModel, kick
-from parachute_sim.parameters import RHO0, Parameters
-from parachute_sim.simulator import Simulator, rk4_step, simulate
+from parachute_sim.physics.aerodynamics import CoefficientTable
+from parachute_sim.physics.model import ParachuteModel, kick
+from parachute_sim.physics.parameters import RHO0, Parameters
+from parachute_sim.physics.simulator import Simulator, rk4_step, simulate
 
 
 def earth_frame_rhs(params: Parameters, table: CoefficientTable):

@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from parachute_sim.analysis import oscillations
-from parachute_sim.batch import simulate_batch
-from parachute_sim.dynamics import ParachuteModel
-from parachute_sim.linearize import analytic_jacobian, coupling, modes, numerical_jacobian
-from parachute_sim.parameters import Parameters
+from parachute_sim.analysis.linearize import analytic_jacobian, coupling, modes, numerical_jacobian
+from parachute_sim.analysis.oscillations import oscillations
+from parachute_sim.physics.batch import simulate_batch
+from parachute_sim.physics.model import ParachuteModel
+from parachute_sim.physics.parameters import Parameters
 
 CASES = [
     {},

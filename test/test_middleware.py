@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from parachute_sim.middleware import PROFILE_VARIABLES, WORKING_DIRECTORY_PROFILE, use_fastdds_profile
-from parachute_sim.parameters import config_dir
+from parachute_sim.physics.parameters import config_dir
+from parachute_sim.ros.middleware import PROFILE_VARIABLES, WORKING_DIRECTORY_PROFILE, use_fastdds_profile
 
 NS = "{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}"
 

@@ -9,16 +9,15 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from rclpy.serialization import deserialize_message
-
-from parachute_sim.dynamics import OUTPUT_NAMES
-from parachute_sim.recorder import read_messages
-from parachute_sim.parameters import Parameters
-from parachute_sim.simulator import simulate
+from parachute_sim.physics.model import OUTPUT_NAMES
+from parachute_sim.physics.parameters import Parameters
+from parachute_sim.physics.simulator import simulate
+from parachute_sim.recording.rosbag2 import read_messages
 
 pytestmark = pytest.mark.ros
 EVENTS_QOS = QoSProfile(depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL,

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from parachute_sim.parameters import parameter_specs
+from parachute_sim.physics.parameters import parameter_specs
 
 REPO = Path(__file__).resolve().parents[1]
 

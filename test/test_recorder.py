@@ -1,4 +1,4 @@
-"""Tests for parachute_sim.recorder (real files, real readers, no mocks).
+"""Tests for parachute_sim.recording.rosbag2 (real files, real readers, no mocks).
 
 Run with AMENT_PREFIX_PATH pointing at the ROS install (message definitions).
 """
@@ -18,7 +18,7 @@ import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from parachute_sim.recorder import (
+from parachute_sim.recording.rosbag2 import (
     McapRecorder,
     QosDescription,
     RecorderError,
@@ -31,7 +31,7 @@ from parachute_sim.recorder import (
 
 REPO = Path(__file__).resolve().parents[1]
 
-pytestmark = pytest.mark.filterwarnings("ignore::parachute_sim.recorder.TruncatedRecording")
+pytestmark = pytest.mark.filterwarnings("ignore::parachute_sim.recording.rosbag2.TruncatedRecording")
 
 
 def _share(pkg):
@@ -370,7 +370,7 @@ def test_import_without_rclpy_and_ament_index():
         sys.modules['rclpy'] = None
         sys.modules['ament_index_python'] = None
         sys.modules['ament_index_python.packages'] = None
-        from parachute_sim.recorder import message_definition, type_description_hash
+        from parachute_sim.recording.rosbag2 import message_definition, type_description_hash
         enc, text = message_definition('geometry_msgs/msg/PoseStamped')
         assert 'MSG: std_msgs/Header' in text
         assert type_description_hash('std_msgs/msg/String').startswith('RIHS01_')
@@ -389,7 +389,7 @@ CHILD = textwrap.dedent("""
     import sys, time
     from rclpy.serialization import serialize_message
     from std_msgs.msg import String
-    from parachute_sim.recorder import McapRecorder
+    from parachute_sim.recording.rosbag2 import McapRecorder
     rec = McapRecorder(sys.argv[1], flush_period=0.2)
     c = rec.add_topic('/chatter', 'std_msgs/msg/String')
     print('READY', time.monotonic(), flush=True)
@@ -441,7 +441,7 @@ def test_sigkill_leaves_readable_prefix(tmp_path):
     got = list(recording)
     assert required <= len(got) <= written
     assert [m.data for m in got] == [
-        _string_cdr("msg %06d" % i) for i in range(len(got))]
+        _string_cdr(f"msg {i:06d}") for i in range(len(got))]
     assert [m.log_time_ns for m in got] == [i * 1_000_000 for i in range(len(got))]
     assert all(m.topic == "/chatter" and m.msg_type == "std_msgs/msg/String" for m in got)
 
@@ -608,7 +608,7 @@ def _reference_plan(path, plan, metadata_yaml, chunk_size, compression=None):
             "lz4": CompressionType.LZ4}[compression]
     with open(path, "wb") as f:
         w = Writer(f, chunk_size=chunk_size, compression=comp)
-        w.start(profile="ros2", library=f"parachute_sim.recorder; {LIBRARY_IDENTIFIER}")
+        w.start(profile="ros2", library=f"parachute_sim.recording.rosbag2; {LIBRARY_IDENTIFIER}")
         schemas, ids, seq = {}, {}, {}
 
         def add(topic, data, t, pub):

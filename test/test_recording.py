@@ -10,11 +10,11 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from parachute_sim.analysis import summarize
-from parachute_sim.dynamics import OUTPUT_NAMES
-from parachute_sim.mcap_io import read_run
-from parachute_sim.parameters import Parameters
-from parachute_sim.simulator import Simulator, simulate
+from parachute_sim.analysis.oscillations import summarize
+from parachute_sim.physics.model import OUTPUT_NAMES
+from parachute_sim.physics.parameters import Parameters
+from parachute_sim.physics.simulator import Simulator, simulate
+from parachute_sim.recording.runs import read_run
 
 STATE_TOPICS = ["/parachute_sim/load/pose", "/parachute_sim/canopy/pose",
                 "/parachute_sim/load/twist", "/parachute_sim/canopy/twist",
@@ -203,9 +203,10 @@ def test_analyze_refuses_what_is_not_a_usable_recording(cli, tmp_path):
     r = cli("analyze", tmp_path / "missing.mcap")
     assert r.returncode == 2 and "Traceback" not in r.stderr
     # an MCAP file without the state topic
-    from parachute_sim.recorder import McapRecorder
     from rclpy.serialization import serialize_message
     from rosgraph_msgs.msg import Clock
+
+    from parachute_sim.recording.rosbag2 import McapRecorder
     empty = tmp_path / "clock_only.mcap"
     with McapRecorder(empty) as rec:
         ch = rec.add_topic("/clock", "rosgraph_msgs/msg/Clock")

@@ -32,9 +32,10 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from parachute_sim.dynamics import OUTPUT_NAMES
-from parachute_sim.parameters import parameter_specs
-from parachute_sim.recorder import TruncatedRecording, read_messages
+from parachute_sim.physics.model import OUTPUT_NAMES
+from parachute_sim.physics.parameters import parameter_specs
+from parachute_sim.recording.rosbag2 import TruncatedRecording, read_messages
+
 from ros_helpers import ROS_ENV, NodeProcess, RosClient, diag_values, rss_kib, stamp_s
 
 pytestmark = pytest.mark.ros

@@ -15,10 +15,10 @@ import sys
 import numpy as np
 import pytest
 
-from parachute_sim.dynamics import ParachuteModel
-from parachute_sim.linearize import analytic_jacobian, coupling, formula_period, modes
-from parachute_sim.parameters import Parameters
-from parachute_sim.studies import LINE_LENGTHS, POROSITIES, compute
+from parachute_sim.analysis.linearize import analytic_jacobian, coupling, formula_period, modes
+from parachute_sim.analysis.studies import LINE_LENGTHS, POROSITIES, compute
+from parachute_sim.physics.model import ParachuteModel
+from parachute_sim.physics.parameters import Parameters
 
 # thresholds (REPRODUCTION.md)
 RATIO_2_TO_1 = (1.9, 2.1)           # R1: f_v / f_gamma
@@ -76,7 +76,7 @@ def measure_R2(d):
 
 
 def _phase_runs(d):
-    from parachute_sim.analysis import oscillations
+    from parachute_sim.analysis.oscillations import oscillations
     return [oscillations(r["t"], r["gamma"]) for r in d["phase-plane"].runs]
 
 
@@ -214,7 +214,7 @@ def measure_R23(d):
 
 
 def measure_R24(d):
-    from parachute_sim.analysis import oscillations
+    from parachute_sim.analysis.oscillations import oscillations
     row = d["initial-conditions"].summary(gamma0_rad=0.40)[0]
     r = d["initial-conditions"].run("eta = 0, gamma0 = 0.40")
     k = float(np.max(np.abs(oscillations(r["t"], r["gamma"]).damping)))

@@ -5,9 +5,9 @@ import time
 
 import pytest
 
+from parachute_sim.analysis.studies import STUDIES, compute
 from parachute_sim.cli import main
-from parachute_sim.dynamics import OUTPUT_NAMES
-from parachute_sim.studies import STUDIES, compute
+from parachute_sim.physics.model import OUTPUT_NAMES
 
 
 def _read(path):
@@ -65,9 +65,9 @@ def test_compute_shares_cases_between_studies():
     b = data["trajectories"].run("eta = 0.096")
     assert a is b
     # and its first period is the scalar core's
-    from parachute_sim.analysis import oscillations
-    from parachute_sim.parameters import Parameters
-    from parachute_sim.simulator import simulate
+    from parachute_sim.analysis.oscillations import oscillations
+    from parachute_sim.physics.parameters import Parameters
+    from parachute_sim.physics.simulator import simulate
     ref = simulate(Parameters.create(), 60.0, 0.02)
     T1 = oscillations(ref["t"], ref["gamma"]).period[0]
     assert data["load"].summary(load_mass_kg=100.0)[0]["T1_s"] == pytest.approx(T1, abs=1e-3)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from parachute_sim.parameters import config_dir, parameter_specs  # noqa: E402
+from parachute_sim.physics.parameters import config_dir, parameter_specs  # noqa: E402
 
 
 def main():

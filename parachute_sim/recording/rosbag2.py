@@ -48,9 +48,10 @@ import threading
 import time
 import warnings
 import zlib
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
-from functools import lru_cache
-from typing import Dict, Iterable, Iterator, List, NamedTuple, Optional, Sequence, Tuple, Union
+from functools import cache
+from typing import NamedTuple
 
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
@@ -94,12 +95,12 @@ class RecorderError(OSError):
     message.
     """
 
-    def __init__(self, message: str, path: Optional[str] = None):
+    def __init__(self, message: str, path: str | None = None):
         super().__init__(message)
         self.path = path
 
     @property
-    def cause_errno(self) -> Optional[int]:
+    def cause_errno(self) -> int | None:
         cause = self.__cause__
         return getattr(cause, "errno", None)
 
@@ -133,9 +134,9 @@ class QosDescription:
     history: str = "keep_last"
     depth: int = 10
     liveliness: str = "automatic"
-    deadline: Tuple[int, int] = INFINITE_DURATION
-    lifespan: Tuple[int, int] = INFINITE_DURATION
-    liveliness_lease_duration: Tuple[int, int] = INFINITE_DURATION
+    deadline: tuple[int, int] = INFINITE_DURATION
+    lifespan: tuple[int, int] = INFINITE_DURATION
+    liveliness_lease_duration: tuple[int, int] = INFINITE_DURATION
     avoid_ros_namespace_conventions: bool = False
 
     def __post_init__(self):
@@ -151,7 +152,7 @@ class QosDescription:
             if sec < 0 or nsec < 0:
                 raise ValueError(f"QoS {name} must be non-negative, got {(sec, nsec)!r}")
 
-    def yaml_lines(self) -> List[str]:
+    def yaml_lines(self) -> list[str]:
         """The mapping in rosbag2's key order (``convert<Rosbag2QoS>::encode``)."""
         lines = [
             f"history: {self.history}",
@@ -170,7 +171,7 @@ class QosDescription:
         return lines
 
 
-def _yaml_sequence(items: Sequence[List[str]], indent: int) -> List[str]:
+def _yaml_sequence(items: Sequence[list[str]], indent: int) -> list[str]:
     pad = " " * indent
     out = []
     for lines in items:
@@ -205,15 +206,15 @@ class _DefinitionNotFound(LookupError):
     pass
 
 
-def _split_type(type_name: str) -> Tuple[str, str, str]:
+def _split_type(type_name: str) -> tuple[str, str, str]:
     m = _PACKAGE_TYPENAME_RE.match(type_name)
     if not m:
         raise ValueError(f"message type {type_name!r} is not of the form pkg/msg/Type")
     return m.group(1), (m.group(2) or "msg/").rstrip("/"), m.group(3)
 
 
-@lru_cache(maxsize=None)
-def _share_dir(package: str) -> Optional[str]:
+@cache
+def _share_dir(package: str) -> str | None:
     try:
         from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
     except ImportError:
@@ -241,11 +242,11 @@ def _interface_file(type_name: str, ext: str) -> str:
     return path
 
 
-@lru_cache(maxsize=None)
-def _load_spec(fmt: str, type_name: str) -> Tuple[str, Tuple[str, ...]]:
+@cache
+def _load_spec(fmt: str, type_name: str) -> tuple[str, tuple[str, ...]]:
     """(text, sorted dependencies) of one .msg/.idl file, parsed as rosbag2 does."""
     path = _interface_file(type_name, ".msg" if fmt == "msg" else ".idl")
-    with open(path, "r", encoding="utf-8", newline="") as f:
+    with open(path, encoding="utf-8", newline="") as f:
         text = f.read()
     package = _split_type(type_name)[0]
     deps = set()
@@ -280,8 +281,8 @@ def _full_text(fmt: str, root: str) -> str:
     return _SEPARATOR + label + root + "\n" + append(root, 50)
 
 
-@lru_cache(maxsize=None)
-def message_definition(msg_type: str) -> Tuple[str, str]:
+@cache
+def message_definition(msg_type: str) -> tuple[str, str]:
     """``(schema_encoding, full_text)`` for ``msg_type`` exactly as rosbag2
     stores it: ``('ros2msg', text)``, or ``('ros2idl', text)`` when only an
     ``.idl`` is installed.  Raises ``ValueError`` if nothing is found."""
@@ -294,14 +295,14 @@ def message_definition(msg_type: str) -> Tuple[str, str]:
             raise ValueError(f"no message definition found for {msg_type!r}: {msg_err}") from None
 
 
-@lru_cache(maxsize=None)
+@cache
 def type_description_hash(msg_type: str) -> str:
     """``RIHS01_<sha256>`` from the installed ``<Type>.json``, or '' if absent."""
     package, namespace, name = _split_type(msg_type)
     full = f"{package}/{namespace}/{name}"
     try:
         path = _interface_file(msg_type, ".json")
-        with open(path, "r", encoding="utf-8") as f:
+        with open(path, encoding="utf-8") as f:
             desc = json.load(f)
     except (_DefinitionNotFound, OSError, ValueError):
         return ""
@@ -381,7 +382,7 @@ def _mcap_str(value: str) -> bytes:
     return _U32.pack(len(raw)) + raw
 
 
-def _mcap_map(values: Dict[str, str]) -> bytes:
+def _mcap_map(values: dict[str, str]) -> bytes:
     body = b"".join(_mcap_str(k) + _mcap_str(v) for k, v in values.items())
     return _U32.pack(len(body)) + body
 
@@ -390,7 +391,7 @@ def _mcap_record(opcode: int, body: bytes) -> bytes:
     return _RECORD_HEAD.pack(opcode, len(body)) + body
 
 
-def _u64_array(values: List[int]) -> bytes:
+def _u64_array(values: list[int]) -> bytes:
     return struct.pack(f"<{len(values)}Q", *values)
 
 
@@ -438,12 +439,12 @@ class _McapWriter:
             raise ValueError(f"unsupported compression {compression!r}")
         self._compression_str = _mcap_str(compression)
         self.chunk = bytearray()            # records of the open chunk
-        self.index: Dict[int, List[int]] = {}  # channel -> [log_time, offset, ...] in chunk
-        self._schemas: List[bytes] = []     # encoded records, repeated in the summary
-        self._channels: List[bytes] = []
-        self._chunk_indexes: List[bytes] = []
-        self._metadata_indexes: List[bytes] = []
-        self.channel_message_counts: Dict[int, int] = {}  # written chunks only
+        self.index: dict[int, list[int]] = {}  # channel -> [log_time, offset, ...] in chunk
+        self._schemas: list[bytes] = []     # encoded records, repeated in the summary
+        self._channels: list[bytes] = []
+        self._chunk_indexes: list[bytes] = []
+        self._metadata_indexes: list[bytes] = []
+        self.channel_message_counts: dict[int, int] = {}  # written chunks only
         self.chunk_count = 0
         self._metadata_count = 0
         self._message_start = 0
@@ -464,7 +465,7 @@ class _McapWriter:
         return schema_id
 
     def add_channel(self, topic: str, message_encoding: str, schema_id: int,
-                    metadata: Dict[str, str]) -> int:
+                    metadata: dict[str, str]) -> int:
         channel_id = len(self._channels) + 1
         record = _mcap_record(_OP_CHANNEL, _U16.pack(channel_id) + _U16.pack(schema_id)
                               + _mcap_str(topic) + _mcap_str(message_encoding)
@@ -560,7 +561,7 @@ class _McapWriter:
             + offsets_raw + body_tail)
         return True
 
-    def add_metadata(self, name: str, data: Dict[str, str]) -> None:
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
         record = _mcap_record(_OP_METADATA, _mcap_str(name) + _mcap_map(data))
         offset = self._sink.pos
         self._metadata_count += 1
@@ -615,7 +616,7 @@ def _yaml_str(value: str) -> str:
 class _Topic(NamedTuple):
     name: str
     msg_type: str
-    qos: Tuple[QosDescription, ...]
+    qos: tuple[QosDescription, ...]
     type_hash: str
 
 
@@ -633,8 +634,8 @@ class McapRecorder:
     rosbags.
     """
 
-    def __init__(self, path: Union[str, os.PathLike], *, flush_period: float = 1.0,
-                 chunk_size: int = DEFAULT_CHUNK_SIZE, compression: Optional[str] = None,
+    def __init__(self, path: str | os.PathLike, *, flush_period: float = 1.0,
+                 chunk_size: int = DEFAULT_CHUNK_SIZE, compression: str | None = None,
                  overwrite: bool = True):
         self.path = os.fspath(path)
         comp_key = compression.lower() if isinstance(compression, str) else compression
@@ -643,24 +644,24 @@ class McapRecorder:
         if flush_period < 0:
             raise ValueError("flush_period must be >= 0")
         self.flush_period = float(flush_period)
-        self.counts: Dict[str, int] = {}
+        self.counts: dict[str, int] = {}
         self.dropped = 0
         self.lost = 0
-        self.error: Optional[RecorderError] = None
+        self.error: RecorderError | None = None
         self._lock = threading.RLock()
         self._closed = False
-        self._topics: Dict[int, _Topic] = {}
-        self._channel_by_topic: Dict[str, int] = {}
-        self._schema_by_type: Dict[str, int] = {}
-        self._names: Dict[int, str] = {}  # channel id -> topic (hot path)
+        self._topics: dict[int, _Topic] = {}
+        self._channel_by_topic: dict[str, int] = {}
+        self._schema_by_type: dict[str, int] = {}
+        self._names: dict[int, str] = {}  # channel id -> topic (hot path)
         self._last_log_time = 0  # also the end time of the recording
-        self._start_time: Optional[int] = None
-        self._finish_boundary: Optional[int] = None
+        self._start_time: int | None = None
+        self._finish_boundary: int | None = None
 
         flags = os.O_WRONLY | os.O_CREAT | getattr(os, "O_CLOEXEC", 0)
         flags |= os.O_TRUNC if overwrite else os.O_EXCL
         try:
-            self._fd: Optional[int] = os.open(self.path, flags, 0o644)
+            self._fd: int | None = os.open(self.path, flags, 0o644)
         except OSError as exc:
             raise RecorderError(
                 f"cannot create recording file {self.path!r}: {exc.strerror or exc}",
@@ -670,7 +671,7 @@ class McapRecorder:
             self._writer = _McapWriter(self._sink, int(chunk_size), _COMPRESSION[comp_key])
             # mcap-python's identifier stays: the layout is byte-for-byte its Writer's.
             self._writer.start(profile="ros2",
-                               library=f"parachute_sim.recorder; {LIBRARY_IDENTIFIER}")
+                               library=f"parachute_sim.recording.rosbag2; {LIBRARY_IDENTIFIER}")
         except OSError as exc:
             os.close(self._fd)
             self._fd = None
@@ -700,7 +701,7 @@ class McapRecorder:
     # -- topics --------------------------------------------------------------
 
     def add_topic(self, topic: str, msg_type: str,
-                  qos: Union[QosDescription, Sequence[QosDescription], None] = None) -> int:
+                  qos: QosDescription | Sequence[QosDescription] | None = None) -> int:
         """Register ``topic`` (schema once per type, one channel per topic).
 
         ``qos`` is the offered QoS of the topic's publisher (a list for several
@@ -710,7 +711,7 @@ class McapRecorder:
         package, namespace, name = _split_type(msg_type)
         msg_type = f"{package}/{namespace}/{name}"
         if qos is None:
-            profiles: Tuple[QosDescription, ...] = (QosDescription(),)
+            profiles: tuple[QosDescription, ...] = (QosDescription(),)
         elif isinstance(qos, QosDescription):
             profiles = (qos,)
         else:
@@ -754,7 +755,7 @@ class McapRecorder:
     # -- writing -------------------------------------------------------------
 
     def write(self, channel_id: int, data: bytes, log_time_ns: int,
-              publish_time_ns: Optional[int] = None) -> None:
+              publish_time_ns: int | None = None) -> None:
         """Write one CDR-serialized message.
 
         Raises :class:`RecorderError` once when storage fails; afterwards (and
@@ -794,7 +795,7 @@ class McapRecorder:
             if time.monotonic() - self._last_flush >= self.flush_period:
                 self._flush_locked()
 
-    def write_many(self, items: Iterable[Tuple[int, bytes, int]]) -> None:
+    def write_many(self, items: Iterable[tuple[int, bytes, int]]) -> None:
         """Write several messages ``(channel_id, data, log_time_ns)`` (publish
         time = log time) under one lock acquisition and with one flush-period
         check at the end: the per-tick call of the simulation node.
@@ -865,7 +866,7 @@ class McapRecorder:
             if time.monotonic() - self._last_flush >= self.flush_period:
                 self._flush_locked()
 
-    def _bad_time(self, topic: str, log_time_ns: int, last: Optional[int] = None) -> None:
+    def _bad_time(self, topic: str, log_time_ns: int, last: int | None = None) -> None:
         if log_time_ns < 0:
             raise ValueError(f"log time must be >= 0, got {log_time_ns}")
         last = self._last_log_time if last is None else last
@@ -894,8 +895,8 @@ class McapRecorder:
             raise self._fail(None, "checking", f"recording file {self.path!r} was deleted "
                              "while recording; nothing more will be written")
 
-    def _fail(self, exc: Optional[BaseException], doing: str,
-              message: Optional[str] = None) -> RecorderError:
+    def _fail(self, exc: BaseException | None, doing: str,
+              message: str | None = None) -> RecorderError:
         """Enter the failed state, salvage the file, return the error to raise."""
         if message is None:
             reason = getattr(exc, "strerror", None) or str(exc)
@@ -1014,7 +1015,7 @@ class McapRecorder:
             finally:
                 os.close(fd)
 
-    def __enter__(self) -> "McapRecorder":
+    def __enter__(self) -> McapRecorder:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
@@ -1047,12 +1048,12 @@ class Recording:
     the end of the data) and ``message_count`` how many messages were yielded.
     """
 
-    def __init__(self, path: str, topics: Optional[Iterable[str]] = None):
+    def __init__(self, path: str, topics: Iterable[str] | None = None):
         self.path = os.fspath(path)
         if isinstance(topics, str):
             topics = [topics]
         self.topics = None if topics is None else frozenset(topics)
-        self.stopped_reason: Optional[str] = None
+        self.stopped_reason: str | None = None
         self.message_count = 0
         try:
             with open(self.path, "rb") as f:
@@ -1105,11 +1106,11 @@ class Recording:
                 raise RecorderError(f"{self.path!r} is corrupt: {exc}", self.path) from exc
 
     def _iter_linear(self) -> Iterator[RecordedMessage]:
-        schemas: Dict[int, Schema] = {}
-        channels: Dict[int, Channel] = {}
+        schemas: dict[int, Schema] = {}
+        channels: dict[int, Channel] = {}
         wanted = self.topics
 
-        def handle(record) -> Optional[RecordedMessage]:
+        def handle(record) -> RecordedMessage | None:
             if isinstance(record, Schema):
                 schemas[record.id] = record
             elif isinstance(record, Channel):
@@ -1168,8 +1169,8 @@ class Recording:
                 pos += 9 + length
 
 
-def read_messages(path: Union[str, os.PathLike],
-                  topics: Optional[Iterable[str]] = None) -> Recording:
+def read_messages(path: str | os.PathLike,
+                  topics: Iterable[str] | None = None) -> Recording:
     """Messages of an MCAP recording as ``(topic, msg_type, log_time_ns, data)``.
 
     Uses the index when the file was closed properly (log-time order);

@@ -2,7 +2,7 @@
 
 rclpy and the message packages take about half a second to import; a SIGINT or SIGTERM in that
 time ends the process quietly (exit 0) instead of printing a KeyboardInterrupt traceback. Once the
-node module is loaded, its own handlers take over (see :func:`parachute_sim.node.main`).
+node module is loaded, its own handlers take over (see :func:`parachute_sim.ros.node.main`).
 """
 
 import signal
@@ -16,7 +16,7 @@ def _quiet_exit(signum, frame):
 def main(args=None) -> int:
     signal.signal(signal.SIGINT, _quiet_exit)
     signal.signal(signal.SIGTERM, _quiet_exit)
-    from .node import main as node_main
+    from parachute_sim.ros.node import main as node_main
     return node_main(args)
 
 

@@ -8,19 +8,18 @@ World frame (REP 103, ENU), the motion in the x-z plane:
 * twist: linear velocity in the world frame (x: dy'/dt, z: -dx'/dt), angular.y = omega.
 
 :meth:`StateMessages.fill` returns the serialized CDR bytes of each topic (precompiled structs, see
-:mod:`parachute_sim.cdr`), so one serialization serves both the publisher and the recorder; it
+:mod:`parachute_sim.ros.cdr`), so one serialization serves both the publisher and the recorder; it
 imports no rclpy.
 """
 
 from __future__ import annotations
 
+import importlib
 import math
 
-import importlib
-
-from . import cdr
-from .dynamics import OUTPUT_NAMES
-from .recorder import QosDescription
+from parachute_sim.physics.model import OUTPUT_NAMES
+from parachute_sim.recording.rosbag2 import QosDescription
+from parachute_sim.ros import cdr
 
 #: Message type of each state topic, relative names as published by the node.
 STATE_TOPICS = {
@@ -77,7 +76,7 @@ class StateMessages:
     """Serializers of the state topics and /clock; ``fill`` returns the CDR bytes of each.
 
     The messages have a fixed layout once frame_id is known, so each is one precompiled struct
-    (:mod:`parachute_sim.cdr`): about 1 µs a message instead of rclpy's ~20 µs.
+    (:mod:`parachute_sim.ros.cdr`): about 1 µs a message instead of rclpy's ~20 µs.
     """
 
     def __init__(self, frame_id: str):

@@ -17,8 +17,8 @@ k = ln(gamma_n / gamma_n+1) / T) and a real mode.
 
 The non-linear runs (from the report's initial state, gamma0 = 0.05 ... 0.5 rad) show what the linear
 model misses: T and k depend on the amplitude, and v oscillates at twice the frequency of gamma
-(:func:`parachute_sim.analysis.frequency_ratio`: the mean spacing of the maxima of gamma over that of
-the maxima of v).
+(:func:`parachute_sim.analysis.oscillations.frequency_ratio`: the mean spacing of the maxima of
+gamma over that of the maxima of v).
 
 With ``atmosphere = 'isa'`` the density is frozen at the initial altitude for the linearisation.
 """
@@ -33,9 +33,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .analysis import frequency_ratio, oscillations
-from .dynamics import ParachuteModel
-from .parameters import Parameters, parse_assignments
+from parachute_sim.analysis.oscillations import frequency_ratio, oscillations
+from parachute_sim.physics.model import ParachuteModel
+from parachute_sim.physics.parameters import Parameters, parse_assignments
 
 #: Order of the linearised state.
 LINEAR_STATES = ("v_x", "v_y", "omega", "gamma")
@@ -195,7 +195,7 @@ class NonlinearCase:
 def nonlinear_cases(params: Parameters, amplitudes=DEFAULT_AMPLITUDES, duration: float = 60.0,
                     output_dt: float = 0.02) -> list[NonlinearCase]:
     """Non-linear runs (batch) from each gamma0 in ``amplitudes`` (rad); figures per run."""
-    from .batch import simulate_batch
+    from parachute_sim.physics.batch import simulate_batch
     batch = simulate_batch([params.replace(gamma0=float(a)) for a in amplitudes], duration, output_dt)
     out = []
     for a, r in zip(amplitudes, batch.results()):

@@ -1,7 +1,7 @@
 """The report's parameter studies: ``parachute-sim study NAME [--out DIR]``.
 
 Each study (Ludwig & Heins, AGARD 444, Section 4, Fig. 5 to 14) is a set of cases (parameter sets)
-integrated together by :func:`parachute_sim.batch.simulate_batch` (all cases at once, vectorised),
+integrated together by :func:`parachute_sim.physics.batch.simulate_batch` (all cases at once, vectorised),
 then analysed per oscillation (:func:`parachute_sim.analysis.oscillations`: period T, damping k,
 amplitude, each referred to its mean time t_m) and summarised. Every study writes into DIR (default
 ``out/studies/NAME``):
@@ -33,9 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .analysis import frequency_ratio, oscillations
-from .atmosphere import isa_density
-from .parameters import RHO0, Parameters
+from parachute_sim.analysis.oscillations import frequency_ratio, oscillations
+from parachute_sim.physics.atmosphere import isa_density
+from parachute_sim.physics.parameters import RHO0, Parameters
 
 #: Length of every study's runs in s, and their output step in s.
 DURATION = 60.0
@@ -58,7 +58,7 @@ class Case:
 
 @dataclass
 class StudyData:
-    """A study's cases, their runs (:class:`~parachute_sim.simulator.SimulationResult`) and tables
+    """A study's cases, their runs (:class:`~parachute_sim.physics.simulator.SimulationResult`) and tables
     (name -> list of row dicts; ``summary`` and ``oscillations`` always present)."""
 
     name: str
@@ -199,7 +199,7 @@ def _cases_initial_conditions():
 # -- the studies: extra tables and figures --------------------------------------------------------
 
 def _plots():
-    from . import plots
+    from parachute_sim.analysis import plots
     return plots
 
 
@@ -228,7 +228,7 @@ SUMMARY_PANELS = (("T1_s", "period T (first oscillation) [s]"),
 
 
 def _extra_time_histories(data: StudyData) -> None:
-    from .dynamics import OUTPUT_NAMES
+    from parachute_sim.physics.model import OUTPUT_NAMES
     run = data.runs[0]
     data.tables["run"] = [dict(zip(OUTPUT_NAMES, map(float, row))) for row in run.table]
 
@@ -256,8 +256,8 @@ def _fig_time_histories(data: StudyData, out: Path) -> list[Path]:
 
 def _linear_swing(params: Parameters):
     """(T, k) of the linearised swing mode, or (nan, nan)."""
-    from .dynamics import ParachuteModel
-    from .linearize import analytic_jacobian, modes
+    from parachute_sim.analysis.linearize import analytic_jacobian, modes
+    from parachute_sim.physics.model import ParachuteModel
     model = ParachuteModel(params)
     for m in modes(analytic_jacobian(model), model.steady_descent_velocity()):
         if m.name == "swing":
@@ -314,7 +314,7 @@ def _fig_trajectories(data: StudyData, out: Path) -> list[Path]:
 
 
 def _extra_line_length(data: StudyData) -> None:
-    from .dynamics import load_coefficients
+    from parachute_sim.physics.model import load_coefficients
     for row, case in zip(data.tables["summary"], data.cases):
         T_f = formula_period(case.params, load_coefficients(case.params).C_D0)
         row["T_formula_s"] = T_f
@@ -470,7 +470,7 @@ NAMES = tuple(STUDIES) + ("all",)
 def compute(names=None, progress=None) -> dict[str, StudyData]:
     """Integrate the cases of the studies ``names`` (default: all) in one batch and build their
     tables (no files). ``progress``: optional callable(fraction) during the integration."""
-    from .batch import simulate_batch
+    from parachute_sim.physics.batch import simulate_batch
     names = list(STUDIES) if names is None else list(names)
     for n in names:
         if n not in STUDIES:

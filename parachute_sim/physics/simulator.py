@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .dynamics import OUTPUT_NAMES, ParachuteModel, kick
-from .parameters import Parameters
+from parachute_sim.physics.model import OUTPUT_NAMES, ParachuteModel, kick
+from parachute_sim.physics.parameters import Parameters
 
 #: Default fixed integration step in s (see BENCHMARKS.md for the accuracy against the reference).
 DEFAULT_STEP = 0.02
@@ -48,7 +48,7 @@ class GammaLimitError(ValueError):
 
 @dataclass
 class Simulator:
-    """Fixed-step stepper: ``t`` (s), ``state`` (tuple, see :data:`~parachute_sim.dynamics.STATE_NAMES`).
+    """Fixed-step stepper: ``t`` (s), ``state`` (tuple, see :data:`~parachute_sim.physics.model.STATE_NAMES`).
 
     ``step(duration)`` advances by whole integration steps; ``ground_contact`` holds the contact
     time once the load has reached the ground (the state is then at contact and stepping stops).
@@ -80,7 +80,7 @@ class Simulator:
         self.params = params
 
     def apply_gust(self, delta_gamma: float, delta_omega: float = 0.0) -> None:
-        """A gamma kick about the load point (see :func:`~parachute_sim.dynamics.kick`).
+        """A gamma kick about the load point (see :func:`~parachute_sim.physics.model.kick`).
 
         Raises :class:`GammaLimitError` and changes nothing when |gamma + delta_gamma| >= pi/2.
         """
@@ -144,7 +144,7 @@ class Simulator:
         """The next ``count`` periods of ``duration`` s (fewer, at least one, when ``max_steps``
         RK4 steps would not cover them), computed in one call without changing the
         simulator: lists (times, states, rows), each row the 16 values of
-        :data:`~parachute_sim.dynamics.OUTPUT_NAMES`. Each period is what :meth:`step` would
+        :data:`~parachute_sim.physics.model.OUTPUT_NAMES`. Each period is what :meth:`step` would
         take (the same steps, the same results); the lists stop before a period that reaches the
         ground or ends outside the limits (speeds in m/s, omega in rad/s; v_x > 0, |gamma| <
         pi/2, finite), which :meth:`step` must then take. None without the compiled integrator.

@@ -9,9 +9,10 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+from collections.abc import Mapping
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import yaml
 
@@ -30,14 +31,15 @@ class ParameterError(ValueError):
 def config_dir() -> Path:
     """Directory holding the package's data (``parameters.yaml``, coefficient tables).
 
-    Looked up, in order: ``$PARACHUTE_SIM_CONFIG_DIR``; the source tree (``../config`` beside this
-    package); ``share/parachute_sim/config`` under a parent of this package (a pip or colcon install).
+    Looked up, in order: ``$PARACHUTE_SIM_CONFIG_DIR``; the source tree (``config/`` beside the
+    ``parachute_sim`` package); ``share/parachute_sim/config`` under a parent of the package (a pip
+    or colcon install).
     """
     env = os.environ.get("PARACHUTE_SIM_CONFIG_DIR")
     candidates = [Path(env)] if env else []
-    here = Path(__file__).resolve().parent
-    candidates.append(here.parent / "config")
-    candidates += [p / "share" / "parachute_sim" / "config" for p in here.parents]
+    package = Path(__file__).resolve().parents[1]          # parachute_sim/
+    candidates.append(package.parent / "config")
+    candidates += [p / "share" / "parachute_sim" / "config" for p in package.parents]
     for c in candidates:
         if (c / "parameters.yaml").is_file():
             return c
@@ -170,7 +172,7 @@ class Parameters:
     coefficients_file: str
 
     @classmethod
-    def create(cls, values: Mapping[str, Any] | None = None, **kwargs: Any) -> "Parameters":
+    def create(cls, values: Mapping[str, Any] | None = None, **kwargs: Any) -> Parameters:
         """Defaults from ``config/parameters.yaml`` updated with ``values`` and ``kwargs``.
 
         Raises :class:`ParameterError` naming the first unknown or invalid parameter.
@@ -179,12 +181,12 @@ class Parameters:
         merged = {n: s.default for n, s in specs.items() if s.group == "physics"}
         return cls._validated(merged, {**(values or {}), **kwargs})
 
-    def replace(self, **changes: Any) -> "Parameters":
+    def replace(self, **changes: Any) -> Parameters:
         """A copy with ``changes`` applied and validated (this object is unchanged)."""
         return self._validated(dataclasses.asdict(self), changes)
 
     @classmethod
-    def _validated(cls, base: dict, changes: Mapping[str, Any]) -> "Parameters":
+    def _validated(cls, base: dict, changes: Mapping[str, Any]) -> Parameters:
         specs = parameter_specs()
         out = dict(base)
         for name, value in changes.items():

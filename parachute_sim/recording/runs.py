@@ -1,8 +1,6 @@
-"""Recordings: write a batch run as the node would record it, and read a recording back.
-
-The node records inside itself (parachute_sim.node); ``parachute-sim simulate --mcap`` writes the same
-topics, types and format from a batch run without DDS (rclpy's serialization only, no rclpy.init).
-Reading rebuilds the 16 output columns from ``~/state`` and the events from ``~/events``.
+"""Runs read back from recordings: the 16 output columns from ``~/state``, the events from
+``~/events`` (of the node's recordings and of ``parachute-sim simulate --mcap``, which
+:mod:`parachute_sim.ros.export` writes).
 """
 
 from __future__ import annotations
@@ -12,62 +10,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .dynamics import OUTPUT_NAMES
-from .recorder import McapRecorder, RecorderError, TruncatedRecording, read_messages
-
-NODE_NAME = "parachute_sim"
+from parachute_sim.physics.model import OUTPUT_NAMES
+from parachute_sim.recording.rosbag2 import RecorderError, TruncatedRecording, read_messages
 
 
 class RecordingError(ValueError):
     """A recording that cannot be analysed: not MCAP, or without the topics the analysis needs."""
-
-
-def write_result_mcap(path, result, node_name: str = NODE_NAME, frame_id: str = "world",
-                      diagnostics_period: float = 1.0) -> dict[str, int]:
-    """Write a :class:`~parachute_sim.simulator.SimulationResult` as the node records a run.
-
-    Topics ``/<node>/load/pose`` etc., ``/clock``, ``/diagnostics`` (every ``diagnostics_period`` s
-    of simulation time) and ``/<node>/events`` (start, ground contact, end). Returns the count of
-    messages per topic.
-    """
-
-    from .ros_messages import TOPIC_QOS, TOPIC_TYPES, StateMessages, diagnostics_message, event_message
-
-    def full(name):
-        return f"/{node_name}/{name[2:]}" if name.startswith("~/") else name
-
-    params = result.params.as_dict()
-    altitude0 = params["altitude"]
-    msgs = StateMessages(frame_id)
-    with McapRecorder(path) as rec:
-        channels = {name: rec.add_topic(full(name), mtype, TOPIC_QOS[name])
-                    for name, mtype in TOPIC_TYPES.items()}
-
-        def event(t_ns, kind, message, level="OK", **values):
-            rec.write(channels["~/events"],
-                      event_message(t_ns, kind, message, level, values), t_ns)
-
-        event(0, "start", "batch run started", **params)
-        next_diag = 0
-        for row in result.table:
-            t_ns = int(round(row[0] * 1e9))
-            for name, data in msgs.fill(t_ns, row, altitude0):
-                rec.write(channels[name], data, t_ns)
-            if t_ns >= next_diag:
-                values = dict(zip(OUTPUT_NAMES, (float(v) for v in row)))
-                values.update(params)
-                rec.write(channels["/diagnostics"],
-                          diagnostics_message(t_ns, f"/{node_name}", "OK", "batch run", values), t_ns)
-                next_diag = t_ns + int(round(diagnostics_period * 1e9))
-        t_end = int(round(result.table[-1, 0] * 1e9))
-        if result.ground_contact is not None:
-            row = result.table[-1]
-            event(t_end, "ground_contact", "the load reached the ground", "WARN",
-                  v=float(row[1]), v_x=float(row[2]), v_y=float(row[3]), y=float(row[9]))
-        event(t_end, "end", "run ended", reason="ground_contact" if result.ground_contact
-              is not None else "duration")
-        counts = dict(rec.counts)
-    return counts
 
 
 @dataclass

@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from .parameters import config_dir, shipped_porosities
+from parachute_sim.physics.parameters import config_dir, shipped_porosities
+
 #: A table must reach at least this angle of attack (rad), 30 deg.
 MIN_ALPHA_RANGE = math.radians(30.0)
 REQUIRED_COLUMNS = ("C_D", "C_L", "C_M_C")
@@ -132,12 +133,12 @@ class CoefficientTable:
         return vals[..., 0], vals[..., 1] * sign, vals[..., 2] * sign
 
     @classmethod
-    def load(cls, path) -> "CoefficientTable":
+    def load(cls, path) -> CoefficientTable:
         """Read and check a table file; raises :class:`CoefficientTableError`."""
         return load_table(path)
 
     @classmethod
-    def shipped(cls, porosity: float) -> "CoefficientTable":
+    def shipped(cls, porosity: float) -> CoefficientTable:
         """The shipped (reconstructed) table for ``porosity``."""
         return _load_shipped(shipped_table_path(porosity))
 

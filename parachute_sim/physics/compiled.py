@@ -3,8 +3,8 @@
 At maximum speed the node runs over 20,000 publish ticks a second, one RK4 step each; in pure
 Python a step costs ~20 µs, about half of what a whole tick may cost. When numba is installed,
 :func:`make_compiled` returns a :class:`CompiledModel` built from the *same* functions:
-:func:`parachute_sim.dynamics.accelerations` (the one place of (A.11)-(A.13)) and
-:func:`parachute_sim.atmosphere.isa_density_scalar` are compiled as they are; only the few lines
+:func:`parachute_sim.physics.model.accelerations` (the one place of (A.11)-(A.13)) and
+:func:`parachute_sim.physics.atmosphere.isa_density_scalar` are compiled as they are; only the few lines
 that assemble the derivative (A.14)-(A.20) and the spline evaluation of the coefficient table are
 restated here (and, for :meth:`CompiledModel.run_ahead`, the output row), and
 ``test/test_compiled.py`` checks the results against the Python path.
@@ -17,8 +17,8 @@ import math
 
 import numpy as np
 
-from .atmosphere import isa_density_scalar
-from .dynamics import RHO0, accelerations
+from parachute_sim.physics.atmosphere import isa_density_scalar
+from parachute_sim.physics.model import RHO0, accelerations
 
 try:
     import numba
@@ -137,7 +137,7 @@ if numba is not None:
 
 
 class CompiledModel:
-    """The compiled integrator of one :class:`~parachute_sim.dynamics.ParachuteModel`."""
+    """The compiled integrator of one :class:`~parachute_sim.physics.model.ParachuteModel`."""
 
     def __init__(self, model):
         p = model.params

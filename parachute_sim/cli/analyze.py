@@ -12,9 +12,9 @@ import json
 import math
 import sys
 
-from .analysis import summarize
-from .dynamics import OUTPUT_NAMES
-from .mcap_io import RecordingError, read_run
+from parachute_sim.analysis.oscillations import summarize
+from parachute_sim.physics.model import OUTPUT_NAMES
+from parachute_sim.recording.runs import RecordingError, read_run
 
 
 def add_arguments(parser) -> None:
@@ -36,7 +36,7 @@ def _clean(obj):
 
 
 def analyze_file(path, node_name=None) -> tuple[dict, object]:
-    """Summary dict (see :func:`parachute_sim.analysis.summarize`) and the run of a recording."""
+    """Summary dict (see :func:`parachute_sim.analysis.oscillations.summarize`) and the run of a recording."""
     run = read_run(path, node_name)
     summary = summarize(run.table, OUTPUT_NAMES, run.events)
     summary.update({"source": str(path), "state_topic": run.state_topic,
@@ -62,7 +62,7 @@ def run(args) -> int:
         print(f"parachute-sim: warning: {args.recording} is truncated (the writer did not finish "
               f"it); analysed up to t = {recorded.table[-1, 0]:.3f} s", file=sys.stderr)
     if args.plots:
-        from .plots import run_figures
+        from parachute_sim.analysis.plots import run_figures
         paths = run_figures(recorded.columns(), args.plots, label=str(args.recording))
         summary["plots"] = [str(p) for p in paths]
     if args.json:

@@ -1,6 +1,6 @@
 """ROS 2 node ``parachute_sim``: the physics core in real, accelerated or maximum-speed time.
 
-The node translates: parameters in, one :class:`~parachute_sim.simulator.Simulator`, messages out.
+The node translates: parameters in, one :class:`~parachute_sim.physics.simulator.Simulator`, messages out.
 A simulation thread owns the simulator; services, the gust topic and parameter changes only queue
 requests, which the simulation thread applies at the next step boundary (so the state changes in one
 place). Every published message is serialized once and the same bytes go to the publisher and to the
@@ -33,8 +33,8 @@ ever published.
 from __future__ import annotations
 
 import datetime
-import gc
 import functools
+import gc
 import math
 import os
 import queue
@@ -46,8 +46,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import rclpy
-from rcl_interfaces.msg import (FloatingPointRange, ParameterDescriptor, ParameterType,
-                                SetParametersResult)
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
@@ -57,13 +56,21 @@ from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
-from .dynamics import OUTPUT_NAMES, ParachuteModel
-from .middleware import use_fastdds_profile
-from .parameters import ParameterError, Parameters, parameter_specs
-from .recorder import McapRecorder, QosDescription, RecorderError
-from .ros_messages import (STATE_TOPICS, TOPIC_QOS, TOPIC_TYPES, StateMessages, diagnostics_message,
-                           event_message, message_class, raw_publish)
-from .simulator import GammaLimitError, Simulator
+from parachute_sim.physics.model import OUTPUT_NAMES, ParachuteModel
+from parachute_sim.physics.parameters import ParameterError, Parameters, parameter_specs
+from parachute_sim.physics.simulator import GammaLimitError, Simulator
+from parachute_sim.recording.rosbag2 import McapRecorder, QosDescription, RecorderError
+from parachute_sim.ros.messages import (
+    STATE_TOPICS,
+    TOPIC_QOS,
+    TOPIC_TYPES,
+    StateMessages,
+    diagnostics_message,
+    event_message,
+    message_class,
+    raw_publish,
+)
+from parachute_sim.ros.middleware import use_fastdds_profile
 
 #: How long a service waits for the simulation thread to apply its request.
 REQUEST_TIMEOUT = 10.0
@@ -164,7 +171,7 @@ class Settings:
         return int(round(self.duration * 1e9))
 
     @classmethod
-    def from_values(cls, values: dict) -> "Settings":
+    def from_values(cls, values: dict) -> Settings:
         """Validate all values (by parameter name) together; raises ParameterError."""
         specs = parameter_specs()
         checked = {name: _normalize(specs[name], value) for name, value in values.items()}

@@ -1,7 +1,7 @@
 """Figures in the style of the report (matplotlib, Agg backend; nothing is shown on screen).
 
 Each function takes a run's output columns (a dict name -> array, see
-:data:`~parachute_sim.dynamics.OUTPUT_NAMES`) and a file name, writes one PNG and returns the path.
+:data:`~parachute_sim.physics.model.OUTPUT_NAMES`) and a file name, writes one PNG and returns the path.
 Angles are drawn in degrees, the unit a reader of the report expects; every axis names its unit.
 """
 
@@ -114,7 +114,7 @@ def trajectories(runs: dict, filename, title: str = "", every: float = 1.0) -> P
 def period_and_damping(series: dict, filename, title: str = "") -> Path:
     """Fig. 8 / 11: oscillation period T (s) and damping k (1/s) against the mean time t_m (s).
 
-    ``series`` maps a label to an :class:`~parachute_sim.analysis.Oscillations`.
+    ``series`` maps a label to an :class:`~parachute_sim.analysis.oscillations.Oscillations`.
     """
     plt = pyplot()
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
@@ -134,7 +134,7 @@ def period_and_damping(series: dict, filename, title: str = "") -> Path:
 
 def run_figures(run: dict, out_dir, label: str = "run") -> list[Path]:
     """The four figures of one run: time histories, phase plane, trajectory, T and k."""
-    from .analysis import oscillations
+    from parachute_sim.analysis.oscillations import oscillations
     out_dir = Path(out_dir)
     osc = oscillations(run["t"], run["gamma"])
     paths = [time_histories(run, out_dir / "time_histories.png", f"Time histories: {label}"),

@@ -1,12 +1,13 @@
 """Many cases at once: vectorised integration of the equations of motion over N parameter sets.
 
-:func:`simulate_batch` integrates N cases (a list of :class:`~parachute_sim.parameters.Parameters`,
+:func:`simulate_batch` integrates N cases (a list of :class:`~parachute_sim.physics.parameters.Parameters`,
 each with its own load, apparent mass, line length, porosity table, density, gamma0, ...) side by side
 with numpy arrays of shape (N,). The equations are not written a second time: every derivative is
-:func:`parachute_sim.dynamics.accelerations` (A.11)-(A.13), fed with arrays, and the coefficients come
-from :meth:`~parachute_sim.aerodynamics.CoefficientTable.evaluate`, each distinct table on its subset of
-cases. The outputs are those of :func:`parachute_sim.simulator.simulate` (the 16 columns of
-:data:`~parachute_sim.dynamics.OUTPUT_NAMES`, built by :meth:`ParachuteModel.outputs`).
+:func:`parachute_sim.physics.model.accelerations` (A.11)-(A.13), fed with arrays, and the
+coefficients come from :meth:`~parachute_sim.physics.aerodynamics.CoefficientTable.evaluate`, each
+distinct table on its subset of cases. The outputs are those of
+:func:`parachute_sim.physics.simulator.simulate` (the 16 columns of
+:data:`~parachute_sim.physics.model.OUTPUT_NAMES`, built by :meth:`ParachuteModel.outputs`).
 
 Methods (one time step shared by all cases):
 
@@ -20,7 +21,7 @@ Methods (one time step shared by all cases):
   error norm being the largest over the active cases (scipy's RMS norm with ``rtol``/``atol``); steps
   end on the output instants.
 
-Accuracy: against the adaptive reference of :func:`~parachute_sim.simulator.simulate` (DOP853,
+Accuracy: against the adaptive reference of :func:`~parachute_sim.physics.simulator.simulate` (DOP853,
 rtol = atol = 1e-10) gamma stays within 1e-6 rad over 60 s with every method at its defaults for the
 report's range of cases (60-140 kg, s = 5-15 m, the three porosities, gamma0 up to 0.5 rad, mu_c
 from 0.25 up, sea level to 10 km); ``test/test_batch.py`` and ``bench/bench_batch.py`` measure it.
@@ -28,7 +29,7 @@ from 0.25 up, sea level to 10 km); ``test/test_batch.py`` and ``bench/bench_batc
 
 Ground contact is detected per case (the load's altitude reaching 0); the contact instant is found
 within the step by a secant search on the step length, the case then leaves the batch and its result
-ends with a row at the contact time, as in :func:`~parachute_sim.simulator.simulate`.
+ends with a row at the contact time, as in :func:`~parachute_sim.physics.simulator.simulate`.
 With ``atmosphere = 'isa'`` the density of each case follows the load's altitude (ISA) and its
 apparent mass is scaled by rho/rho0, exactly as in :meth:`ParachuteModel.rhs`.
 """
@@ -40,11 +41,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .aerodynamics import CoefficientTable
-from .atmosphere import isa_density
-from .dynamics import OUTPUT_NAMES, ParachuteModel, accelerations, load_coefficients
-from .parameters import RHO0, Parameters
-from .simulator import DEFAULT_STEP, SimulationResult, output_times
+from parachute_sim.physics.aerodynamics import CoefficientTable
+from parachute_sim.physics.atmosphere import isa_density
+from parachute_sim.physics.model import OUTPUT_NAMES, ParachuteModel, accelerations, load_coefficients
+from parachute_sim.physics.parameters import RHO0, Parameters
+from parachute_sim.physics.simulator import DEFAULT_STEP, SimulationResult, output_times
 
 #: Default fixed step of the batch methods 'abm6' and 'rk4' in s (as the node's stepper).
 DEFAULT_BATCH_STEP = DEFAULT_STEP
@@ -112,7 +113,7 @@ class _Cases:
             contiguous = ks[-1] - ks[0] == len(ks) - 1
             self.groups.append((self.tables[ks[0]], slice(ks[0], ks[-1] + 1) if contiguous else ks))
 
-    def subset(self, keep: np.ndarray) -> "_Cases":
+    def subset(self, keep: np.ndarray) -> _Cases:
         """The cases at positions ``keep`` (integer array) of this set."""
         new = object.__new__(_Cases)
         new.params = [self.params[k] for k in keep]
@@ -136,7 +137,7 @@ class _Cases:
         return C_D, C_L, C_M_C
 
     def rhs(self, Y: np.ndarray) -> np.ndarray:
-        """Derivative of the states Y (6, n) (rows as :data:`~parachute_sim.dynamics.STATE_NAMES`):
+        """Derivative of the states Y (6, n) (rows as :data:`~parachute_sim.physics.model.STATE_NAMES`):
         the arithmetic of :meth:`ParachuteModel.rhs` on arrays."""
         self._counter[0] += 1
         k = self.k
@@ -208,7 +209,7 @@ class BatchResult:
         return len(self.params)
 
     def result(self, i: int) -> SimulationResult:
-        """Case ``i`` as :func:`~parachute_sim.simulator.simulate` returns it (rows up to contact,
+        """Case ``i`` as :func:`~parachute_sim.physics.simulator.simulate` returns it (rows up to contact,
         then a row at the contact time)."""
         return self.results()[i]
 
@@ -266,7 +267,7 @@ def simulate_batch(params_list, duration: float = 60.0, output_dt: float = 0.1,
     """Integrate every case of ``params_list`` from the report's initial state for ``duration`` s.
 
     ``params_list``: sequence of :class:`Parameters` (N >= 1). ``duration`` (s); ``output_dt`` (s):
-    output step, the instants being those of :func:`~parachute_sim.simulator.simulate`.
+    output step, the instants being those of :func:`~parachute_sim.physics.simulator.simulate`.
     ``method``: 'abm6' or 'rk4' (fixed step, each output interval split into equal steps no longer
     than ``integration_step`` s) or 'dopri5' (shared adaptive step with ``rtol``/``atol``).
     ``tables``: optional sequence of N :class:`CoefficientTable` (or None entries) overriding each

@@ -14,17 +14,19 @@ import sys
 
 import numpy as np
 
-from .aerodynamics import CoefficientTableError, moment_about_load_point
-from .dynamics import OUTPUT_NAMES, load_coefficients
-from .parameters import ParameterError, Parameters, parameter_specs, parse_assignments
-from .simulator import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEP, simulate
+from parachute_sim.physics.aerodynamics import CoefficientTableError, moment_about_load_point
+from parachute_sim.physics.model import OUTPUT_NAMES, load_coefficients
+from parachute_sim.physics.parameters import ParameterError, Parameters, parameter_specs, parse_assignments
+from parachute_sim.physics.simulator import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEP, simulate
 
 PROG = "parachute-sim"
-#: subcommand -> (module in this package, help)
+#: subcommand -> (module, help)
 MODULE_COMMANDS = {
-    "analyze": ("analyze", "analyse a recording (MCAP): period, damping, figures"),
-    "study": ("studies", "reproduce the report's parameter studies (CSV tables and figures)"),
-    "linearize": ("linearize", "linearised equations at steady descent against the non-linear ones"),
+    "analyze": ("parachute_sim.cli.analyze", "analyse a recording (MCAP): period, damping, figures"),
+    "study": ("parachute_sim.analysis.studies",
+              "reproduce the report's parameter studies (CSV tables and figures)"),
+    "linearize": ("parachute_sim.analysis.linearize",
+                  "linearised equations at steady descent against the non-linear ones"),
 }
 
 
@@ -104,12 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
     # Subcommands that live in their own modules: each module has add_arguments(parser) and
     # run(args) -> exit status, and imports its heavy dependencies (matplotlib) inside run().
     for name, (module, help_text) in MODULE_COMMANDS.items():
-        try:
-            mod = importlib.import_module(f".{module}", __package__)
-        except ModuleNotFoundError as exc:
-            if exc.name != f"{__package__}.{module}":
-                raise
-            continue
+        mod = importlib.import_module(module)
         p = sub.add_parser(name, help=help_text, formatter_class=argparse.RawDescriptionHelpFormatter)
         mod.add_arguments(p)
         p.set_defaults(run=mod.run)
@@ -142,7 +139,7 @@ def cmd_simulate(args) -> int:
     result = simulate(params, args.duration, args.output_dt, method=args.method,
                       integration_step=args.integration_step, rtol=args.rtol, atol=args.atol)
     if args.mcap:
-        from .mcap_io import write_result_mcap
+        from parachute_sim.ros.export import write_result_mcap
         write_result_mcap(args.mcap, result)
     if args.csv != "-" or not args.mcap:
         write_csv(args.csv, OUTPUT_NAMES, result.table)
@@ -168,8 +165,8 @@ def cmd_demo(args) -> int:
     import subprocess
     from pathlib import Path
 
-    from .analyze import analyze_file, print_oscillations
-    from .plots import run_figures
+    from parachute_sim.analysis.plots import run_figures
+    from parachute_sim.cli.analyze import analyze_file, print_oscillations
     params = parse_assignments(args.param)
     Parameters.create(params)                              # refuse bad input before starting
     out = Path(args.out)
@@ -184,7 +181,7 @@ def cmd_demo(args) -> int:
     except ImportError:
         have_ros = False
     if have_ros:
-        cmd = [sys.executable, "-m", "parachute_sim.node_entry", "--ros-args",
+        cmd = [sys.executable, "-m", "parachute_sim.ros.entry", "--ros-args",
                "-p", "real_time_factor:=0.0", "-p", f"duration:={args.duration}",
                "-p", f"record_path:={mcap}"]
         for name, value in params.items():
@@ -197,14 +194,15 @@ def cmd_demo(args) -> int:
                              f"{(proc.stderr or proc.stdout).strip().splitlines()[-1:]}")
     else:
         print("demo drop: rclpy is not installed; simulating as a batch run")
-        from .mcap_io import write_result_mcap
+        from parachute_sim.ros.export import write_result_mcap
         write_result_mcap(mcap, simulate(Parameters.create(params), args.duration, 0.02,
                                          method="rk4"))
     summary, run = analyze_file(mcap)
     write_csv(str(out / "run.csv"), OUTPUT_NAMES, run.table)
     paths = run_figures(run.columns(), out, label="demo drop")
     import json
-    from .analyze import _clean
+
+    from parachute_sim.cli.analyze import _clean
     (out / "analysis.json").write_text(json.dumps(_clean(summary), indent=2) + "\n")
     print(f"{summary['samples']} states recorded over {summary['duration_s']:.1f} s; "
           f"{len(summary['oscillations'])} oscillations of gamma")

@@ -21,7 +21,7 @@ Equations (derived from Newton-Euler, checked against the report's (A.11)-(A.14)
 
 with q = rho/2 v_c^2, F_x = -q S (C_D cos alpha_c + C_L sin alpha_c), F_y = q S (C_D sin alpha_c -
 C_L cos alpha_c) (A.8, A.10) and M_L = -q S 2R C_M,L, the aerodynamic moment about L with C_M,L the
-moment coefficient about the load point (:func:`~parachute_sim.aerodynamics.moment_about_load_point`).
+moment coefficient about the load point (:func:`~parachute_sim.physics.aerodynamics.moment_about_load_point`).
 (A.12) and (A.13) are solved together for dv_y/dt and domega/dt; the determinant is m_c m_l N with
 N = (1 + mu_c) i_c^2 + s^2, as in (A.29).
 
@@ -53,9 +53,9 @@ import math
 
 import numpy as np
 
-from .aerodynamics import CoefficientTable, CoefficientTableError
-from .atmosphere import isa_density_scalar
-from .parameters import RHO0, ParameterError, Parameters
+from parachute_sim.physics.aerodynamics import CoefficientTable, CoefficientTableError
+from parachute_sim.physics.atmosphere import isa_density_scalar
+from parachute_sim.physics.parameters import RHO0, ParameterError, Parameters
 
 #: Integrated state, in this order.
 STATE_NAMES = ("v_x", "v_y", "omega", "gamma", "x", "y")
@@ -142,12 +142,12 @@ class ParachuteModel:
 
     @property
     def compiled(self):
-        """The compiled integrator (:class:`~parachute_sim.compiled.CompiledModel`: RK4 steps and
+        """The compiled integrator (:class:`~parachute_sim.physics.compiled.CompiledModel`: RK4 steps and
         look-ahead), or None when numba is not installed or ``PARACHUTE_SIM_COMPILED=0``."""
         if self._compiled is False:
             import os
 
-            from . import compiled
+            from parachute_sim.physics import compiled
             enabled = os.environ.get("PARACHUTE_SIM_COMPILED", "1") != "0"
             self._compiled = compiled.make_compiled(self) if enabled else None
             if self._compiled is not None:   # compile (or load from numba's cache) now, not
