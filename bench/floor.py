@@ -62,7 +62,7 @@ def main():
     for i in range(args.ticks):
         t_ns = i * period
         batch = []
-        for name, data in msgs.fill(t_ns, row, 1000.0):
+        for name, data in msgs.fill(t_ns, row, model):
             publish[name](data)
             batch.append((ch[name], data, t_ns))
         if i % 50 == 0:

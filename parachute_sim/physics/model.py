@@ -68,6 +68,12 @@ OUTPUT_UNITS = {"t": "s", "v": "m/s", "v_x": "m/s", "v_y": "m/s", "gamma": "rad"
                 "alpha_c": "rad", "beta_c": "rad", "x_c": "m", "y_c": "m"}
 
 
+#: Beyond these the integration has diverged (no parachute gets there): m/s and rad/s.
+MAX_SPEED = 1e4
+MAX_OMEGA = 1e3
+HALF_PI = 0.5 * math.pi
+
+
 def load_coefficients(params: Parameters) -> CoefficientTable:
     """The coefficient table selected by ``params`` (user file, or the shipped one for its porosity).
 
@@ -213,6 +219,55 @@ class ParachuteModel:
         """The report's initial state: steady descent deflected by gamma0 (v = v0, gamma = gamma0,
         beta = 0, so alpha = gamma0), with omega = omega0."""
         return kick(self.steady_state(), self.params.gamma0, self.params.omega0)
+
+    # -- the model's domain ----------------------------------------------------------------------
+
+    #: Names of the integrated state and of the output row (the CSV and ``~/state`` columns).
+    state_names = STATE_NAMES
+    output_names = OUTPUT_NAMES
+
+    def domain_problem(self, state) -> str | None:
+        """Why ``state`` is outside what the model can represent, or None: non-finite, diverged
+        (speeds beyond :data:`MAX_SPEED` m/s, omega beyond :data:`MAX_OMEGA` rad/s), |gamma| >=
+        pi/2, or the relative wind from behind the canopy beyond the coefficient table."""
+        v_x, v_y, omega, gamma, x, y = state
+        # fast path, every tick: all finite (NaN fails every comparison) and inside the limits
+        if (0.0 < v_x <= MAX_SPEED and -MAX_SPEED <= v_y <= MAX_SPEED
+                and -MAX_OMEGA <= omega <= MAX_OMEGA and -HALF_PI < gamma < HALF_PI
+                and -math.inf < x + y < math.inf):
+            return None
+        if not all(math.isfinite(v) for v in state):
+            return "the state became non-finite"
+        if max(abs(v_x), abs(v_y)) > MAX_SPEED or abs(omega) > MAX_OMEGA:
+            return (f"the integration diverged (v_x = {v_x:.6g} m/s, v_y = {v_y:.6g} m/s, omega = "
+                    f"{omega:.6g} rad/s; limits {MAX_SPEED:g} m/s, {MAX_OMEGA:g} rad/s)")
+        if abs(gamma) >= HALF_PI:
+            return (f"gamma = {gamma:.6g} rad reached |gamma| >= pi/2 (the canopy is level with "
+                    "or below the load; the model does not apply)")
+        alpha_c = math.atan2(-(v_y - self.s * omega), v_x)
+        table = self.table
+        if abs(alpha_c) > HALF_PI and not table.in_range(alpha_c):
+            return (f"alpha_c = {alpha_c:.6g} rad left the coefficient table (|alpha_c| <= "
+                    f"{table.alpha_max:.6g} rad): the relative wind comes from behind the canopy")
+        return None
+
+    def world_motion(self, row) -> tuple:
+        """The load's and the canopy's pose and twist in the world frame from an output row.
+
+        Returns (load_pose, load_twist, canopy_pose, canopy_twist): a pose is (x, y, z, qx, qy,
+        qz, qw) in m, a twist (v_x, v_y, v_z, w_x, w_y, w_z) in m/s and rad/s. World frame (REP
+        103, ENU), the motion in its x-z plane: world x = the report's y', world z = altitude =
+        ``altitude`` - x'; the orientation is a rotation about +y by gamma (body +z from the load
+        to the canopy); the twists are earth-frame velocities (A.15, A.16), angular y = omega.
+        """
+        (_, v, _, _, gamma, omega, beta, _, x, y, v_c, _, _, beta_c, x_c, y_c) = row
+        altitude0 = self.altitude0
+        qy, qw = math.sin(0.5 * gamma), math.cos(0.5 * gamma)
+        # dx'/dt = v cos beta, dy'/dt = -v sin beta (A.15, A.16); the same for the canopy
+        return ((y, 0.0, altitude0 - x, 0.0, qy, 0.0, qw),
+                (-v * math.sin(beta), 0.0, -v * math.cos(beta), 0.0, omega, 0.0),
+                (y_c, 0.0, altitude0 - x_c, 0.0, qy, 0.0, qw),
+                (-v_c * math.sin(beta_c), 0.0, -v_c * math.cos(beta_c), 0.0, omega, 0.0))
 
     # -- the 15 quantities ------------------------------------------------------------------------
 

@@ -6,7 +6,7 @@ and format from a :class:`~parachute_sim.physics.simulator.SimulationResult`, wi
 
 from __future__ import annotations
 
-from parachute_sim.physics.model import OUTPUT_NAMES
+from parachute_sim.physics.model import OUTPUT_NAMES, ParachuteModel
 from parachute_sim.recording.rosbag2 import McapRecorder
 from parachute_sim.ros.messages import (
     TOPIC_QOS,
@@ -32,7 +32,7 @@ def write_result_mcap(path, result, node_name: str = NODE_NAME, frame_id: str = 
         return f"/{node_name}/{name[2:]}" if name.startswith("~/") else name
 
     params = result.params.as_dict()
-    altitude0 = params["altitude"]
+    model = ParachuteModel(result.params)
     msgs = StateMessages(frame_id)
     with McapRecorder(path) as rec:
         channels = {name: rec.add_topic(full(name), mtype, TOPIC_QOS[name])
@@ -46,7 +46,7 @@ def write_result_mcap(path, result, node_name: str = NODE_NAME, frame_id: str = 
         next_diag = 0
         for row in result.table:
             t_ns = int(round(row[0] * 1e9))
-            for name, data in msgs.fill(t_ns, row, altitude0):
+            for name, data in msgs.fill(t_ns, row, model):
                 rec.write(channels[name], data, t_ns)
             if t_ns >= next_diag:
                 values = dict(zip(OUTPUT_NAMES, (float(v) for v in row)))

@@ -15,7 +15,6 @@ imports no rclpy.
 from __future__ import annotations
 
 import importlib
-import math
 
 from parachute_sim.physics.model import OUTPUT_NAMES
 from parachute_sim.recording.rosbag2 import QosDescription
@@ -58,20 +57,6 @@ def raw_publish(publisher):
 LEVELS = {"OK": 0, "WARN": 1, "ERROR": 2}        # diagnostic_msgs/DiagnosticStatus levels
 
 
-def world_pose_and_velocity(row, altitude0: float):
-    """Load and canopy positions and velocities in the world frame from an output row.
-
-    Returns ((xl, zl), (xc, zc), (vxl, vzl), (vxc, vzc)).
-    """
-    (_, v, _, _, gamma, _, beta, _, x, y, v_c, _, _, beta_c, x_c, y_c) = row
-    load = (y, altitude0 - x)
-    canopy = (y_c, altitude0 - x_c)
-    # dx'/dt = v cos beta, dy'/dt = -v sin beta (A.15, A.16); the same for the canopy
-    load_vel = (-v * math.sin(beta), -v * math.cos(beta))
-    canopy_vel = (-v_c * math.sin(beta_c), -v_c * math.cos(beta_c))
-    return load, canopy, load_vel, canopy_vel
-
-
 class StateMessages:
     """Serializers of the state topics and /clock; ``fill`` returns the CDR bytes of each.
 
@@ -87,18 +72,17 @@ class StateMessages:
         self._pose = cdr.pose_stamped(frame_id)
         self._twist = cdr.twist_stamped(frame_id)
 
-    def fill(self, t_ns: int, row, altitude0: float) -> list[tuple[str, bytes]]:
-        """(topic, serialized message) for one output row (see :data:`OUTPUT_NAMES`), stamped
-        ``t_ns``, in the order of :data:`STATE_TOPICS` and then /clock."""
+    def fill(self, t_ns: int, row, model) -> list[tuple[str, bytes]]:
+        """(topic, serialized message) for one output row of ``model`` (its ``output_names``),
+        stamped ``t_ns``, in the order of :data:`STATE_TOPICS` and then /clock; the poses and
+        twists are the model's :meth:`~parachute_sim.physics.model.ParachuteModel.world_motion`."""
         sec, nanosec = divmod(t_ns, 1_000_000_000)
-        (xl, zl), (xc, zc), (vxl, vzl), (vxc, vzc) = world_pose_and_velocity(row, altitude0)
-        gamma, omega = row[4], row[5]
-        qy, qw = math.sin(0.5 * gamma), math.cos(0.5 * gamma)
+        load_pose, load_twist, canopy_pose, canopy_twist = model.world_motion(row)
         pose, twist = self._pose, self._twist
-        return [("~/load/pose", pose(sec, nanosec, xl, 0.0, zl, 0.0, qy, 0.0, qw)),
-                ("~/canopy/pose", pose(sec, nanosec, xc, 0.0, zc, 0.0, qy, 0.0, qw)),
-                ("~/load/twist", twist(sec, nanosec, vxl, 0.0, vzl, 0.0, omega, 0.0)),
-                ("~/canopy/twist", twist(sec, nanosec, vxc, 0.0, vzc, 0.0, omega, 0.0)),
+        return [("~/load/pose", pose(sec, nanosec, *load_pose)),
+                ("~/canopy/pose", pose(sec, nanosec, *canopy_pose)),
+                ("~/load/twist", twist(sec, nanosec, *load_twist)),
+                ("~/canopy/twist", twist(sec, nanosec, *canopy_twist)),
                 ("~/state", self._state(row)),
                 ("/clock", cdr.clock(sec, nanosec))]
 

@@ -56,7 +56,7 @@ from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
-from parachute_sim.physics.model import OUTPUT_NAMES, ParachuteModel
+from parachute_sim.physics.model import MAX_OMEGA, MAX_SPEED, OUTPUT_NAMES, ParachuteModel
 from parachute_sim.physics.parameters import ParameterError, Parameters, parameter_specs
 from parachute_sim.physics.simulator import GammaLimitError, Simulator
 from parachute_sim.recording.rosbag2 import McapRecorder, QosDescription, RecorderError
@@ -78,16 +78,12 @@ REQUEST_TIMEOUT = 10.0
 REJECTION_WARN_S = 1.0
 #: Longest wait of the simulation thread between looks at its request queue (s).
 MAX_WAIT_S = 0.1
-HALF_PI = 0.5 * math.pi
 #: How often (wall time, s) the simulation thread checks whether the diagnostics level changed;
 #: errors, refusals and ground contact publish diagnostics at once anyway.
 LEVEL_CHECK_S = 0.02
 #: At real_time_factor 0, ticks run in bursts of at most this many between checks of the loop
 #: (requests wake the thread and end a burst at once).
 BURST_TICKS = 100
-#: Beyond these the integration has diverged (no parachute gets there).
-MAX_SPEED = 1e4
-MAX_OMEGA = 1e3
 #: Publish periods computed ahead in one call of the compiled integrator (see _Lookahead), and
 #: the most RK4 steps one call may take (~3 ms; with many substeps a period, fewer periods), so
 #: that a request never waits long for the simulation thread.
@@ -637,30 +633,6 @@ class ParachuteSimNode(Node):
                     self._paused, self._error = True, f"internal error: {exc!r}"
                     time.sleep(MAX_WAIT_S)
 
-    def _domain_problem(self, state) -> str | None:
-        """Why ``state`` is outside what the model can represent, or None."""
-        v_x, v_y, omega, gamma, x, y = state
-        # fast path, every tick: all finite (NaN fails every comparison) and inside the limits
-        if (0.0 < v_x <= MAX_SPEED and -MAX_SPEED <= v_y <= MAX_SPEED
-                and -MAX_OMEGA <= omega <= MAX_OMEGA and -HALF_PI < gamma < HALF_PI
-                and -math.inf < x + y < math.inf):
-            return None
-        if not all(math.isfinite(v) for v in state):
-            return "the state became non-finite"
-        v_x, v_y, omega, gamma = state[0], state[1], state[2], state[3]
-        if max(abs(v_x), abs(v_y)) > MAX_SPEED or abs(omega) > MAX_OMEGA:
-            return (f"the integration diverged (v_x = {v_x:.6g} m/s, v_y = {v_y:.6g} m/s, omega = "
-                    f"{omega:.6g} rad/s; limits {MAX_SPEED:g} m/s, {MAX_OMEGA:g} rad/s)")
-        if abs(gamma) >= HALF_PI:
-            return (f"gamma = {gamma:.6g} rad reached |gamma| >= pi/2 (the canopy is level with "
-                    "or below the load; the model does not apply)")
-        alpha_c = math.atan2(-(v_y - self.sim.model.s * omega), v_x)
-        table = self.sim.model.table
-        if abs(alpha_c) > HALF_PI and not table.in_range(alpha_c):
-            return (f"alpha_c = {alpha_c:.6g} rad left the coefficient table (|alpha_c| <= "
-                    f"{table.alpha_max:.6g} rad): the relative wind comes from behind the canopy")
-        return None
-
     def _tick(self) -> None:
         """Advance one publish period (or to ground contact) and publish."""
         s = self.settings
@@ -679,7 +651,7 @@ class ParachuteSimNode(Node):
             before = (self.sim.t, self.sim.state, self.sim.ground_contact)
             try:
                 self.sim.step(period_ns * 1e-9)
-                problem = self._domain_problem(self.sim.state)
+                problem = self.sim.model.domain_problem(self.sim.state)
             except Exception as exc:           # noqa: BLE001 - e.g. a NaN in the table lookup
                 problem = f"the integration failed ({exc!r})"
             if problem is not None:
@@ -742,7 +714,7 @@ class ParachuteSimNode(Node):
         t_ns = self._t_ns
         batch = []
         for (publish, channel), (_, payload) in zip(
-                self._state_routes, self._messages.fill(t_ns, row, self.sim.model.altitude0)):
+                self._state_routes, self._messages.fill(t_ns, row, self.sim.model)):
             if publish is not None:
                 publish(payload)
                 batch.append((channel, payload, t_ns))
