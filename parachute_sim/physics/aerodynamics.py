@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from parachute_sim.physics.errors import ParachuteSimError
 from parachute_sim.physics.parameters import config_dir, shipped_porosities
 
 #: A table must reach at least this angle of attack (rad), 30 deg.
@@ -32,7 +33,7 @@ MIN_ALPHA_RANGE = math.radians(30.0)
 REQUIRED_COLUMNS = ("C_D", "C_L", "C_M_C")
 
 
-class CoefficientTableError(ValueError):
+class CoefficientTableError(ParachuteSimError, ValueError):
     """A coefficient table that cannot be used; the message names the file, the line and the problem."""
 
     def __init__(self, path, line: int | None, problem: str):

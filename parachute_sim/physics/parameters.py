@@ -16,11 +16,13 @@ from typing import Any
 
 import yaml
 
+from parachute_sim.physics.errors import ParachuteSimError
+
 #: Sea-level standard density rho0 in kg/m^3 (ICAO); apparent mass is given at this density.
 RHO0 = 1.225
 
 
-class ParameterError(ValueError):
+class ParameterError(ParachuteSimError, ValueError):
     """A parameter value that is refused; ``name`` is the parameter, the message says what is allowed."""
 
     def __init__(self, name: str, message: str):

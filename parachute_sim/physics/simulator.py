@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from parachute_sim.physics.errors import ParachuteSimError
 from parachute_sim.physics.model import OUTPUT_NAMES, ParachuteModel, kick
 from parachute_sim.physics.parameters import Parameters
 
@@ -42,7 +43,7 @@ def rk4_step(rhs, y, h: float):
             y4 + h6 * (a4 + 2.0 * (b4 + c4) + d4), y5 + h6 * (a5 + 2.0 * (b5 + c5) + d5))
 
 
-class GammaLimitError(ValueError):
+class GammaLimitError(ParachuteSimError, ValueError):
     """A gamma kick that would take |gamma| to pi/2 or beyond."""
 
 

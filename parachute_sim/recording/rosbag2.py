@@ -61,6 +61,8 @@ from mcap.records import Channel, Chunk, Message, Schema
 from mcap.stream_reader import breakup_chunk
 from mcap.writer import LIBRARY_IDENTIFIER
 
+from parachute_sim.physics.errors import ParachuteSimError
+
 __all__ = [
     "DEFAULT_CHUNK_SIZE",
     "McapRecorder",
@@ -86,7 +88,7 @@ _SEPARATOR = "=" * 80 + "\n"
 INFINITE_DURATION = (9223372036, 854775807)
 
 
-class RecorderError(OSError):
+class RecorderError(ParachuteSimError, OSError):
     """Recording file cannot be created, written or read.
 
     ``path`` is the recording file; the underlying ``OSError`` (with its

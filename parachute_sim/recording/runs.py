@@ -10,11 +10,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from parachute_sim.physics.errors import ParachuteSimError
 from parachute_sim.physics.model import OUTPUT_NAMES
 from parachute_sim.recording.rosbag2 import RecorderError, TruncatedRecording, read_messages
 
 
-class RecordingError(ValueError):
+class RecordingError(ParachuteSimError, ValueError):
     """A recording that cannot be analysed: not MCAP, or without the topics the analysis needs."""
 
 
