@@ -21,14 +21,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from mcap.writer import CompressionType, Writer  # noqa: E402
 
-from parachute_sim.recording.rosbag2 import (  # noqa: E402
-    DEFAULT_CHUNK_SIZE,
-    McapRecorder,
+from parachute_sim.recording.definitions import (  # noqa: E402
     QosDescription,
     message_definition,
     render_qos_profiles,
     type_description_hash,
 )
+from parachute_sim.recording.rosbag2 import DEFAULT_CHUNK_SIZE, McapRecorder  # noqa: E402
 
 TOPICS = [  # 6 topics per tick, like the node's state/clock/... topics
     ("/pose", "geometry_msgs/msg/PoseStamped"),

@@ -1,11 +1,14 @@
-"""Tests for parachute_sim.recording.rosbag2 (real files, real readers, no mocks).
+"""Tests for the recording layer's writing and reading: parachute_sim.recording.rosbag2, .container,
+.definitions and .reader (real files, real readers, no mocks).
 
 Run with AMENT_PREFIX_PATH pointing at the ROS install (message definitions).
 """
 
 import errno
+import importlib.metadata
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -18,20 +21,38 @@ import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from parachute_sim.recording.rosbag2 import (
-    McapRecorder,
+from parachute_sim.recording.definitions import (
     QosDescription,
-    RecorderError,
-    TruncatedRecording,
     message_definition,
-    read_messages,
     render_qos_profiles,
     type_description_hash,
 )
+from parachute_sim.recording.reader import (
+    RecordingReadError,
+    TruncatedRecordingWarning,
+    read_messages,
+)
+from parachute_sim.recording.rosbag2 import McapRecorder, RecordingWriteError
 
 REPO = Path(__file__).resolve().parents[1]
 
-pytestmark = pytest.mark.filterwarnings("ignore::parachute_sim.recording.rosbag2.TruncatedRecording")
+
+def _pinned_mcap_version():
+    """The mcap version requirements.txt pins (``mcap==X``)."""
+    m = re.search(r"^mcap==(\S+)", (REPO / "requirements.txt").read_text(), re.MULTILINE)
+    assert m, "requirements.txt pins no mcap version"
+    return m.group(1)
+
+
+_MCAP_INSTALLED = importlib.metadata.version("mcap")
+#: Byte identity with mcap's Writer holds for the version the container writer follows.
+same_mcap_as_pinned = pytest.mark.skipif(
+    _MCAP_INSTALLED != _pinned_mcap_version(),
+    reason=f"installed mcap {_MCAP_INSTALLED} is not the pinned mcap {_pinned_mcap_version()}: "
+           "byte identity with its Writer is only promised for the pinned version")
+
+pytestmark = pytest.mark.filterwarnings(
+    "ignore::parachute_sim.recording.reader.TruncatedRecordingWarning")
 
 
 def _share(pkg):
@@ -300,7 +321,7 @@ def test_unwritable_path_fails_at_construction(tmp_path, bad):
     path = str(tmp_path / bad) if not bad.startswith("/") else bad
     if bad == ".":
         path = str(tmp_path)  # a directory
-    with pytest.raises(RecorderError) as info:
+    with pytest.raises(RecordingWriteError) as info:
         McapRecorder(path)
     assert path in str(info.value)
     assert isinstance(info.value, OSError)
@@ -310,13 +331,13 @@ def test_unwritable_path_fails_at_construction(tmp_path, bad):
 def test_not_mcap_and_missing_file(tmp_path):
     p = tmp_path / "notes.mcap"
     p.write_text("definitely not an mcap file\n" * 10)
-    with pytest.raises(RecorderError, match="is not an MCAP file"):
+    with pytest.raises(RecordingReadError, match="is not an MCAP file"):
         read_messages(p)
     empty = tmp_path / "empty.mcap"
     empty.write_bytes(b"")
-    with pytest.raises(RecorderError, match="is not an MCAP file"):
+    with pytest.raises(RecordingReadError, match="is not an MCAP file"):
         read_messages(empty)
-    with pytest.raises(RecorderError):
+    with pytest.raises(RecordingReadError):
         read_messages(tmp_path / "nope.mcap")
 
 
@@ -356,7 +377,7 @@ def test_flush_period_makes_data_visible_before_close(tmp_path):
     rec = McapRecorder(path, flush_period=0.0)
     c = rec.add_topic("/chatter", "std_msgs/msg/String")
     rec.write(c, b"\x00\x01\x00\x00\x02\x00\x00\x00a\x00", 0)
-    with pytest.warns(TruncatedRecording):
+    with pytest.warns(TruncatedRecordingWarning):
         live = read_messages(path)
     assert live.truncated and not live.has_footer
     assert [m.log_time_ns for m in live] == [0]
@@ -370,7 +391,9 @@ def test_import_without_rclpy_and_ament_index():
         sys.modules['rclpy'] = None
         sys.modules['ament_index_python'] = None
         sys.modules['ament_index_python.packages'] = None
-        from parachute_sim.recording.rosbag2 import message_definition, type_description_hash
+        from parachute_sim.recording.definitions import message_definition, type_description_hash
+        import parachute_sim.recording.container, parachute_sim.recording.reader
+        import parachute_sim.recording.rosbag2, parachute_sim.recording.runs
         enc, text = message_definition('geometry_msgs/msg/PoseStamped')
         assert 'MSG: std_msgs/Header' in text
         assert type_description_hash('std_msgs/msg/String').startswith('RIHS01_')
@@ -435,7 +458,7 @@ def test_sigkill_leaves_readable_prefix(tmp_path):
     written = progress[-1][0]
     assert required > 100  # the child wrote steadily for > 1 s
 
-    with pytest.warns(TruncatedRecording):
+    with pytest.warns(TruncatedRecordingWarning):
         recording = read_messages(path)
     assert recording.truncated and not recording.has_footer
     got = list(recording)
@@ -500,7 +523,7 @@ def test_enospc_raises_then_drops_and_keeps_file_readable(tiny_fs):
     for i, data in enumerate(payloads):
         try:
             rec.write(c, data, i)
-        except RecorderError as exc:
+        except RecordingWriteError as exc:
             error = exc
             break
     assert error is not None, "tmpfs of 64 KiB never filled up"
@@ -536,7 +559,7 @@ def test_deleted_file_is_reported(tmp_path):
     rec.write(c, _string_cdr("a"), 0)
     os.unlink(path)
     rec.write(c, _string_cdr("b"), 1)  # still buffered: nothing noticed yet
-    with pytest.raises(RecorderError, match="deleted"):
+    with pytest.raises(RecordingWriteError, match="deleted"):
         rec.flush()
     assert rec.failed
     rec.write(c, _string_cdr("c"), 2)
@@ -658,6 +681,7 @@ def _records(path):
     return out
 
 
+@same_mcap_as_pinned
 @pytest.mark.parametrize("compression,chunk_size", [
     (None, 512), (None, 768 * 1024), ("zstd", 512), ("lz4", 700)])
 def test_file_is_byte_identical_to_mcap_writer(tmp_path, compression, chunk_size):
@@ -672,6 +696,7 @@ def test_file_is_byte_identical_to_mcap_writer(tmp_path, compression, chunk_size
             assert len(make_reader(f).get_summary().chunk_indexes) > 5
 
 
+@same_mcap_as_pinned
 def test_empty_recording_is_byte_identical_to_mcap_writer(tmp_path):
     plan = [("topic", "/chatter", "std_msgs/msg/String", None),
             ("topic", "/clock", "rosgraph_msgs/msg/Clock", None), ("flush",)]
@@ -683,6 +708,51 @@ def test_empty_recording_is_byte_identical_to_mcap_writer(tmp_path):
         summary = make_reader(f, validate_crcs=True).get_summary()
     assert len(summary.channels) == 2 and summary.statistics.message_count == 0
     assert summary.chunk_indexes == []
+
+
+def _container_calls(w, add_batch):
+    """The same calls on a ContainerWriter or an mcap Writer (``add_batch`` adds a list of
+    ``(channel_id, data, log_time)`` with publish time = log time and per-channel sequences)."""
+    w.start(profile="test", library="container test")
+    text = message_definition("std_msgs/msg/String")[1].encode()
+    s1 = w.register_schema(name="std_msgs/msg/String", encoding="ros2msg", data=text)
+    a = w.register_channel(topic="/a", message_encoding="cdr", schema_id=s1, metadata={"k": "v"})
+    w.add_message(channel_id=a, log_time=5, data=b"x" * 40, publish_time=3, sequence=7)
+    b = w.register_channel(topic="/b", message_encoding="cdr", schema_id=s1, metadata={})
+    add_batch([(b, b"y" * 100, 6), (a, b"z" * 30, 6), (b, b"w" * 300, 9)])
+    w.flush()
+    w.add_metadata(name="m", data={"key": "value"})
+    w.add_message(channel_id=b, log_time=10, data=b"v", publish_time=10, sequence=3)
+    w.finish()
+
+
+@same_mcap_as_pinned
+@pytest.mark.parametrize("compression", ["", "zstd", "lz4"])
+def test_container_writer_is_byte_identical_to_mcap_writer(tmp_path, compression):
+    from mcap.writer import CompressionType, Writer
+
+    from parachute_sim.recording.container import ContainerWriter, FileSink
+    ours, ref = tmp_path / "ours.mcap", tmp_path / "ref.mcap"
+    fd = os.open(ours, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+    try:
+        w = ContainerWriter(FileSink(fd), 256, compression)
+        _container_calls(w, w.add_messages)
+    finally:
+        os.close(fd)
+    with open(ref, "wb") as f:
+        w = Writer(f, chunk_size=256, compression={"": CompressionType.NONE, "zstd":
+                   CompressionType.ZSTD, "lz4": CompressionType.LZ4}[compression])
+        sequences = {1: 1}  # messages per channel before the batch: /a had one
+
+        def add_batch(items):
+            for cid, data, t in items:
+                sequences[cid] = sequences.get(cid, 0) + 1
+                w.add_message(channel_id=cid, log_time=t, data=data, publish_time=t,
+                              sequence=sequences[cid])
+
+        _container_calls(w, add_batch)
+    assert _records(ours) == _records(ref)
+    assert ours.read_bytes() == ref.read_bytes()
 
 
 def test_write_many_writes_the_same_file_as_write(tmp_path):
@@ -790,13 +860,13 @@ def test_write_many_flushes_by_wall_clock(tmp_path):
     rec = McapRecorder(path, flush_period=0.0)
     c = rec.add_topic("/chatter", "std_msgs/msg/String")
     rec.write_many([(c, _string_cdr("a"), 0), (c, _string_cdr("b"), 1)])
-    with pytest.warns(TruncatedRecording):
+    with pytest.warns(TruncatedRecordingWarning):
         live = read_messages(path)
     assert [m.log_time_ns for m in live] == [0, 1]
     rec2 = McapRecorder(tmp_path / "slow.mcap", flush_period=3600)
     c2 = rec2.add_topic("/chatter", "std_msgs/msg/String")
     rec2.write_many([(c2, _string_cdr("a"), 0)])
-    with pytest.warns(TruncatedRecording):
+    with pytest.warns(TruncatedRecordingWarning):
         assert list(read_messages(tmp_path / "slow.mcap")) == []  # still in the open chunk
     rec.close()
     rec2.close()
@@ -853,7 +923,7 @@ def test_write_many_enospc(tiny_fs):
         offered += len(batch)
         try:
             rec.write_many(batch)
-        except RecorderError as exc:
+        except RecordingWriteError as exc:
             error = exc
             break
     assert error is not None and error.cause_errno == errno.ENOSPC

@@ -1,22 +1,85 @@
 """Runs read back from recordings: the 16 output columns from ``~/state``, the events from
 ``~/events`` (of the node's recordings and of ``parachute-sim simulate --mcap``, which
 :mod:`parachute_sim.ros.export` writes).
+
+The two message types are decoded here from their CDR bytes (XCDR1, either byte order), without
+rclpy: ``std_msgs/msg/Float64MultiArray`` and ``diagnostic_msgs/msg/DiagnosticStatus``; the values
+are those ``rclpy.serialization.deserialize_message`` gives (``test_read_run_decodes_like_rclpy``).
 """
 
 from __future__ import annotations
 
+import struct
 import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from parachute_sim.physics.errors import ParachuteSimError
 from parachute_sim.physics.model import OUTPUT_NAMES
-from parachute_sim.recording.rosbag2 import RecorderError, TruncatedRecording, read_messages
+from parachute_sim.recording.reader import (
+    RecordingReadError,
+    TruncatedRecordingWarning,
+    read_messages,
+)
+
+_LEVEL_NAMES = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
 
 
-class RecordingError(ParachuteSimError, ValueError):
-    """A recording that cannot be analysed: not MCAP, or without the topics the analysis needs."""
+class _CdrReader:
+    """Sequential reader of one CDR-encoded message (encapsulation header, then the body; alignment
+    counts from the body's start).  Short or malformed data raises ``ValueError``/``struct.error``."""
+
+    def __init__(self, data: bytes):
+        if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
+            raise ValueError("not a CDR message (encapsulation header)")
+        self.data = data
+        self.order = "<" if data[1] == 1 else ">"
+        self.pos = 4
+
+    def _take(self, fmt: str, size: int, count: int = 1) -> tuple:
+        self.pos += (4 - self.pos) % size  # align to size, relative to the body at offset 4
+        values = struct.unpack_from(f"{self.order}{count}{fmt}", self.data, self.pos)
+        self.pos += size * count
+        return values
+
+    def uint8(self) -> int:
+        return self._take("B", 1)[0]
+
+    def uint32(self) -> int:
+        return self._take("I", 4)[0]
+
+    def string(self) -> str:
+        n = self.uint32()                      # length including the terminating NUL
+        if n < 1 or self.pos + n > len(self.data):
+            raise ValueError("string runs past the message")
+        text = bytes(self.data[self.pos:self.pos + n - 1]).decode("utf-8")
+        self.pos += n
+        return text
+
+    def float64s(self) -> tuple[float, ...]:
+        n = self.uint32()
+        return self._take("d", 8, n) if n else ()
+
+
+def float64_multi_array_data(data: bytes) -> tuple[float, ...]:
+    """``data`` of a CDR ``std_msgs/msg/Float64MultiArray`` (its layout is skipped)."""
+    cdr = _CdrReader(data)
+    for _ in range(cdr.uint32()):              # layout.dim: label, size, stride
+        cdr.string()
+        cdr.uint32()
+        cdr.uint32()
+    cdr.uint32()                               # layout.data_offset
+    return cdr.float64s()
+
+
+def diagnostic_status(data: bytes) -> tuple[int, str, str, str, list[tuple[str, str]]]:
+    """``(level, name, message, hardware_id, [(key, value), ...])`` of a CDR
+    ``diagnostic_msgs/msg/DiagnosticStatus``."""
+    cdr = _CdrReader(data)
+    level = cdr.uint8()
+    name, message, hardware_id = cdr.string(), cdr.string(), cdr.string()
+    values = [(cdr.string(), cdr.string()) for _ in range(cdr.uint32())]
+    return level, name, message, hardware_id, values
 
 
 @dataclass
@@ -33,25 +96,27 @@ class RecordedRun:
         return {n: self.table[:, i] for i, n in enumerate(OUTPUT_NAMES)}
 
 
+def _decoded(path, message, decode):
+    """``decode(message.data)``; a message that cannot be decoded raises :class:`RecordingReadError`."""
+    try:
+        return decode(message.data)
+    except (ValueError, struct.error) as exc:
+        raise RecordingReadError(f"{path}: a {message.topic} message cannot be decoded: {exc}",
+                                 str(path)) from exc
+
+
 def read_run(path, node_name: str | None = None) -> RecordedRun:
-    """Rebuild a run from a recording; raises :class:`RecordingError` for unusable files.
+    """Rebuild a run from a recording; raises :class:`RecordingReadError` for unusable files.
 
     A truncated file (a writer killed before finishing it) is read up to where it ends and
     ``truncated`` is set. ``node_name`` picks one node's topics when several were recorded.
     """
-    from diagnostic_msgs.msg import DiagnosticStatus
-    from rclpy.serialization import deserialize_message
-    from std_msgs.msg import Float64MultiArray
-
-    try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", TruncatedRecording)
-            recording = read_messages(path)
-            messages = list(recording)
-    except RecorderError as exc:
-        raise RecordingError(str(exc)) from None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", TruncatedRecordingWarning)
+        recording = read_messages(path)
+        messages = list(recording)
     truncated = bool(recording.truncated) or any(
-        issubclass(w.category, TruncatedRecording) for w in caught)
+        issubclass(w.category, TruncatedRecordingWarning) for w in caught)
     topics: dict[str, int] = {}
     for m in messages:
         topics[m.topic] = topics.get(m.topic, 0) + 1
@@ -61,30 +126,30 @@ def read_run(path, node_name: str | None = None) -> RecordedRun:
     if node_name:
         state_topics = [t for t in state_topics if t == f"/{node_name.strip('/')}/state"]
     if not state_topics:
-        raise RecordingError(f"{path}: no ~/state topic (std_msgs/msg/Float64MultiArray) in the "
-                             f"recording; topics: {', '.join(sorted(topics)) or 'none'}")
+        raise RecordingReadError(f"{path}: no ~/state topic (std_msgs/msg/Float64MultiArray) in "
+                                 f"the recording; topics: {', '.join(sorted(topics)) or 'none'}",
+                                 str(path))
     if len(state_topics) > 1:
-        raise RecordingError(f"{path}: several state topics ({', '.join(state_topics)}); "
-                             "choose one with --node NAME")
+        raise RecordingReadError(f"{path}: several state topics ({', '.join(state_topics)}); "
+                                 "choose one with --node NAME", str(path))
     state_topic = state_topics[0]
     events_topic = state_topic[: -len("state")] + "events"
     rows, events = [], []
     for m in messages:
         if m.topic == state_topic:
-            msg = deserialize_message(m.data, Float64MultiArray)
-            if len(msg.data) != len(OUTPUT_NAMES):
-                raise RecordingError(f"{path}: {state_topic} has {len(msg.data)} values, "
-                                     f"expected {len(OUTPUT_NAMES)}")
-            rows.append(msg.data)
+            row = _decoded(path, m, float64_multi_array_data)
+            if len(row) != len(OUTPUT_NAMES):
+                raise RecordingReadError(f"{path}: {state_topic} has {len(row)} values, "
+                                         f"expected {len(OUTPUT_NAMES)}", str(path))
+            rows.append(row)
         elif m.topic == events_topic:
-            st = deserialize_message(m.data, DiagnosticStatus)
-            values = {kv.key: kv.value for kv in st.values}
-            events.append({"t_s": float(values.pop("t", m.log_time_ns * 1e-9)), "kind": st.name,
-                           "level": {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}.get(
-                               ord(st.level) if isinstance(st.level, bytes) else st.level, "?"),
-                           "message": st.message, "values": values})
+            level, name, message, _, pairs = _decoded(path, m, diagnostic_status)
+            values = dict(pairs)
+            events.append({"t_s": float(values.pop("t", m.log_time_ns * 1e-9)), "kind": name,
+                           "level": _LEVEL_NAMES.get(level, "?"), "message": message,
+                           "values": values})
     if not rows:
-        raise RecordingError(f"{path}: {state_topic} holds no messages")
+        raise RecordingReadError(f"{path}: {state_topic} holds no messages", str(path))
     table = np.array(rows, float)
     order = np.argsort(table[:, 0], kind="stable")
     return RecordedRun(table=table[order], events=events, topics=topics, truncated=truncated,
