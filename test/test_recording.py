@@ -63,6 +63,36 @@ def test_batch_recording_is_read_by_independent_readers(cli, tmp_path):
     assert np.array_equal(states, ref.table)
 
 
+def test_read_run_decodes_like_rclpy(cli, tmp_path):
+    """read_run's own CDR decoding of ~/state and ~/events gives what rclpy's deserialize_message
+    gives, value for value."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import Float64MultiArray
+
+    from parachute_sim.recording.reader import read_messages
+    from parachute_sim.recording.runs import diagnostic_status, float64_multi_array_data
+    path = tmp_path / "land.mcap"
+    r = cli("simulate", "--duration", 30, "--output-dt", 0.05, "--mcap", path, "-p", "altitude=150")
+    assert r.returncode == 0, r.stderr
+    n_states = n_events = 0
+    for m in read_messages(path):
+        if m.topic == "/parachute_sim/state":
+            assert float64_multi_array_data(m.data) == tuple(
+                deserialize_message(m.data, Float64MultiArray).data)
+            n_states += 1
+        elif m.topic == "/parachute_sim/events":
+            st = deserialize_message(m.data, DiagnosticStatus)
+            assert diagnostic_status(m.data) == (
+                ord(st.level), st.name, st.message, st.hardware_id,
+                [(kv.key, kv.value) for kv in st.values])
+            n_events += 1
+    assert n_states > 100 and n_events >= 3            # start, ground_contact, end
+    run = read_run(path)
+    assert [e["kind"] for e in run.events] == ["start", "ground_contact", "end"]
+    assert run.events[1]["level"] == "WARN" and set(run.events[1]["values"]) >= {"v", "y"}
+
+
 def test_node_recording_counts_and_equals_the_core(start_node, tmp_path):
     path = tmp_path / "node.mcap"
     node = start_node("-p", "real_time_factor:=0.0", "-p", "duration:=20.0", record_path=path)

@@ -154,3 +154,7 @@ def read_run(path, node_name: str | None = None) -> RecordedRun:
     order = np.argsort(table[:, 0], kind="stable")
     return RecordedRun(table=table[order], events=events, topics=topics, truncated=truncated,
                        state_topic=state_topic)
+
+
+# Name from before the split, for cli/analyze.py until it imports RecordingReadError (delete then).
+RecordingError = RecordingReadError
