@@ -58,6 +58,8 @@ class TruncatedRecordingWarning(UserWarning):
 
 
 class RecordedMessage(NamedTuple):
+    """One message of a recording: its topic, type (``pkg/msg/Type``), log time (ns), CDR bytes."""
+
     topic: str
     msg_type: str
     log_time_ns: int
@@ -92,7 +94,7 @@ class RecordingReader:
                     footer = f.read()
         except OSError as exc:
             raise RecordingReadError(f"cannot read recording {self.path!r}: {exc.strerror or exc}",
-                                self.path) from exc
+                                     self.path) from exc
         if head != MCAP_MAGIC:
             raise RecordingReadError(f"{self.path!r} is not an MCAP file", self.path)
         self.has_footer = bool(footer and footer.endswith(MCAP_MAGIC)
@@ -204,6 +206,7 @@ def read_messages(path: str | os.PathLike,
     otherwise (SIGKILLed or failed writer) reads sequentially as far as the
     data is complete, sets ``.truncated`` on the returned :class:`RecordingReader`
     and emits a :class:`TruncatedRecordingWarning` warning.  Raises
-    :class:`RecordingReadError` for a missing or non-MCAP file.
+    :class:`RecordingReadError` for a missing or non-MCAP file (and, while iterating, for a
+    closed file whose indexed data is corrupt).
     """
     return RecordingReader(os.fspath(path), topics)
