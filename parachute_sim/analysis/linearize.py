@@ -1,4 +1,5 @@
-"""Linearised equations at steady descent against the non-linear ones: ``parachute-sim linearize``.
+"""Linearised equations at steady descent against the non-linear ones (the computation; the command
+``parachute-sim linearize`` is :mod:`parachute_sim.cli.linearize`).
 
 The 4-state system (v_x, v_y, omega, gamma) of (A.11)-(A.14) is linearised about the steady vertical
 descent (v_x = v0, v_y = omega = gamma = 0, an exact equilibrium). Its Jacobian is computed in two
@@ -25,17 +26,14 @@ With ``atmosphere = 'isa'`` the density is frozen at the initial altitude for th
 
 from __future__ import annotations
 
-import json
 import math
-import sys
-import time
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from parachute_sim.analysis.oscillations import frequency_ratio, oscillations
-from parachute_sim.physics.model import ParachuteModel
-from parachute_sim.physics.parameters import Parameters, parse_assignments
+from parachute_sim.physics.model import ParachuteModel, load_coefficients
+from parachute_sim.physics.parameters import Parameters
 
 #: Order of the linearised state.
 LINEAR_STATES = ("v_x", "v_y", "omega", "gamma")
@@ -165,9 +163,10 @@ def coupling(J: np.ndarray) -> float:
 
 
 def formula_period(params: Parameters, table=None) -> float:
-    """The report's empirical period T = C_D0 2 pi sqrt(s / g) in s."""
-    model = ParachuteModel(params, table)
-    return model.table.C_D0 * 2.0 * math.pi * math.sqrt(params.line_length / params.gravity)
+    """The report's empirical period T = C_D0 2 pi sqrt(s / g) in s, with C_D0 of ``table``
+    (default: the parameters' coefficient table)."""
+    table = table if table is not None else load_coefficients(params)
+    return table.C_D0 * 2.0 * math.pi * math.sqrt(params.line_length / params.gravity)
 
 
 @dataclass(frozen=True)
@@ -249,117 +248,3 @@ def analyse(params: Parameters, amplitudes=DEFAULT_AMPLITUDES, duration: float =
         "nonlinear": [asdict(c) for c in cases],
         "summary": summary,
     }
-
-
-# -- command line ---------------------------------------------------------------------------------
-
-def add_arguments(parser) -> None:
-    """Options of ``parachute-sim linearize``."""
-    parser.add_argument("-p", "--param", action="append", metavar="NAME=VALUE", default=[],
-                        help="set a model parameter (repeatable), as for 'simulate'")
-    parser.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
-    parser.add_argument("--amplitudes", default=",".join(f"{a:g}" for a in DEFAULT_AMPLITUDES),
-                        help="initial deflections gamma0 in rad of the non-linear runs, comma-"
-                        "separated (default %(default)s)")
-    parser.add_argument("--duration", type=float, default=60.0,
-                        help="length of each non-linear run in s (default 60)")
-
-
-def _amplitudes(text: str) -> tuple[float, ...]:
-    try:
-        values = tuple(float(x) for x in text.split(",") if x.strip())
-    except ValueError:
-        raise ValueError(f"--amplitudes: {text!r} is not a comma-separated list of numbers") from None
-    if not values or not all(0.0 < abs(v) < 1.5 for v in values):
-        raise ValueError(f"--amplitudes: expected values with 0 < |gamma0| < 1.5 rad, got {text!r}")
-    return values
-
-
-def _fmt(x, spec):
-    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, spec)
-
-
-def render(result: dict) -> str:
-    """The human-readable report of :func:`analyse`."""
-    lines = []
-    p = result["parameters"]
-    s = result["summary"]
-    lines.append(f"Linearised equations at steady descent (load {p['load_mass']:g} kg, apparent mass "
-                 f"{p['apparent_mass']:g} kg, s = {p['line_length']:g} m, porosity {p['porosity']:g})")
-    lines.append(f"steady descent v0 = {result['steady_descent']['v0']:.4f} m/s; state "
-                 "(v_x [m/s], v_y [m/s], omega [rad/s], gamma [rad])")
-    lines.append("Jacobian (analytic; numerical central differences agree to "
-                 f"{result['jacobian_difference']:.1e} relative):")
-    for name, row in zip(result["states"], result["jacobian"]):
-        lines.append(f"  d{name:<5}/dt  " + " ".join(f"{v:11.5f}" for v in row))
-    lines.append("")
-    lines.append("modes:                 eigenvalue [1/s]        T [s]   k [1/s]  tau [s]  "
-                 "shares v_x/v_y/omega/gamma")
-    for m in result["modes"]:
-        re, im = m["eigenvalue"]
-        sh = "/".join(f"{m['shares'][n]:.2f}" for n in result["states"])
-        lines.append(f"  {m['name']:<16} {re:9.4f} {'+' if im >= 0 else '-'} {abs(im):7.4f}i  "
-                     f"{_fmt(m['period'], '8.3f')}  {m['damping']:8.4f} {m['time_constant']:8.3f}  {sh}")
-    vm = s["velocity_mode"]
-    if vm:
-        lines.append(f"velocity disturbance: splits off (coupling to the lateral states "
-                     f"{vm['coupling']:.1e} of the largest entry), a {vm['kind']} decay with time "
-                     f"constant {vm['time_constant']:.3f} s: no oscillation")
-    lines.append(f"report's formula T = C_D0 2 pi sqrt(s/g) = {s['formula_period']:.3f} s; "
-                 f"linear period {_fmt(s['linear_period'], '.3f')} s")
-    lines.append("")
-    lines.append("non-linear runs (first full oscillation, and the last one within the run):")
-    lines.append("  gamma0    T_1 [s]  k_1 [1/s]  ampl_1   T_last  k_last  ampl_last  "
-                 "f_v/f_gamma  v p-p [m/s]")
-    for c in result["nonlinear"]:
-        lines.append(f"  {c['gamma0']:6.3f}  {_fmt(c['first_period'], '8.3f')}  "
-                     f"{_fmt(c['first_damping'], '9.4f')}  {_fmt(c['first_amplitude'], '6.3f')}  "
-                     f"{_fmt(c['last_period'], '7.3f')}  {_fmt(c['last_damping'], '7.4f')}  "
-                     f"{_fmt(c['last_amplitude'], '8.4f')}  {_fmt(c['frequency_ratio'], '10.3f')}  "
-                     f"{_fmt(c['v_peak_to_peak'], '9.3f')}")
-    lines.append("  linear   " + f"{_fmt(s['linear_period'], '8.3f')}  "
-                 f"{_fmt(s['linear_damping'], '9.4f')}  (any)   (same at every amplitude)  "
-                 "   v: no oscillation")
-    lines.append("")
-    lines.append("where the linear model fails:")
-    if s["nonlinear_period_range"]:
-        lo, hi = s["nonlinear_period_range"]
-        klo, khi = s["nonlinear_damping_range"]
-        lines.append(f"  - T depends on the amplitude: {lo:.3f} to {hi:.3f} s over gamma0 "
-                     f"(spread {100 * s['period_spread']:.1f} %); the linear T is one number")
-        lines.append(f"  - k depends on the amplitude: {klo:.4f} to {khi:.4f} 1/s "
-                     f"(spread {100 * s['damping_spread']:.0f} % of the largest)")
-    ratios = [r for r in s["frequency_ratio_v_gamma"] if not math.isnan(r)]
-    if ratios:
-        lines.append(f"  - v oscillates at {min(ratios):.3f} to {max(ratios):.3f} times the frequency of "
-                     "gamma; the linear model has it decay monotonically")
-    return "\n".join(lines)
-
-
-def run(args) -> int:
-    """``parachute-sim linearize``: print the tables (or one JSON object); exit status."""
-    params = Parameters.create(parse_assignments(args.param))
-    amplitudes = _amplitudes(args.amplitudes)
-    if not (0.0 < args.duration <= 3600.0 and math.isfinite(args.duration)):
-        raise ValueError(f"--duration: expected a number of seconds in (0, 3600], got {args.duration}")
-    t0 = time.perf_counter()
-    result = analyse(params, amplitudes, args.duration)
-    elapsed = time.perf_counter() - t0
-    if args.json:
-        result["elapsed_s"] = elapsed
-        sys.stdout.write(json.dumps(_json_clean(result), allow_nan=False) + "\n")
-    else:
-        print(render(result))
-        print(f"({len(amplitudes)} non-linear runs of {args.duration:g} s in {elapsed:.2f} s)")
-    return 0
-
-
-def _json_clean(obj):
-    """``obj`` with NaN and infinities replaced by None (strict JSON) and tuples as lists."""
-    if isinstance(obj, dict):
-        return {k: _json_clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_clean(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj

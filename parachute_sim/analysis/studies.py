@@ -1,19 +1,18 @@
-"""The report's parameter studies: ``parachute-sim study NAME [--out DIR]``.
+"""The report's parameter studies: their cases, runs, tables and figures (no command line; the
+command ``parachute-sim study NAME [--out DIR]`` is :mod:`parachute_sim.cli.study`).
 
 Each study (Ludwig & Heins, AGARD 444, Section 4, Fig. 5 to 14) is a set of cases (parameter sets)
 integrated together by :func:`parachute_sim.physics.batch.simulate_batch` (all cases at once, vectorised),
-then analysed per oscillation (:func:`parachute_sim.analysis.oscillations`: period T, damping k,
-amplitude, each referred to its mean time t_m) and summarised. Every study writes into DIR (default
-``out/studies/NAME``):
+then analysed per oscillation (:func:`parachute_sim.analysis.oscillations.oscillations`: period T,
+damping k, amplitude, each referred to its mean time t_m) and summarised. :func:`compute` integrates the
+cases of several studies in one batch (a case shared by studies once) and builds the tables;
+:func:`write` writes one study into a folder:
 
 * ``summary.csv``: one row per case, the swept quantities and the figures of the run (see
   :func:`case_figures` for the columns and their units);
 * ``oscillations.csv``: one row per oscillation of gamma per case (t_m, T, k, amplitude);
-* study-specific tables (e.g. ``run.csv``, the 16 output quantities of the Fig. 5 run);
+* study-specific tables (e.g. ``run.csv``, the 16 output columns of the Fig. 5 run);
 * PNG figures, axes labelled with their units.
-
-``all`` integrates the cases of every study in one batch (duplicates once) and writes each study into
-its own folder under DIR (default ``out/studies``), with a progress bar on stderr.
 
 Unless a study says otherwise: W_l = 100 kp (m_l = 100 kg), apparent mass m_c = 100 kg at sea-level
 density (mu_c = 1), s = 9.1 m, eta = 0.096, gamma0 = 0.25 rad, rho = 1.225 kg/m^3 held constant,
@@ -26,8 +25,6 @@ from __future__ import annotations
 
 import csv
 import math
-import sys
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -35,6 +32,7 @@ import numpy as np
 
 from parachute_sim.analysis.oscillations import frequency_ratio, oscillations
 from parachute_sim.physics.atmosphere import isa_density
+from parachute_sim.physics.errors import InputError
 from parachute_sim.physics.parameters import RHO0, Parameters
 
 #: Length of every study's runs in s, and their output step in s.
@@ -128,11 +126,6 @@ def case_figures(run) -> dict:
         "drift_mps": drift_velocity(t, run["y"]),
         "y_end_m": float(run["y"][-1]),
     }
-
-
-def formula_period(params: Parameters, C_D0: float) -> float:
-    """The report's empirical period T = C_D0 2 pi sqrt(s / g) in s."""
-    return C_D0 * 2.0 * math.pi * math.sqrt(params.line_length / params.gravity)
 
 
 # -- the studies: cases ---------------------------------------------------------------------------
@@ -314,9 +307,9 @@ def _fig_trajectories(data: StudyData, out: Path) -> list[Path]:
 
 
 def _extra_line_length(data: StudyData) -> None:
-    from parachute_sim.physics.model import load_coefficients
+    from parachute_sim.analysis.linearize import formula_period
     for row, case in zip(data.tables["summary"], data.cases):
-        T_f = formula_period(case.params, load_coefficients(case.params).C_D0)
+        T_f = formula_period(case.params)
         row["T_formula_s"] = T_f
         row["T1_sq_s2"] = row["T1_s"] ** 2
         row["T1_sq_per_s"] = row["T1_s"] ** 2 / case.params.line_length
@@ -474,7 +467,7 @@ def compute(names=None, progress=None) -> dict[str, StudyData]:
     names = list(STUDIES) if names is None else list(names)
     for n in names:
         if n not in STUDIES:
-            raise ValueError(f"unknown study {n!r}; expected one of {', '.join(NAMES)}")
+            raise InputError(f"unknown study {n!r}; expected one of {', '.join(NAMES)}")
     per_study = {n: STUDIES[n].cases() for n in names}
     unique: dict[Parameters, int] = {}
     for cases in per_study.values():
@@ -513,10 +506,7 @@ def write_table(path: Path, rows: list[dict]) -> None:
 
 def write(data: StudyData, out: Path, figures: bool = True) -> list[Path]:
     """Write a study's tables (CSV) and figures (PNG) into ``out``; returns the paths."""
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ValueError(f"--out: cannot create {str(out)!r}: {exc.strerror}") from None
+    out.mkdir(parents=True, exist_ok=True)
     paths = []
     for name, rows in data.tables.items():
         path = out / f"{name}.csv"
@@ -525,65 +515,3 @@ def write(data: StudyData, out: Path, figures: bool = True) -> list[Path]:
     if figures:
         paths += STUDIES[data.name].figures(data, out)
     return paths
-
-
-class _ProgressBar:
-    """A one-line progress bar on stderr."""
-
-    def __init__(self, stream=sys.stderr, width: int = 30):
-        self.stream, self.width, self.last = stream, width, None
-
-    def __call__(self, fraction: float, label: str = "") -> None:
-        n = int(round(self.width * min(max(fraction, 0.0), 1.0)))
-        key = (n, label)
-        text = f"\r[{'#' * n}{'.' * (self.width - n)}] {100 * fraction:3.0f}% {label:<30}"
-        if key != self.last:
-            self.last = key
-            self.stream.write(text)
-            self.stream.flush()
-
-    def done(self):
-        self.stream.write("\n")
-        self.stream.flush()
-
-
-def add_arguments(parser) -> None:
-    """Options of ``parachute-sim study``."""
-    parser.add_argument("name", choices=NAMES, metavar="NAME",
-                        help="the study: " + ", ".join(NAMES))
-    parser.add_argument("--out", default=None,
-                        help="output directory (default out/studies/NAME; for 'all', out/studies "
-                        "with one folder per study)")
-    parser.add_argument("--no-figures", action="store_true", help="write the CSV tables only")
-
-
-def run(args) -> int:
-    """``parachute-sim study NAME``: integrate, analyse, write tables and figures; exit status."""
-    t0 = time.perf_counter()
-    names = list(STUDIES) if args.name == "all" else [args.name]
-    root = Path(args.out) if args.out else Path("out/studies") / ("" if args.name == "all" else args.name)
-    try:
-        root.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ValueError(f"--out: cannot create {str(root)!r}: {exc.strerror}") from None
-    bar = _ProgressBar() if args.name == "all" else None
-    integration_share = 0.4
-    data = compute(names, progress=(lambda f: bar(integration_share * f, "integrating"))
-                   if bar else None)
-    t_int = time.perf_counter() - t0
-    n_files = 0
-    for i, name in enumerate(names):
-        out = root / name if args.name == "all" else root
-        n_files += len(write(data[name], out, figures=not args.no_figures))
-        if bar:
-            bar(integration_share + (1 - integration_share) * (i + 1) / len(names), name)
-    if bar:
-        bar.done()
-    n_cases = len({c.params for d in data.values() for c in d.cases})
-    elapsed = time.perf_counter() - t0
-    for name in names:
-        s = STUDIES[name]
-        print(f"study {name} ({s.figure}): {s.description}; {len(data[name].cases)} cases")
-    print(f"{n_cases} cases of {DURATION:g} s integrated together in {t_int:.2f} s; wrote {n_files} "
-          f"files to {root} in {elapsed:.2f} s in all")
-    return 0

@@ -1,7 +1,12 @@
-"""Command line: ``parachute-sim simulate | coefficients | ...``.
+"""The command line ``parachute-sim``: the parser of every subcommand, ``simulate``, ``coefficients``
+and ``demo``, and :func:`main`, which maps errors to exit statuses.
 
-Every subcommand is a thin layer over the library; bad input ends with exit status 2 and one line on
-stderr that names the parameter and what is allowed, never a traceback.
+``analyze``, ``study`` and ``linearize`` are in their own modules of this package
+(:data:`MODULE_COMMANDS`). Every subcommand is a thin layer over the library. Bad input (a usage
+error, a path the user gave that cannot be used, or any error the library raises for bad input, a
+:class:`~parachute_sim.physics.errors.ParachuteSimError`) ends with exit status 2 and one line on
+stderr that names the parameter or option and what is allowed. Any other exception is a bug: it
+propagates (a traceback and exit status 1).
 """
 
 from __future__ import annotations
@@ -14,124 +19,74 @@ import sys
 
 import numpy as np
 
-from parachute_sim.physics.aerodynamics import CoefficientTableError, moment_about_load_point
+from parachute_sim.cli.options import Parser, UsageError, add_parameter_option, parameter_help, positive
+from parachute_sim.cli.output import strict_json, user_path, write_csv
+from parachute_sim.physics.aerodynamics import moment_about_load_point
+from parachute_sim.physics.errors import ParachuteSimError
 from parachute_sim.physics.model import OUTPUT_NAMES, load_coefficients
-from parachute_sim.physics.parameters import ParameterError, Parameters, parameter_specs, parse_assignments
+from parachute_sim.physics.parameters import Parameters, parse_assignments
 from parachute_sim.physics.simulator import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEP, simulate
 
+__all__ = ["PROG", "MODULE_COMMANDS", "UsageError", "build_parser", "main"]
+
 PROG = "parachute-sim"
-#: subcommand -> (module, help)
+#: subcommand -> (module, help); each module has add_arguments(parser) and run(args) -> exit status
+#: and imports its heavy dependencies (matplotlib) inside run().
 MODULE_COMMANDS = {
     "analyze": ("parachute_sim.cli.analyze", "analyse a recording (MCAP): period, damping, figures"),
-    "study": ("parachute_sim.analysis.studies",
-              "reproduce the report's parameter studies (CSV tables and figures)"),
-    "linearize": ("parachute_sim.analysis.linearize",
+    "study": ("parachute_sim.cli.study", "reproduce the report's parameter studies (CSV tables and figures)"),
+    "linearize": ("parachute_sim.cli.linearize",
                   "linearised equations at steady descent against the non-linear ones"),
 }
 
 
-class UsageError(Exception):
-    """Bad command-line input: reported as one line, exit status 2."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):          # one line, no usage dump
-        raise UsageError(message)
-
-
-def _positive(upper: float = math.inf):
-    def convert(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"{text!r} is not a number; expected a positive number") from None
-        if not (0.0 < value <= upper) or not math.isfinite(value):
-            raise argparse.ArgumentTypeError(
-                f"{text} is out of range; expected a finite number in (0, {upper:g}]")
-        return value
-    return convert
-
-
-def _param_help() -> str:
-    lines = ["parameters (-p NAME=VALUE):"]
-    for s in parameter_specs().values():
-        if s.group == "physics":
-            lines.append(f"  {s.name} = {s.default!r} [{s.unit}]: {s.allowed()}")
-    return "\n".join(lines)
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``parachute-sim``."""
-    parser = _Parser(prog=PROG, description="Non-linear parachute dynamics after Ludwig & Heins "
+    parser = Parser(prog=PROG, description="Non-linear parachute dynamics after Ludwig & Heins "
                      "(AGARD Report 444, 1963).", formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
 
     def add_params(p):
-        p.add_argument("-p", "--param", action="append", metavar="NAME=VALUE", default=[],
-                       help="set a model parameter (repeatable); see the list below")
+        add_parameter_option(p, "set a model parameter (repeatable); see the list below")
 
     sim = sub.add_parser("simulate", help="integrate one run, write the 15 quantities as CSV",
-                         epilog=_param_help(), formatter_class=argparse.RawDescriptionHelpFormatter)
-    sim.add_argument("--duration", type=_positive(1e6), default=60.0,
+                         epilog=parameter_help(), formatter_class=argparse.RawDescriptionHelpFormatter)
+    sim.add_argument("--duration", type=positive(1e6), default=60.0,
                      help="simulated time in s (default 60)")
-    sim.add_argument("--output-dt", type=_positive(1e3), default=0.1,
+    sim.add_argument("--output-dt", type=positive(1e3), default=0.1,
                      help="output step in s (default 0.1)")
     sim.add_argument("--csv", default="-", help="output CSV file ('-' = standard output)")
     sim.add_argument("--mcap", metavar="PATH",
                      help="also write the run as the node records it (MCAP, rosbag2 format)")
     sim.add_argument("--method", choices=("adaptive", "rk4"), default="adaptive",
                      help="adaptive DOP853 (default) or the node's fixed-step RK4")
-    sim.add_argument("--integration-step", type=_positive(1.0),
+    sim.add_argument("--integration-step", type=positive(1.0),
                      default=DEFAULT_STEP, help=f"RK4 step in s (default {DEFAULT_STEP})")
-    sim.add_argument("--rtol", type=_positive(1e-2), default=DEFAULT_RTOL,
+    sim.add_argument("--rtol", type=positive(1e-2), default=DEFAULT_RTOL,
                      help=f"adaptive relative tolerance (default {DEFAULT_RTOL:g})")
-    sim.add_argument("--atol", type=_positive(1.0), default=DEFAULT_ATOL,
+    sim.add_argument("--atol", type=positive(1.0), default=DEFAULT_ATOL,
                      help=f"adaptive absolute tolerance (default {DEFAULT_ATOL:g})")
     add_params(sim)
 
     co = sub.add_parser("coefficients", help="tabulate C_D, C_L and C_M about the load point",
-                        epilog=_param_help(), formatter_class=argparse.RawDescriptionHelpFormatter)
-    co.add_argument("--alpha-step", type=_positive(1.0), default=0.01,
+                        epilog=parameter_help(), formatter_class=argparse.RawDescriptionHelpFormatter)
+    co.add_argument("--alpha-step", type=positive(1.0), default=0.01,
                     help="alpha step in rad (default 0.01)")
     co.add_argument("--csv", default="-", help="output CSV file ('-' = standard output)")
     add_params(co)
 
     demo = sub.add_parser("demo", help="the default drop: fly it with the node, record, analyse, plot")
     demo.add_argument("--out", default="out/demo", help="output directory (default out/demo)")
-    demo.add_argument("--duration", type=_positive(1e6), default=60.0,
+    demo.add_argument("--duration", type=positive(1e6), default=60.0,
                       help="simulated time in s (default 60)")
     add_params(demo)
 
-    # Subcommands that live in their own modules: each module has add_arguments(parser) and
-    # run(args) -> exit status, and imports its heavy dependencies (matplotlib) inside run().
     for name, (module, help_text) in MODULE_COMMANDS.items():
         mod = importlib.import_module(module)
         p = sub.add_parser(name, help=help_text, formatter_class=argparse.RawDescriptionHelpFormatter)
         mod.add_arguments(p)
         p.set_defaults(run=mod.run)
     return parser
-
-
-def _open_out(path: str):
-    if path == "-":
-        return sys.stdout
-    try:
-        return open(path, "w", encoding="utf-8", newline="")
-    except OSError as exc:
-        raise UsageError(f"--csv: cannot write {path!r}: {exc.strerror}") from None
-
-
-def write_csv(path: str, header, rows: np.ndarray) -> None:
-    """Write ``rows`` under ``header`` (comma-separated, 12 significant digits)."""
-    out = _open_out(path)
-    try:
-        out.write(",".join(header) + "\n")
-        for row in rows:
-            out.write(",".join(f"{v:.12g}" for v in row) + "\n")
-    finally:
-        if out is not sys.stdout:
-            out.close()
 
 
 def cmd_simulate(args) -> int:
@@ -162,18 +117,17 @@ def cmd_coefficients(args) -> int:
 def cmd_demo(args) -> int:
     """The default drop: the node flies it as fast as possible and records it; then the recording
     is analysed and plotted. Without rclpy the same run is simulated and written as a batch run."""
+    import json
     import subprocess
     from pathlib import Path
 
     from parachute_sim.analysis.plots import run_figures
-    from parachute_sim.cli.analyze import analyze_file, print_oscillations
+    from parachute_sim.cli.analyze import print_oscillations, summarize_recording
     params = parse_assignments(args.param)
     Parameters.create(params)                              # refuse bad input before starting
     out = Path(args.out)
-    try:
+    with user_path("--out", out, "create"):
         out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UsageError(f"--out: cannot create {str(out)!r}: {exc.strerror}") from None
     mcap = out / "demo.mcap"
     try:
         import rclpy  # noqa: F401
@@ -197,13 +151,11 @@ def cmd_demo(args) -> int:
         from parachute_sim.ros.export import write_result_mcap
         write_result_mcap(mcap, simulate(Parameters.create(params), args.duration, 0.02,
                                          method="rk4"))
-    summary, run = analyze_file(mcap)
-    write_csv(str(out / "run.csv"), OUTPUT_NAMES, run.table)
-    paths = run_figures(run.columns(), out, label="demo drop")
-    import json
-
-    from parachute_sim.cli.analyze import _clean
-    (out / "analysis.json").write_text(json.dumps(_clean(summary), indent=2) + "\n")
+    summary, run = summarize_recording(mcap)
+    write_csv(str(out / "run.csv"), OUTPUT_NAMES, run.table, option="--out")
+    with user_path("--out", out):
+        paths = run_figures(run.columns(), out, label="demo drop")
+        (out / "analysis.json").write_text(json.dumps(strict_json(summary), indent=2) + "\n")
     print(f"{summary['samples']} states recorded over {summary['duration_s']:.1f} s; "
           f"{len(summary['oscillations'])} oscillations of gamma")
     print_oscillations(summary)
@@ -229,16 +181,11 @@ def main(argv=None) -> int:
         return COMMANDS[args.command](args)
     except BrokenPipeError:                      # output piped into e.g. head: not an error
         return 0
-    except (UsageError, ParameterError, CoefficientTableError, ValueError, OSError) as exc:
+    except (UsageError, ParachuteSimError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130
-    except Exception as exc:                     # noqa: BLE001 - a bug: one line, no traceback
-        print(f"{PROG}: internal error: {exc!r} (please report it with the command line)",
-              file=sys.stderr)
-        return 1
-
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -1,47 +1,43 @@
-"""``parachute-sim analyze RUN.mcap [--json] [--plots DIR]``: the report's figures from a recording.
+"""``parachute-sim analyze RUN.mcap [--json] [--plots DIR] [--node NAME]``: the report's figures from
+a recording.
 
-Prints, per oscillation of gamma, the mean time t_m, the period T, the damping k and the amplitude;
-the ratio of the velocity to the angle oscillation frequency (the report finds 2:1); the largest
-|beta| and |beta_c| and their ratio; the mean lateral drift velocity; touchdown; the events.
+Reads the run from the recording (:func:`parachute_sim.recording.runs.read_run`), summarises it
+(:func:`parachute_sim.analysis.oscillations.summarize`) and prints, per oscillation of gamma, the
+mean time t_m, the period T, the damping k and the amplitude; the ratio of the velocity to the angle
+oscillation frequency (the report finds 2:1); the largest |beta| and |beta_c| and their ratio; the
+mean lateral drift velocity; touchdown; the events. ``--plots DIR`` writes the run's figures
+(:func:`parachute_sim.analysis.plots.run_figures`).
 ``--json`` prints the same as one JSON object (keys carry their units: *_s, *_rad, *_mps, *_per_s).
 """
 
 from __future__ import annotations
 
 import json
-import math
 import sys
 
 from parachute_sim.analysis.oscillations import summarize
+from parachute_sim.cli.output import strict_json, user_path
 from parachute_sim.physics.model import OUTPUT_NAMES
-from parachute_sim.recording.runs import RecordingError, read_run
+from parachute_sim.recording.runs import RecordedRun, read_run
 
 
 def add_arguments(parser) -> None:
+    """Options of ``parachute-sim analyze``."""
     parser.add_argument("recording", help="MCAP file recorded by the node or by simulate --mcap")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--plots", metavar="DIR", help="write PNG figures into DIR")
     parser.add_argument("--node", metavar="NAME", help="which node's topics, if several")
 
 
-def _clean(obj):
-    """NaN/inf -> None so that the JSON is standard."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_clean(v) for v in obj]
-    return obj
-
-
-def analyze_file(path, node_name=None) -> tuple[dict, object]:
-    """Summary dict (see :func:`parachute_sim.analysis.oscillations.summarize`) and the run of a recording."""
-    run = read_run(path, node_name)
-    summary = summarize(run.table, OUTPUT_NAMES, run.events)
-    summary.update({"source": str(path), "state_topic": run.state_topic,
-                    "truncated": run.truncated, "message_counts": run.topics})
-    return summary, run
+def summarize_recording(path, node_name=None) -> tuple[dict, RecordedRun]:
+    """The summary (see :func:`parachute_sim.analysis.oscillations.summarize`, with the source, the
+    state topic, whether the file is truncated and the message count of each topic) and the run of
+    the recording ``path``."""
+    recorded = read_run(path, node_name)
+    summary = summarize(recorded.table, OUTPUT_NAMES, recorded.events)
+    summary.update({"source": str(path), "state_topic": recorded.state_topic,
+                    "truncated": recorded.truncated, "message_counts": recorded.topics})
+    return summary, recorded
 
 
 def print_oscillations(summary: dict) -> None:
@@ -53,20 +49,20 @@ def print_oscillations(summary: dict) -> None:
 
 
 def run(args) -> int:
-    try:
-        summary, recorded = analyze_file(args.recording, args.node)
-    except RecordingError as exc:
-        print(f"parachute-sim: error: {exc}", file=sys.stderr)
-        return 2
+    """``parachute-sim analyze``: print the summary (or one JSON object), write the figures; exit
+    status. A recording that cannot be used raises
+    :class:`~parachute_sim.recording.runs.RecordingError` (exit status 2)."""
+    summary, recorded = summarize_recording(args.recording, args.node)
     if recorded.truncated:
         print(f"parachute-sim: warning: {args.recording} is truncated (the writer did not finish "
               f"it); analysed up to t = {recorded.table[-1, 0]:.3f} s", file=sys.stderr)
     if args.plots:
         from parachute_sim.analysis.plots import run_figures
-        paths = run_figures(recorded.columns(), args.plots, label=str(args.recording))
+        with user_path("--plots", args.plots):
+            paths = run_figures(recorded.columns(), args.plots, label=str(args.recording))
         summary["plots"] = [str(p) for p in paths]
     if args.json:
-        print(json.dumps(_clean(summary), indent=2))
+        print(json.dumps(strict_json(summary), indent=2))
         return 0
     print(f"recording {summary['source']}: {summary['samples']} states over "
           f"{summary['duration_s']:.2f} s" + (" (truncated)" if recorded.truncated else ""))

@@ -1,0 +1,63 @@
+"""The command line's output: CSV files (or standard output), strict JSON, and the conversion of a
+failure on a path the user gave into a :class:`~parachute_sim.cli.options.UsageError` naming it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from contextlib import contextmanager
+
+from parachute_sim.cli.options import UsageError
+from parachute_sim.physics.errors import ParachuteSimError
+
+
+def _related(a, b) -> bool:
+    """Whether one of the paths ``a``, ``b`` is the other or a folder above it."""
+    a, b = os.path.abspath(a), os.path.abspath(b)
+    return a == b or a.startswith(b.rstrip(os.sep) + os.sep) or b.startswith(a.rstrip(os.sep) + os.sep)
+
+
+@contextmanager
+def user_path(option: str, path, action: str = "write"):
+    """Turn an ``OSError`` on ``path`` (the value of ``option``), a file below it or a folder above
+    it into a :class:`UsageError` naming the option and the path. Any other ``OSError`` (no file
+    name, another file, a library error) propagates unchanged."""
+    try:
+        yield
+    except OSError as exc:
+        if isinstance(exc, ParachuteSimError) or exc.filename is None or not _related(exc.filename, path):
+            raise
+        raise UsageError(f"{option}: cannot {action} {str(path)!r}: {exc.strerror}") from None
+
+
+def open_output(path: str, option: str = "--csv"):
+    """The text file ``path`` opened for writing, or standard output for ``-``."""
+    if path == "-":
+        return sys.stdout
+    with user_path(option, path):
+        return open(path, "w", encoding="utf-8", newline="")
+
+
+def write_csv(path: str, header, rows, option: str = "--csv") -> None:
+    """Write ``rows`` under ``header`` (comma-separated, 12 significant digits) to ``path``."""
+    out = open_output(path, option)
+    try:
+        out.write(",".join(header) + "\n")
+        for row in rows:
+            out.write(",".join(f"{v:.12g}" for v in row) + "\n")
+    finally:
+        if out is not sys.stdout:
+            out.close()
+
+
+def strict_json(obj):
+    """``obj`` with NaN and infinities replaced by None (standard JSON) and tuples as lists."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: strict_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [strict_json(v) for v in obj]
+    return obj

@@ -1,0 +1,80 @@
+"""``parachute-sim study NAME [--out DIR] [--no-figures]``: the report's parameter studies.
+
+The options, the progress bar and the files of the studies of
+:mod:`parachute_sim.analysis.studies`: ``NAME`` writes into DIR (default ``out/studies/NAME``),
+``all`` integrates every study's cases in one batch and writes one folder per study under DIR
+(default ``out/studies``), with a progress bar on stderr. Prints what each study shows, its number of
+cases and the time taken.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from parachute_sim.analysis.studies import DURATION, NAMES, STUDIES, compute, write
+from parachute_sim.cli.output import user_path
+
+#: Share of the progress bar taken by the integration (the rest: tables and figures).
+INTEGRATION_SHARE = 0.4
+
+
+class _ProgressBar:
+    """A one-line progress bar on stderr."""
+
+    def __init__(self, stream=sys.stderr, width: int = 30):
+        self.stream, self.width, self.last = stream, width, None
+
+    def __call__(self, fraction: float, label: str = "") -> None:
+        n = int(round(self.width * min(max(fraction, 0.0), 1.0)))
+        key = (n, label)
+        text = f"\r[{'#' * n}{'.' * (self.width - n)}] {100 * fraction:3.0f}% {label:<30}"
+        if key != self.last:
+            self.last = key
+            self.stream.write(text)
+            self.stream.flush()
+
+    def done(self):
+        self.stream.write("\n")
+        self.stream.flush()
+
+
+def add_arguments(parser) -> None:
+    """Options of ``parachute-sim study``."""
+    parser.add_argument("name", choices=NAMES, metavar="NAME",
+                        help="the study: " + ", ".join(NAMES))
+    parser.add_argument("--out", default=None,
+                        help="output directory (default out/studies/NAME; for 'all', out/studies "
+                        "with one folder per study)")
+    parser.add_argument("--no-figures", action="store_true", help="write the CSV tables only")
+
+
+def run(args) -> int:
+    """``parachute-sim study NAME``: integrate, analyse, write tables and figures; exit status."""
+    t0 = time.perf_counter()
+    names = list(STUDIES) if args.name == "all" else [args.name]
+    root = Path(args.out) if args.out else Path("out/studies") / ("" if args.name == "all" else args.name)
+    with user_path("--out", root, "create"):
+        root.mkdir(parents=True, exist_ok=True)
+    bar = _ProgressBar() if args.name == "all" else None
+    data = compute(names, progress=(lambda f: bar(INTEGRATION_SHARE * f, "integrating"))
+                   if bar else None)
+    t_int = time.perf_counter() - t0
+    n_files = 0
+    for i, name in enumerate(names):
+        out = root / name if args.name == "all" else root
+        with user_path("--out", root):
+            n_files += len(write(data[name], out, figures=not args.no_figures))
+        if bar:
+            bar(INTEGRATION_SHARE + (1 - INTEGRATION_SHARE) * (i + 1) / len(names), name)
+    if bar:
+        bar.done()
+    n_cases = len({c.params for d in data.values() for c in d.cases})
+    elapsed = time.perf_counter() - t0
+    for name in names:
+        s = STUDIES[name]
+        print(f"study {name} ({s.figure}): {s.description}; {len(data[name].cases)} cases")
+    print(f"{n_cases} cases of {DURATION:g} s integrated together in {t_int:.2f} s; wrote {n_files} "
+          f"files to {root} in {elapsed:.2f} s in all")
+    return 0
