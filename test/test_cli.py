@@ -1,8 +1,13 @@
-"""The command line as users and acceptance checks run it: contract columns, exit status 2 on bad input."""
+"""The command line as users and acceptance checks run it: contract columns, exit status 2 and one line
+on bad input, a traceback and exit status 1 on a bug, exit status 0 into a closed pipe."""
 
 import csv
 import io
 import math
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +17,7 @@ from parachute_sim.physics.aerodynamics import CoefficientTable
 from parachute_sim.physics.model import ParachuteModel
 from parachute_sim.physics.parameters import Parameters
 
+REPO = Path(__file__).resolve().parents[1]
 HEADER = "t,v,v_x,v_y,gamma,omega,beta,alpha,x,y,v_c,v_cy,alpha_c,beta_c,x_c,y_c"
 
 
@@ -106,3 +112,46 @@ def test_malformed_user_table_names_file_and_line(cli, tmp_path):
     r = cli("simulate", "-p", f"coefficients_file={p}")
     assert r.returncode == 2
     assert f"{p}:4" in r.stderr and "not sorted" in r.stderr
+
+
+def _run_with_injected_error(raise_statement, *args):
+    """``parachute-sim ARGS`` in a fresh interpreter whose simulate() raises as told (a bug)."""
+    code = textwrap.dedent(f"""
+        import errno, sys
+        import parachute_sim.cli as cli
+        def broken(*args, **kwargs):
+            {raise_statement}
+        cli.simulate = broken
+        sys.exit(cli.main({list(map(str, args))!r}))
+        """)
+    return subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True,
+                          timeout=60)
+
+
+@pytest.mark.parametrize("raise_statement, exception", [
+    ("raise RuntimeError('injected bug')", "RuntimeError: injected bug"),
+    ("raise ValueError('injected bug')", "ValueError: injected bug"),
+    ("raise OSError(errno.EIO, 'injected I/O error', '/some/library/file')", "OSError: [Errno 5]"),
+])
+def test_a_bug_ends_with_a_traceback_and_exit_1(tmp_path, raise_statement, exception):
+    r = _run_with_injected_error(raise_statement, "simulate", "--duration", 1, "--csv", tmp_path / "r.csv")
+    assert r.returncode == 1, r.stderr
+    assert "Traceback (most recent call last)" in r.stderr and exception in r.stderr
+
+
+def test_any_input_error_of_the_library_is_exit_2_with_one_line():
+    r = _run_with_injected_error("from parachute_sim.physics.errors import InputError\n"
+                                 "            raise InputError('duration: injected refusal')",
+                                 "simulate", "--duration", 1)
+    assert r.returncode == 2
+    assert r.stderr.strip() == "parachute-sim: error: duration: injected refusal" and r.stdout == ""
+
+
+def test_output_into_a_closed_pipe_is_exit_0():
+    args = ["simulate", "--duration", "600", "--output-dt", "0.02", "--method", "rk4"]
+    proc = subprocess.Popen([sys.executable, "-m", "parachute_sim.cli", *args], cwd=REPO,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().startswith("t,v,")
+    proc.stdout.close()
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0 and "Traceback" not in err, err
