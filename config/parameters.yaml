@@ -2,11 +2,12 @@
 #
 # This is the one place where defaults and ranges are defined. The physics core and the command line
 # read it directly; the ROS node declares each parameter from it (descriptor, range, read_only);
-# config/parachute_sim.yaml is the matching ROS parameters file (test/test_config.py checks that the
-# two agree).
+# config/parachute_sim.yaml is the matching ROS parameters file, written by tools/write_ros_params.py
+# (test/test_packaging.py::test_ros_parameters_file_matches_the_spec checks that the two agree).
 #
-# Keys of an entry: default, unit, description, and either min/max (numbers, inclusive) or choices.
-# `group: physics` parameters define the model (parachute_sim.parameters.Parameters).
+# Keys of an entry: default, unit, description, either min/max (numbers, inclusive) or choices, and
+# optionally read_only. Entries under `physics:` define the model
+# (parachute_sim.physics.parameters.Parameters).
 
 physics:
   load_mass:

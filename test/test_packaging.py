@@ -1,6 +1,7 @@
 """The package builds with colcon as on a ROS 2 install; the parameter files agree."""
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -18,7 +19,7 @@ REPO = Path(__file__).resolve().parents[1]
                     reason="colcon is not installed in this environment")
 def test_colcon_build_installs_executables_and_ament_index_entry():
     exes = ["parachute-sim"]
-    if (REPO / "parachute_sim" / "node.py").exists():
+    if (REPO / "parachute_sim" / "ros" / "node.py").exists():
         exes.append("parachute_sim_node")
     r = subprocess.run(["bash", str(REPO / ".ci" / "colcon_check.sh"), sys.prefix],
                        capture_output=True, text=True, timeout=600,
@@ -43,3 +44,12 @@ def test_ros_parameters_file_matches_the_spec():
     assert set(data) == set(specs)
     for name, value in data.items():
         assert value == specs[name].default, name
+
+
+def test_the_parameter_spec_names_the_test_that_checks_the_ros_parameters_file():
+    header = (REPO / "config" / "parameters.yaml").read_text().split("\n\n")[0]
+    named = re.findall(r"(test/test_\w+\.py)::(\w+)", header)
+    assert named, "config/parameters.yaml names no test"
+    for path, name in named:
+        assert f"def {name}(" in (REPO / path).read_text(), f"{path}::{name} does not exist"
+    assert ("test/test_packaging.py", test_ros_parameters_file_matches_the_spec.__name__) in named
