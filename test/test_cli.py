@@ -3,6 +3,7 @@ on bad input, a traceback and exit status 1 on a bug, exit status 0 into a close
 
 import csv
 import io
+import json
 import math
 import subprocess
 import sys
@@ -155,3 +156,15 @@ def test_output_into_a_closed_pipe_is_exit_0():
     proc.stdout.close()
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 0 and "Traceback" not in err, err
+
+
+def test_demo_writes_the_recording_its_analysis_and_figures(cli, tmp_path):
+    r = cli("demo", "--duration", 5, "--out", tmp_path / "demo")
+    assert r.returncode == 0, r.stderr
+    out = tmp_path / "demo"
+    for name in ("demo.mcap", "run.csv", "analysis.json", "time_histories.png"):
+        assert (out / name).stat().st_size > 0, name
+        assert f"wrote {out / name}" in r.stdout
+    summary = json.loads((out / "analysis.json").read_text())
+    assert summary["samples"] == len((out / "run.csv").read_text().splitlines()) - 1
+    assert summary["duration_s"] == pytest.approx(5.0, abs=0.05)

@@ -1,7 +1,10 @@
 """Figures in the style of the report (matplotlib, Agg backend; nothing is shown on screen).
 
-Each function takes a run's output columns (a dict name -> array, see
-:data:`~parachute_sim.physics.model.OUTPUT_NAMES`) and a file name, writes one PNG and returns the path.
+Each figure function takes a run's output columns (a dict name -> array, see
+:data:`~parachute_sim.physics.model.OUTPUT_NAMES`; :func:`trajectories` a dict label -> such a run,
+:func:`period_and_damping` a dict label -> :class:`~parachute_sim.analysis.oscillations.Oscillations`)
+and a file name, writes one PNG and returns its path; :func:`run_figures` writes the four figures of
+one run into a folder and returns their paths.
 Angles are drawn in degrees, the unit a reader of the report expects; every axis names its unit.
 """
 

@@ -90,12 +90,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_simulate(args) -> int:
+    """``parachute-sim simulate``: one run as CSV (and, with ``--mcap``, as the node records it)."""
     params = Parameters.create(parse_assignments(args.param))
     result = simulate(params, args.duration, args.output_dt, method=args.method,
                       integration_step=args.integration_step, rtol=args.rtol, atol=args.atol)
     if args.mcap:
         from parachute_sim.ros.export import write_result_mcap
-        write_result_mcap(args.mcap, result)
+        with user_path("--mcap", args.mcap):
+            write_result_mcap(args.mcap, result)
     if args.csv != "-" or not args.mcap:
         write_csv(args.csv, OUTPUT_NAMES, result.table)
     if result.ground_contact is not None:
@@ -104,6 +106,7 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_coefficients(args) -> int:
+    """``parachute-sim coefficients``: C_D, C_L and C_M about the load point against alpha as CSV."""
     params = Parameters.create(parse_assignments(args.param))
     table = load_coefficients(params)
     n = int(math.floor(table.alpha_max / args.alpha_step + 1e-9))
