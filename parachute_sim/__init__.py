@@ -1,7 +1,7 @@
 """parachute_sim: non-linear parachute dynamics after Ludwig & Heins (AGARD Report 444, 1963).
 
-The physics core (parameters, aerodynamics, atmosphere, dynamics, simulator, analysis) imports no ROS;
-the node, the recorder and the command line are thin layers over it.
+Five layers, imports one way: ``physics`` <- ``analysis`` <- ``recording`` <- ``ros`` <- ``cli``;
+``physics``, ``analysis`` and ``recording`` import without rclpy (``test/test_layers.py``).
 """
 
 __version__ = "0.1.0"

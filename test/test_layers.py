@@ -32,10 +32,7 @@ ROS_PACKAGES = ("rclpy", "rcl_interfaces", "std_msgs", "geometry_msgs", "diagnos
 ROS_PREFIXES = ("rosidl_",)
 #: Modules whose import check is known to fail today, with the reason (strict: the test fails
 #: once the module is fixed, so that the entry is removed).
-KNOWN_VIOLATIONS = {
-    "parachute_sim.recording.runs": "read_run imports rclpy and the message packages lazily to "
-                                    "deserialise ~/state and ~/events",
-}
+KNOWN_VIOLATIONS: dict[str, str] = {}
 
 
 def module_name(path: Path) -> str:

@@ -51,7 +51,7 @@ def print_oscillations(summary: dict) -> None:
 def run(args) -> int:
     """``parachute-sim analyze``: print the summary (or one JSON object), write the figures; exit
     status. A recording that cannot be used raises
-    :class:`~parachute_sim.recording.runs.RecordingError` (exit status 2)."""
+    :class:`~parachute_sim.recording.reader.RecordingReadError` (exit status 2)."""
     summary, recorded = summarize_recording(args.recording, args.node)
     if recorded.truncated:
         print(f"parachute-sim: warning: {args.recording} is truncated (the writer did not finish "

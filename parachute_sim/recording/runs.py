@@ -155,6 +155,3 @@ def read_run(path, node_name: str | None = None) -> RecordedRun:
     return RecordedRun(table=table[order], events=events, topics=topics, truncated=truncated,
                        state_topic=state_topic)
 
-
-# Name from before the split, for cli/analyze.py until it imports RecordingReadError (delete then).
-RecordingError = RecordingReadError
