@@ -1,0 +1,127 @@
+"""Scenario files (parachute_sim.physics.scenario): loading, one-line errors, round trip."""
+
+import pytest
+
+from parachute_sim.physics.errors import ParachuteSimError
+from parachute_sim.physics.scenario import (
+    Scenario,
+    ScenarioError,
+    ScenarioEvent,
+    load_scenario,
+    write_scenario,
+)
+
+VALID = """\
+parameters: {porosity: 0.042, load_mass: 120, record: false}      # optional start values
+events:                                            # in time order
+  - {t: 5.0, kick: {delta_gamma: 0.25, delta_omega: 0.0}}
+  - {t: 10.0, wind_gust: {amplitude: -3.0, duration: 4.0, direction: vertical}}
+  - t: 20
+    set: {load_mass: 110.0, gust.delta_gamma: 0.1}
+  - {t: 40.0, reset: {}}
+"""
+
+
+def write(tmp_path, text, name="drop.yaml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_a_valid_file_loads(tmp_path):
+    s = load_scenario(write(tmp_path, VALID))
+    assert s.parameters == {"porosity": 0.042, "load_mass": 120.0, "record": False}
+    assert isinstance(s.parameters["load_mass"], float)
+    assert s.events == (
+        ScenarioEvent(5.0, "kick", {"delta_gamma": 0.25, "delta_omega": 0.0}),
+        ScenarioEvent(10.0, "wind_gust", {"amplitude": -3.0, "duration": 4.0, "direction": "vertical"}),
+        ScenarioEvent(20.0, "set", {"load_mass": 110.0, "gust.delta_gamma": 0.1}),
+        ScenarioEvent(40.0, "reset", {}),
+    )
+    assert load_scenario(write(tmp_path, "events: []\n", "empty.yaml")) == Scenario()
+
+
+def test_round_trip_to_yaml_and_back_is_equal(tmp_path):
+    s = load_scenario(write(tmp_path, VALID))
+    path = tmp_path / "written.yaml"
+    write_scenario(path, s)
+    assert load_scenario(path) == s
+    awkward = Scenario(parameters={"porosity": 0.096, "gamma0": 0.1 + 0.2, "frame_id": "map: 1"},
+                       events=(ScenarioEvent(1e-3, "kick", {"delta_gamma": -1 / 3, "delta_omega": 1e-17}),
+                               ScenarioEvent(7.25, "reset", {})))
+    write_scenario(path, awkward)
+    assert load_scenario(path) == awkward
+
+
+# (file text, the event index or None, its line, words the message must contain)
+BAD = [
+    ("parameters: {porosity: 0.042\nevents: []\n", None, 2, ["YAML error"]),
+    ("- {t: 1.0, reset: {}}\n", None, 1, ["not a mapping"]),
+    ("", None, None, ["not a mapping"]),
+    ("events: []\nwind: 3\n", None, 2, ["unknown key 'wind'", "'events'"]),
+    ("parameters: {lode_mass: 100}\nevents: []\n", None, 1, ["unknown parameter 'lode_mass'",
+                                                             "load_mass"]),
+    ("parameters: {scenario_file: x.yaml}\nevents: []\n", None, 1, ["unknown parameter 'scenario_file'"]),
+    ("parameters:\n  load_mass: 0.5\nevents: []\n", None, 2, ["load_mass", "out of range", "[1, 5000]"]),
+    ("parameters:\n  porosity: 0.05\nevents: []\n", None, 2, ["porosity", "no shipped", "0.042"]),
+    ("events:\n  - {t: 1.0, reset: {}}\n  - {t: 2.0, gust: {}}\n", 1, 3,
+     ["unknown event kind 'gust'", "kick, wind_gust, set, reset"]),
+    ("events:\n  - {t: 1.0, reset: {}, kick: {delta_gamma: 0.1, delta_omega: 0}}\n", 0, 2,
+     ["2 event kinds", "exactly one"]),
+    ("events:\n  - {t: 1.0, set: {porosity: 0.042}}\n  - {t: 2.0, set: {record: false}}\n", 1, 3,
+     ["'record' is read-only", "live parameters"]),
+    ("events:\n  - {t: 1.0, set: {mass: 2}}\n", 0, 2, ["unknown parameter 'mass'"]),
+    ("events:\n  - {t: 1.0, set: {load_mass: 9000}}\n", 0, 2, ["load_mass", "out of range"]),
+    ("events:\n  - {t: 1.0, set: {porosity: 0.5}}\n", 0, 2, ["porosity", "no shipped"]),
+    ("events:\n  - {t: 1.0, set: {}}\n", 0, 2, ["nothing to set"]),
+    ("events:\n  - {t: 1.0, kick: {delta_gamma: 2.0, delta_omega: 0}}\n", 0, 2,
+     ["delta_gamma", "out of range", "[-1.5, 1.5]"]),
+    ("events:\n  - {t: 1.0, kick: {delta_gamma: 0.2}}\n", 0, 2, ["missing 'delta_omega'"]),
+    ("events:\n  - {t: 1.0, kick: {delta_gamma: 0.2, delta_omega: 0, spin: 1}}\n", 0, 2,
+     ["unknown field 'spin'"]),
+    ("events:\n  - {t: 1.0, wind_gust: {amplitude: 3, duration: -4, direction: horizontal}}\n", 0, 2,
+     ["duration"]),
+    ("events:\n  - {t: 1.0, wind_gust: {amplitude: 3, duration: 0, direction: horizontal}}\n", 0, 2,
+     ["duration"]),
+    ("events:\n  - {t: 1.0, wind_gust: {amplitude: 3, duration: 2, direction: up}}\n", 0, 2,
+     ["direction", "horizontal", "vertical"]),
+    ("events:\n  - {t: 1.0, wind_gust: {amplitude: big, duration: 2, direction: up}}\n", 0, 2,
+     ["amplitude"]),
+    ("events:\n  - {t: 5.0, reset: {}}\n\n  - {t: 3.0, reset: {}}\n", 1, 4,
+     ["not after the previous", "increasing time order"]),
+    ("events:\n  - {t: 5.0, reset: {}}\n  - {t: 5.0, reset: {}}\n", 1, 3, ["not after the previous"]),
+    ("events:\n  - {t: -1.0, reset: {}}\n", 0, 2, ["t = -1.0", "finite time >= 0"]),
+    ("events:\n  - {t: .nan, reset: {}}\n", 0, 2, ["finite time"]),
+    ("events:\n  - {t: .inf, reset: {}}\n", 0, 2, ["finite time"]),
+    ("events:\n  - {t: soon, reset: {}}\n", 0, 2, ["finite time"]),
+    ("events:\n  - {reset: {}}\n", 0, 2, ["no time 't'"]),
+    ("events:\n  - {t: 1.0, reset: {now: true}}\n", 0, 2, ["unknown field 'now'"]),
+    ("events:\n  - {t: 1.0, reset: {}, t: 2.0}\n", 0, 2, ["duplicate key 't'"]),
+    ("events: {t: 1.0}\n", None, 1, ["'events' is not a list"]),
+    ("parameters: {}\n", None, 1, ["no 'events'"]),
+    ("events:\n  - 3.0\n", 0, 2, ["not a mapping"]),
+]
+
+
+@pytest.mark.parametrize("text, index, line, words", BAD)
+def test_bad_files_give_one_line_naming_file_place_and_problem(tmp_path, text, index, line, words):
+    path = write(tmp_path, text, "bad_case.yaml")
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    message = str(info.value)
+    assert "\n" not in message
+    assert message.startswith(f"{path}: ")
+    if index is not None:
+        assert f"events[{index}] (line {line})" in message
+    elif line is not None:
+        assert f": line {line}:" in message
+    for word in words:
+        assert word in message, message
+    assert isinstance(info.value, ParachuteSimError) and isinstance(info.value, ValueError)
+
+
+def test_a_missing_file_is_refused_with_its_name(tmp_path):
+    path = tmp_path / "nowhere.yaml"
+    with pytest.raises(ScenarioError, match=r"nowhere\.yaml: cannot read the scenario file") as info:
+        load_scenario(path)
+    assert "\n" not in str(info.value)
