@@ -125,3 +125,37 @@ def test_a_missing_file_is_refused_with_its_name(tmp_path):
     with pytest.raises(ScenarioError, match=r"nowhere\.yaml: cannot read the scenario file") as info:
         load_scenario(path)
     assert "\n" not in str(info.value)
+
+
+def test_the_issue_example_loads_with_the_wind_parameters(tmp_path):
+    from parachute_sim.physics.parameters import parameter_specs
+    if "wind_speed" not in parameter_specs():
+        pytest.skip("config/parameters.yaml has no wind parameters yet")
+    text = ("parameters: {porosity: 0.042, wind_speed: 5.0}\n"
+            "events:\n"
+            "  - {t: 5.0, kick: {delta_gamma: 0.25, delta_omega: 0.0}}\n"
+            "  - {t: 10.0, wind_gust: {amplitude: 3.0, duration: 4.0, direction: horizontal}}\n"
+            "  - {t: 20.0, set: {load_mass: 120.0, turbulence: moderate}}\n"
+            "  - {t: 40.0, reset: {}}\n")
+    s = load_scenario(write(tmp_path, text))
+    assert s.parameters == {"porosity": 0.042, "wind_speed": 5.0}
+    assert [e.kind for e in s.events] == ["kick", "wind_gust", "set", "reset"]
+    with pytest.raises(ScenarioError, match=r"events\[0\] \(line 2\): set: parameter 'scenario_file' "
+                       "is read-only"):
+        load_scenario(write(tmp_path, "events:\n  - {t: 1.0, set: {scenario_file: a.yaml}}\n", "b.yaml"))
+    with pytest.raises(ScenarioError, match=r"events\[0\] \(line 2\): wind_gust.amplitude: .*out of range"):
+        load_scenario(write(tmp_path, "events:\n  - {t: 1, wind_gust: {amplitude: 99, duration: 1, "
+                            "direction: vertical}}\n", "c.yaml"))
+
+
+def test_the_parameter_table_offers_the_models_choices():
+    from parachute_sim.physics.parameters import parameter_specs
+    from parachute_sim.physics.turbulence import TURBULENCE_LEVELS
+    from parachute_sim.physics.wind import GUST_DIRECTIONS, WIND_PROFILES
+    specs = parameter_specs()
+    if "wind_profile" not in specs:
+        pytest.skip("config/parameters.yaml has no wind parameters yet")
+    assert specs["wind_gust.direction"].choices == GUST_DIRECTIONS
+    assert specs["wind_profile"].choices == WIND_PROFILES
+    assert specs["turbulence"].choices == TURBULENCE_LEVELS
+    assert specs["scenario_file"].read_only
