@@ -3,9 +3,11 @@
 :func:`simulate_batch` integrates N cases (a list of :class:`~parachute_sim.physics.parameters.Parameters`,
 each with its own load, apparent mass, line length, porosity table, density, gamma0, ...) side by side
 with numpy arrays of shape (N,). The equations are not written a second time: every derivative is
-:func:`parachute_sim.physics.model.accelerations` (A.11)-(A.13), fed with arrays, and the
-coefficients come from :meth:`~parachute_sim.physics.aerodynamics.CoefficientTable.evaluate`, each
-distinct table on its subset of cases. The outputs are those of
+:func:`parachute_sim.physics.equations.state_derivative` (A.11)-(A.16) with the kinematics
+:func:`~parachute_sim.physics.equations.canopy_kinematics`, the same code on arrays
+(:func:`~parachute_sim.physics.equations.on_arrays`), and the coefficients come from
+:meth:`~parachute_sim.physics.aerodynamics.CoefficientTable.evaluate`, each distinct table on its
+subset of cases. The outputs are those of
 :func:`parachute_sim.physics.simulator.simulate` (the 16 columns of
 :data:`~parachute_sim.physics.model.OUTPUT_NAMES`, built by :meth:`ParachuteModel.outputs`).
 
@@ -16,7 +18,7 @@ Methods (one time step shared by all cases):
   0.02 s); 2 derivative evaluations per step, started with RK4. About as accurate as RK4 at the same
   step for half the work.
 * ``'rk4'``: classic 4th-order Runge-Kutta at the same fixed steps (4 evaluations per step), the
-  node's method.
+  node's method (:func:`~parachute_sim.physics.integrators.rk4`, the same function).
 * ``'dopri5'``: the embedded Dormand-Prince 5(4) pair with one adaptive step for the whole batch, the
   error norm being the largest over the active cases (scipy's RMS norm with ``rtol``/``atol``); steps
   end on the output instants.
@@ -28,10 +30,14 @@ from 0.25 up, sea level to 10 km); ``test/test_batch.py`` and ``bench/bench_batc
 (Very light apparent masses, mu_c ~ 0.1, make the canopy mode fast: use a smaller step there.)
 
 Ground contact is detected per case (the load's altitude reaching 0); the contact instant is found
-within the step by a secant search on the step length, the case then leaves the batch and its result
-ends with a row at the contact time, as in :func:`~parachute_sim.physics.simulator.simulate`.
+within the step by the Simulator's search (:func:`~parachute_sim.physics.integrators.locate_contact`,
+Illinois on the step length, called per case on the case's RK4 step), the case then leaves the batch
+and its result ends with a row at the contact time, as in
+:func:`~parachute_sim.physics.simulator.simulate`.
 With ``atmosphere = 'isa'`` the density of each case follows the load's altitude (ISA) and its
 apparent mass is scaled by rho/rho0, exactly as in :meth:`ParachuteModel.rhs`.
+
+Bad options raise :class:`~parachute_sim.physics.errors.InputError`.
 """
 
 from __future__ import annotations
@@ -43,7 +49,17 @@ import numpy as np
 
 from parachute_sim.physics.aerodynamics import CoefficientTable
 from parachute_sim.physics.atmosphere import isa_density
-from parachute_sim.physics.model import OUTPUT_NAMES, ParachuteModel, accelerations, load_coefficients
+from parachute_sim.physics.equations import (
+    COL,
+    OUTPUT_NAMES,
+    X,
+    canopy_kinematics,
+    on_arrays,
+    state_derivative,
+)
+from parachute_sim.physics.errors import InputError
+from parachute_sim.physics.integrators import AB6, AM6, dopri_step, locate_contact, rk4
+from parachute_sim.physics.model import ParachuteModel, load_coefficients
 from parachute_sim.physics.parameters import RHO0, Parameters
 from parachute_sim.physics.simulator import DEFAULT_STEP, SimulationResult, output_times
 
@@ -54,15 +70,8 @@ DEFAULT_BATCH_RTOL = 1e-9
 DEFAULT_BATCH_ATOL = 1e-9
 METHODS = ("abm6", "rk4", "dopri5")
 
-# Dormand-Prince 5(4) (Dormand & Prince 1980), as in scipy's RK45
-_DP_A = ((),
-         (1 / 5,),
-         (3 / 40, 9 / 40),
-         (44 / 45, -56 / 15, 32 / 9),
-         (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
-         (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656))
-_DP_B = (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84)
-_DP_E = (-71 / 57600, 0.0, 71 / 16695, -71 / 1920, 17253 / 339200, -22 / 525, 1 / 40)
+_kinematics = on_arrays(canopy_kinematics)
+_derivative = on_arrays(state_derivative)
 
 
 class _Cases:
@@ -136,53 +145,28 @@ class _Cases:
             C_D[idx], C_L[idx], C_M_C[idx] = table.evaluate(alpha_c[idx])
         return C_D, C_L, C_M_C
 
-    def rhs(self, Y: np.ndarray) -> np.ndarray:
-        """Derivative of the states Y (6, n) (rows as :data:`~parachute_sim.physics.model.STATE_NAMES`):
-        the arithmetic of :meth:`ParachuteModel.rhs` on arrays."""
+    def rhs(self, Y) -> np.ndarray:
+        """Derivative (6, n) of the states Y (6, n), or a 6-tuple of rows (n,) (rows as
+        :data:`~parachute_sim.physics.model.STATE_NAMES`): :meth:`ParachuteModel.rhs` on arrays."""
         self._counter[0] += 1
         k = self.k
-        v_x, v_y, omega, gamma, x = Y[0], Y[1], Y[2], Y[3], Y[4]
+        v_x, v_y, omega, gamma, x, _ = Y
         s = k["s"]
-        v_cy = v_y - s * omega                                    # (A.17)
-        v_c = np.sqrt(v_x * v_x + v_cy * v_cy)                    # (A.18)
-        C_D, C_L, C_M_C = self.coefficients(np.arctan2(-v_cy, v_x))   # alpha_c (A.20)
+        v_cy, v_c, alpha_c = _kinematics(v_x, v_y, omega, s)
+        C_D, C_L, C_M_C = self.coefficients(alpha_c)
         if self.any_isa:
             rho = self.rho.copy()
             rho[self.isa_idx] = isa_density(self.alt0[self.isa_idx] - x[self.isa_idx])
             m_c = self.m_c0 * rho / RHO0
         else:
             rho, m_c = self.rho_k, self.m_c
-        sin_g, cos_g = np.sin(gamma), np.cos(gamma)
-        out = np.empty_like(Y)
-        out[0], out[1], out[2] = accelerations(
-            v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho,
-            k["m_l"], m_c, s, k["S"], k["two_R"], k["i2"], k["g"])
-        out[3] = omega                                            # (A.14)
-        out[4] = v_x * cos_g - v_y * sin_g                        # (A.15)
-        out[5] = -v_x * sin_g - v_y * cos_g                       # (A.16)
-        return out
+        return np.array(_derivative(v_x, v_y, omega, gamma, v_cy, v_c, C_D, C_L, C_M_C, rho,
+                                    k["m_l"], m_c, s, k["S"], k["two_R"], k["i2"], k["g"]))
 
 
-def _rk4_step(cases: _Cases, Y: np.ndarray, h):
+def _rk4_step(cases: _Cases, Y: np.ndarray, h) -> np.ndarray:
     """One RK4 step of size h (float, or array (n,) per case) for states Y (6, n)."""
-    k1 = cases.rhs(Y)
-    k2 = cases.rhs(Y + (0.5 * h) * k1)
-    k3 = cases.rhs(Y + (0.5 * h) * k2)
-    k4 = cases.rhs(Y + h * k3)
-    return Y + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-
-
-def _dopri_step(cases: _Cases, Y: np.ndarray, h, f0: np.ndarray | None = None):
-    """One Dormand-Prince 5(4) step: (Y_new, f(Y_new), error estimate (6, n))."""
-    K = [cases.rhs(Y) if f0 is None else f0]
-    for i in range(1, 6):
-        dY = sum(a * k for a, k in zip(_DP_A[i], K))
-        K.append(cases.rhs(Y + h * dY))
-    Y_new = Y + h * sum(b * k for b, k in zip(_DP_B, K))
-    f_new = cases.rhs(Y_new)
-    K.append(f_new)
-    err = h * sum(e * k for e, k in zip(_DP_E, K))
-    return Y_new, f_new, err
+    return np.array(rk4(cases.rhs)(Y, h))
 
 
 @dataclass
@@ -249,7 +233,7 @@ class BatchResult:
 
     def column(self, name: str) -> np.ndarray:
         """One output quantity of every case at ``t``: (N, n_t), NaN after ground contact."""
-        k = OUTPUT_NAMES.index(name)
+        k = COL[name]
         res = self.results()
         out = np.full((len(res), len(self.t)), np.nan)
         for i, r in enumerate(res):
@@ -274,24 +258,24 @@ def simulate_batch(params_list, duration: float = 60.0, output_dt: float = 0.1,
     case's table (e.g. a modified table built in memory); by default each case's table is its
     ``coefficients_file`` or the shipped table for its porosity. ``progress``: optional callable,
     called with the fraction of the duration done (0 to 1) after each output instant. Raises
-    ValueError on bad input.
+    :class:`~parachute_sim.physics.errors.InputError` on bad input.
     """
     params_list = list(params_list)
     if not params_list:
-        raise ValueError("simulate_batch needs at least one parameter set")
+        raise InputError("simulate_batch needs at least one parameter set")
     if not all(isinstance(p, Parameters) for p in params_list):
-        raise ValueError("simulate_batch expects a list of Parameters")
+        raise InputError("simulate_batch expects a list of Parameters")
     if not (duration > 0 and math.isfinite(duration)):
-        raise ValueError(f"duration must be a positive number of seconds, got {duration}")
+        raise InputError(f"duration must be a positive number of seconds, got {duration}")
     if not (output_dt > 0 and math.isfinite(output_dt)):
-        raise ValueError(f"output_dt must be a positive number of seconds, got {output_dt}")
+        raise InputError(f"output_dt must be a positive number of seconds, got {output_dt}")
     if method not in METHODS:
-        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+        raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     if not (integration_step > 0 and math.isfinite(integration_step)):
-        raise ValueError(f"integration_step must be a positive number of seconds, "
+        raise InputError(f"integration_step must be a positive number of seconds, "
                          f"got {integration_step}")
     if tables is not None and len(tables) != len(params_list):
-        raise ValueError(f"tables must have one entry per case ({len(params_list)}), "
+        raise InputError(f"tables must have one entry per case ({len(params_list)}), "
                          f"got {len(tables)}")
     cache: dict = {}
     resolved = []
@@ -363,8 +347,8 @@ class _Stepper:
     def _accept(self, Y_new, h) -> None:
         """Take the step to ``Y_new`` (from ``self.Y`` at ``self.t``), handling ground contact."""
         cases, Y = self.cases, self.Y
-        alt_old = cases.alt0 - Y[4]
-        alt_new = cases.alt0 - Y_new[4]
+        alt_old = cases.alt0 - Y[X]
+        alt_new = cases.alt0 - Y_new[X]
         hit = (alt_new <= 0.0) & (alt_old > 0.0)
         if hit.any():
             idx = np.flatnonzero(hit)
@@ -387,23 +371,19 @@ class _Stepper:
 
 def _locate_contact(cases: _Cases, Y0: np.ndarray, h: float):
     """Contact within a step of length h from Y0 (6, n): (time after the step start (n,), state
-    (6, n)) by a bracketed secant search on the length of an RK4 step from Y0 (steps no longer
-    than h, a few hundredths of a second)."""
-    lo, hi = np.zeros(Y0.shape[1]), np.full(Y0.shape[1], h)
-    f_lo = cases.alt0 - Y0[4]
-    f_hi = cases.alt0 - _rk4_step(cases, Y0, h)[4]
-    for _ in range(60):
-        with np.errstate(divide="ignore", invalid="ignore"):
-            mid = hi - f_hi * (hi - lo) / (f_hi - f_lo)
-        mid = np.where((lo < mid) & (mid < hi), mid, 0.5 * (lo + hi))
-        f_mid = cases.alt0 - _rk4_step(cases, Y0, mid)[4]
-        above = f_mid > 0.0
-        lo, f_lo = np.where(above, mid, lo), np.where(above, f_mid, f_lo)
-        hi, f_hi = np.where(above, hi, mid), np.where(above, f_hi, f_mid)
-        if np.all((hi - lo < 1e-12) | (np.abs(f_mid) < 1e-12)):
-            break
-    root = np.where(np.abs(f_lo) < np.abs(f_hi), lo, hi)         # the end nearer the ground
-    return root, _rk4_step(cases, Y0, root)
+    (6, n)), each case by :func:`~parachute_sim.physics.integrators.locate_contact` on the length of
+    its RK4 step from Y0 (contact happens once a run, so a search per case costs little)."""
+    n = Y0.shape[1]
+    root, Y_c = np.empty(n), np.empty_like(Y0)
+    for i in range(n):
+        case, y0 = cases.subset(np.array([i])), Y0[:, i:i + 1]
+        alt0 = float(case.alt0[0])
+
+        def height(dt):
+            return alt0 - float(_rk4_step(case, y0, dt)[X, 0])
+        root[i] = locate_contact(height, h, alt0 - float(y0[X, 0]))
+        Y_c[:, i:i + 1] = _rk4_step(case, y0, root[i])
+    return root, Y_c
 
 
 class _RK4(_Stepper):
@@ -411,11 +391,6 @@ class _RK4(_Stepper):
 
     def step(self, h):
         return _rk4_step(self.cases, self.Y, h)
-
-
-#: Adams-Bashforth (order 6, explicit) and Adams-Moulton (order 6, implicit) weights, /1440
-_AB6 = np.array([4277.0, -7923.0, 9982.0, -7298.0, 2877.0, -475.0]) / 1440.0
-_AM6 = np.array([475.0, 1427.0, -798.0, 482.0, -173.0, 27.0]) / 1440.0
 
 
 class _ABM6(_Stepper):
@@ -441,11 +416,11 @@ class _ABM6(_Stepper):
                 Y_new = _rk4_step(cases, Y_new, 0.25 * h)
         else:
             F = self.F
-            Y_p = Y + h * (_AB6[0] * F[0] + _AB6[1] * F[1] + _AB6[2] * F[2] + _AB6[3] * F[3]
-                           + _AB6[4] * F[4] + _AB6[5] * F[5])
+            Y_p = Y + h * (AB6[0] * F[0] + AB6[1] * F[1] + AB6[2] * F[2] + AB6[3] * F[3]
+                           + AB6[4] * F[4] + AB6[5] * F[5])
             f_p = cases.rhs(Y_p)
-            Y_new = Y + h * (_AM6[0] * f_p + _AM6[1] * F[0] + _AM6[2] * F[1] + _AM6[3] * F[2]
-                             + _AM6[4] * F[3] + _AM6[5] * F[4])
+            Y_new = Y + h * (AM6[0] * f_p + AM6[1] * F[0] + AM6[2] * F[1] + AM6[3] * F[2]
+                             + AM6[4] * F[3] + AM6[5] * F[4])
         return Y_new
 
     def _accept(self, Y_new, h) -> None:
@@ -475,7 +450,7 @@ class _Dopri5(_Stepper):
                 self.f = self.cases.rhs(self.Y)
             h = min(self.h, target - self.t)
             last = h >= target - self.t - 1e-12
-            Y_new, f_new, err = _dopri_step(self.cases, self.Y, h, self.f)
+            Y_new, f_new, err = dopri_step(self.cases.rhs, self.Y, h, self.f)
             scale = self.atol + self.rtol * np.maximum(np.abs(self.Y), np.abs(Y_new))
             norm = float(np.max(np.sqrt(np.mean((err / scale) ** 2, axis=0))))
             if norm > 1.0:

@@ -1,10 +1,15 @@
-"""Integration of the equations of motion: a fixed-step stepper and an adaptive batch run.
+"""Integration of one run of the equations of motion: a fixed-step stepper and an adaptive run.
 
-* :class:`Simulator` steps the model with classic 4th-order Runge-Kutta at a fixed ``integration_step``
-  (what the ROS node uses in real time), applies gamma kicks and parameter changes at step
-  boundaries and detects ground contact.
+* :class:`Simulator` steps the model with classic 4th-order Runge-Kutta
+  (:func:`~parachute_sim.physics.integrators.rk4`, or the compiled backend's same steps) at a
+  fixed ``integration_step`` (what the ROS node uses in real time), applies gamma kicks and
+  parameter changes at step boundaries and locates ground contact
+  (:func:`~parachute_sim.physics.integrators.locate_contact`).
 * :func:`simulate` integrates one run with scipy's adaptive DOP853 (default) or with the fixed-step
   stepper and returns the 15 quantities at a regular output step.
+
+Bad options raise :class:`~parachute_sim.physics.errors.InputError`; a failed adaptive integration is
+a RuntimeError.
 """
 
 from __future__ import annotations
@@ -15,8 +20,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from parachute_sim.physics.errors import ParachuteSimError
-from parachute_sim.physics.model import OUTPUT_NAMES, ParachuteModel, kick
+from parachute_sim.physics.equations import COL, GAMMA, HALF_PI
+from parachute_sim.physics.errors import InputError, ParachuteSimError
+from parachute_sim.physics.integrators import locate_contact, rk4, rk4_step  # noqa: F401 (re-exported)
+from parachute_sim.physics.model import ParachuteModel, kick
 from parachute_sim.physics.parameters import Parameters
 
 #: Default fixed integration step in s (see BENCHMARKS.md for the accuracy against the reference).
@@ -24,23 +31,6 @@ DEFAULT_STEP = 0.02
 #: Default tolerances of the adaptive method.
 DEFAULT_RTOL = 1e-10
 DEFAULT_ATOL = 1e-10
-
-
-def rk4_step(rhs, y, h: float):
-    """One classic Runge-Kutta step of size ``h`` for ``dy/dt = rhs(y)`` on 6-tuples of floats."""
-    y0, y1, y2, y3, y4, y5 = y
-    h2 = 0.5 * h
-    a0, a1, a2, a3, a4, a5 = rhs(y)
-    b0, b1, b2, b3, b4, b5 = rhs((y0 + h2 * a0, y1 + h2 * a1, y2 + h2 * a2, y3 + h2 * a3,
-                                  y4 + h2 * a4, y5 + h2 * a5))
-    c0, c1, c2, c3, c4, c5 = rhs((y0 + h2 * b0, y1 + h2 * b1, y2 + h2 * b2, y3 + h2 * b3,
-                                  y4 + h2 * b4, y5 + h2 * b5))
-    d0, d1, d2, d3, d4, d5 = rhs((y0 + h * c0, y1 + h * c1, y2 + h * c2, y3 + h * c3,
-                                  y4 + h * c4, y5 + h * c5))
-    h6 = h / 6.0
-    return (y0 + h6 * (a0 + 2.0 * (b0 + c0) + d0), y1 + h6 * (a1 + 2.0 * (b1 + c1) + d1),
-            y2 + h6 * (a2 + 2.0 * (b2 + c2) + d2), y3 + h6 * (a3 + 2.0 * (b3 + c3) + d3),
-            y4 + h6 * (a4 + 2.0 * (b4 + c4) + d4), y5 + h6 * (a5 + 2.0 * (b5 + c5) + d5))
 
 
 class GammaLimitError(ParachuteSimError, ValueError):
@@ -64,7 +54,7 @@ class Simulator:
 
     def __post_init__(self):
         if not (self.integration_step > 0.0 and math.isfinite(self.integration_step)):
-            raise ValueError(f"integration_step must be a positive number of seconds, "
+            raise InputError(f"integration_step must be a positive number of seconds, "
                              f"got {self.integration_step}")
         self.model = ParachuteModel(self.params)
         self.state = self.model.initial_state()
@@ -85,8 +75,8 @@ class Simulator:
 
         Raises :class:`GammaLimitError` and changes nothing when |gamma + delta_gamma| >= pi/2.
         """
-        new_gamma = self.state[3] + delta_gamma
-        if not (abs(new_gamma) < 0.5 * math.pi):
+        new_gamma = self.state[GAMMA] + delta_gamma
+        if not (abs(new_gamma) < HALF_PI):
             raise GammaLimitError(
                 f"kick of {delta_gamma:g} rad would take gamma to {new_gamma:g} rad; "
                 f"|gamma| must stay below pi/2 = {0.5 * math.pi:.6f} rad")
@@ -95,7 +85,7 @@ class Simulator:
     @property
     def altitude(self) -> float:
         """Altitude of the load above the ground in m."""
-        return self.model.altitude0 - self.state[4]
+        return self.model.altitude0 - self.state[self.model.depth_index]
 
     def step(self, duration: float | None = None) -> int:
         """Advance by ``duration`` s (default one integration step) and return the steps taken.
@@ -107,25 +97,25 @@ class Simulator:
         h, n = self._substeps(duration)
         if self.ground_contact is not None:
             return 0
-        compiled = self.model.compiled
+        model = self.model
+        altitude0, depth = model.altitude0, model.depth_index
+        compiled = model.compiled
         if compiled is not None:                 # compiled RK4: the same steps, in one call
             y, k, previous = compiled.advance(self.state, h, n)
             t = self.t
             for _ in range(k - 1):
                 t += h
-            altitude0 = self.model.altitude0
-            if altitude0 - y[4] <= 0.0 < altitude0 - previous[4]:
+            if altitude0 - y[depth] <= 0.0 < altitude0 - previous[depth]:
                 self.t, self.state = self._locate_contact(previous, t, h)
                 self.ground_contact = self.t
             else:
                 self.state, self.t = y, t + h
             return k
-        rhs = self.model.rhs
-        altitude0 = self.model.altitude0
+        rk4_step_ = rk4(model.rhs)
         y, t = self.state, self.t
         for i in range(n):
-            y_new = rk4_step(rhs, y, h)
-            if altitude0 - y_new[4] <= 0.0 < altitude0 - y[4]:
+            y_new = rk4_step_(y, h)
+            if altitude0 - y_new[depth] <= 0.0 < altitude0 - y[depth]:
                 self.t, self.state = self._locate_contact(y, t, h)
                 self.ground_contact = self.t
                 return i + 1
@@ -159,33 +149,13 @@ class Simulator:
         return compiled.run_ahead(self.t, self.state, h, n, count, max_speed, max_omega)
 
     def _locate_contact(self, y0, t0: float, h: float):
-        """Ground contact within the step from (t0, y0): Illinois (modified regula falsi) search
-        on the step fraction, so that neither end of the bracket goes stale."""
-        rhs, altitude0 = self.model.rhs, self.model.altitude0
+        """(time, state) of ground contact within the RK4 step of ``h`` s from (t0, y0)."""
+        step, altitude0, depth = rk4(self.model.rhs), self.model.altitude0, self.model.depth_index
 
         def height(dt):
-            return altitude0 - rk4_step(rhs, y0, dt)[4]
-        lo, hi = 0.0, h
-        f_lo, f_hi = altitude0 - y0[4], height(h)
-        side = 0
-        for _ in range(100):
-            mid = hi - f_hi * (hi - lo) / (f_hi - f_lo)
-            if not (lo < mid < hi):
-                mid = 0.5 * (lo + hi)
-            f_mid = height(mid)
-            if f_mid > 0.0:
-                lo, f_lo = mid, f_mid
-                if side == -1:
-                    f_hi *= 0.5
-                side = -1
-            else:
-                hi, f_hi = mid, f_mid
-                if side == 1:
-                    f_lo *= 0.5
-                side = 1
-            if hi - lo < 1e-12 or f_mid == 0.0:
-                break
-        return t0 + hi, rk4_step(rhs, y0, hi)
+            return altitude0 - step(y0, dt)[depth]
+        dt = locate_contact(height, h, altitude0 - y0[depth])
+        return t0 + dt, step(y0, dt)
 
 
 @dataclass
@@ -199,7 +169,7 @@ class SimulationResult:
 
     def column(self, name: str) -> np.ndarray:
         """One output column by name."""
-        return self.table[:, OUTPUT_NAMES.index(name)]
+        return self.table[:, COL[name]]
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.column(name)
@@ -221,15 +191,15 @@ def simulate(params: Parameters, duration: float = 60.0, output_dt: float = 0.1,
     early at ground contact, with a last row at the contact time.
     """
     if not (duration > 0 and math.isfinite(duration)):
-        raise ValueError(f"duration must be a positive number of seconds, got {duration}")
+        raise InputError(f"duration must be a positive number of seconds, got {duration}")
     if not (output_dt > 0 and math.isfinite(output_dt)):
-        raise ValueError(f"output_dt must be a positive number of seconds, got {output_dt}")
+        raise InputError(f"output_dt must be a positive number of seconds, got {output_dt}")
     times = output_times(duration, output_dt)
     if method == "adaptive":
         model = ParachuteModel(params)
 
         def ground(t, y):
-            return model.altitude0 - y[4]
+            return model.altitude0 - y[model.depth_index]
         ground.terminal, ground.direction = True, -1
         sol = solve_ivp(model.derivatives, (0.0, times[-1]), np.array(model.initial_state()),
                         method="DOP853", rtol=rtol, atol=atol, dense_output=True, events=ground)
@@ -244,7 +214,7 @@ def simulate(params: Parameters, duration: float = 60.0, output_dt: float = 0.1,
         sim = Simulator(params, integration_step)
         per_output = output_dt / integration_step
         if abs(per_output - round(per_output)) > 1e-9 * per_output:
-            raise ValueError(f"output_dt ({output_dt}) must be a multiple of integration_step "
+            raise InputError(f"output_dt ({output_dt}) must be a multiple of integration_step "
                              f"({integration_step}) for method 'rk4'")
         rows_t, rows_y = [0.0], [sim.state]
         for k in range(1, len(times)):
@@ -255,4 +225,4 @@ def simulate(params: Parameters, duration: float = 60.0, output_dt: float = 0.1,
             if sim.ground_contact is not None:
                 break
         return SimulationResult(sim.model.outputs(rows_t, rows_y), params, sim.ground_contact, method)
-    raise ValueError(f"method must be 'adaptive' or 'rk4', got {method!r}")
+    raise InputError(f"method must be 'adaptive' or 'rk4', got {method!r}")

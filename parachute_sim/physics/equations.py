@@ -1,0 +1,187 @@
+"""The planar equations of motion of a parachute and its load (Ludwig & Heins, AGARD 444, App. 1), once.
+
+Every function here is plain arithmetic on short local names: it runs on floats (the node's
+stepper), on numpy arrays of cases (batch runs; :func:`on_arrays` gives the same code with numpy's
+elementwise functions) and under numba (the compiled backend compiles these very functions). Each
+backend supplies only the coefficient lookup, the density and its loop.
+
+The system: load point L with mass m_l (weight, no aerodynamic force); canopy centre C at distance s
+from L on the parachute axis, with apparent mass m_c (inertial, not heavy) and moment of inertia
+I_c = m_c i_c^2 about C; the canopy carries the aerodynamic force (drag D, lift L) and moment.
+
+Body axes (report Fig. 1): x along the parachute axis from the canopy towards the load, y normal to it;
+gamma is the angle of the axis from the vertical, omega = d gamma / dt. In earth axes (x' down,
+y' horizontal): e_x = (cos gamma, -sin gamma), e_y = (-sin gamma, -cos gamma), so that
+d e_x / dt = omega e_y and d e_y / dt = -omega e_x.
+
+Equations (derived from Newton-Euler, checked against the report's (A.11)-(A.14); the summary form
+(A.26)-(A.29) of the report has transcription errors and is not used):
+
+    (A.11)  (m_l + m_c)(dv_x/dt - omega v_y) + m_c s omega^2 = m_l g cos gamma + F_x
+    (A.12)  (m_l + m_c)(dv_y/dt + omega v_x) - m_c s domega/dt = -m_l g sin gamma + F_y
+    (A.13)  m_c (i_c^2 + s^2) domega/dt - m_c s (dv_y/dt + omega v_x) = M_L
+    (A.14)  dgamma/dt = omega
+    (A.15)  dx'/dt = v cos beta  = v_x cos gamma - v_y sin gamma
+    (A.16)  dy'/dt = -v sin beta = -v_x sin gamma - v_y cos gamma
+
+with q = rho/2 v_c^2, F_x = -q S (C_D cos alpha_c + C_L sin alpha_c), F_y = q S (C_D sin alpha_c -
+C_L cos alpha_c) (A.8, A.10) and M_L = -q S 2R C_M,L, the aerodynamic moment about L with C_M,L the
+moment coefficient about the load point (:func:`~parachute_sim.physics.aerodynamics.moment_about_load_point`).
+(A.12) and (A.13) are solved together for dv_y/dt and domega/dt; the determinant is m_c m_l N with
+N = (1 + mu_c) i_c^2 + s^2, as in (A.29).
+
+Symbols (the state is :data:`STATE_NAMES`, the output row :data:`OUTPUT_NAMES`):
+
+=========  ==============  =======  ===========================================================
+report     code            unit     meaning
+=========  ==============  =======  ===========================================================
+t          t               s        time
+v_x, v_y   v_x, v_y        m/s      load velocity in body axes
+omega      omega           rad/s    angular velocity of the parachute axis
+gamma      gamma           rad      axis angle from the vertical
+x', y'     x, y            m        load position in earth axes (x' down, y' horizontal), 0 at t=0
+v_cy       v_cy            m/s      canopy velocity normal to the axis, v_y - s omega (A.17)
+v_c, v     v_c, v          m/s      canopy and load speed (A.18, A.19)
+alpha_c    alpha_c         rad      canopy angle of attack, -arctan(v_cy / v_x) (A.20)
+alpha      alpha           rad      load angle of attack, -arctan(v_y / v_x) (A.21)
+beta_c     beta_c          rad      canopy velocity angle from the vertical, gamma - alpha_c (A.22)
+beta       beta            rad      load velocity angle from the vertical, gamma - alpha (A.23)
+x'_c, y'_c x_c, y_c        m        canopy centre position (A.24, A.25)
+m_l        m_l             kg       load mass
+m_c        m_c             kg       apparent mass of the canopy (at the current density)
+s          s               m        line length, load point to canopy centre
+S, 2R      S, two_R        m^2, m   canopy reference area and diameter
+i_c^2      i2              m^2      squared radius of inertia of the canopy about C
+g          g               m/s^2    gravity
+rho        rho             kg/m^3   air density
+C_D, C_L   C_D, C_L        1        canopy drag and lift coefficients at alpha_c
+C_M,C      C_M_C           1        canopy moment coefficient about its centre C
+=========  ==============  =======  ===========================================================
+
+The angles of attack use atan2, which equals the report's arctan while v_x > 0 and stays defined
+beyond.
+"""
+
+from __future__ import annotations
+
+import math
+import types
+
+import numpy as np
+
+# The elementary functions of the equations, bound to the float versions here; :func:`on_arrays`
+# rebinds them to numpy's, numba compiles the math ones.
+sqrt, atan2, sin, cos = math.sqrt, math.atan2, math.sin, math.cos
+INF = math.inf
+HALF_PI = 0.5 * math.pi
+
+#: Integrated state, in this order.
+STATE_NAMES = ("v_x", "v_y", "omega", "gamma", "x", "y")
+#: Index of each state column.
+V_X, V_Y, OMEGA, GAMMA, X, Y = range(6)
+
+#: The report's 15 output quantities, preceded by time: the CSV and ROS ``~/state`` contract.
+OUTPUT_NAMES = ("t", "v", "v_x", "v_y", "gamma", "omega", "beta", "alpha", "x", "y",
+                "v_c", "v_cy", "alpha_c", "beta_c", "x_c", "y_c")
+#: Units of :data:`OUTPUT_NAMES`.
+OUTPUT_UNITS = {"t": "s", "v": "m/s", "v_x": "m/s", "v_y": "m/s", "gamma": "rad", "omega": "rad/s",
+                "beta": "rad", "alpha": "rad", "x": "m", "y": "m", "v_c": "m/s", "v_cy": "m/s",
+                "alpha_c": "rad", "beta_c": "rad", "x_c": "m", "y_c": "m"}
+#: Index of each output column by name.
+COL = {name: i for i, name in enumerate(OUTPUT_NAMES)}
+(COL_T, COL_V, COL_V_X, COL_V_Y, COL_GAMMA, COL_OMEGA, COL_BETA, COL_ALPHA, COL_X, COL_Y,
+ COL_V_C, COL_V_CY, COL_ALPHA_C, COL_BETA_C, COL_X_C, COL_Y_C) = (COL[n] for n in OUTPUT_NAMES)
+
+#: Beyond these the integration has diverged (no parachute gets there): m/s and rad/s.
+MAX_SPEED = 1e4
+MAX_OMEGA = 1e3
+
+
+def canopy_kinematics(v_x, v_y, omega, s):
+    """(v_cy, v_c, alpha_c): the canopy's normal velocity (m/s), speed (m/s) and angle of attack
+    (rad), (A.17), (A.18), (A.20)."""
+    v_cy = v_y - s * omega                                              # (A.17)
+    return v_cy, sqrt(v_x * v_x + v_cy * v_cy), atan2(-v_cy, v_x)       # (A.18), (A.20)
+
+
+def accelerations(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho,
+                  m_l, m_c, s, S, two_R, i2, g):
+    """dv_x/dt, dv_y/dt (m/s^2), domega/dt (rad/s^2) from (A.11)-(A.13).
+
+    With cos alpha_c = v_x / v_c and sin alpha_c = -v_cy / v_c the aerodynamic force is
+    F_x = -rho/2 S v_c (C_D v_x - C_L v_cy), F_y = -rho/2 S v_c (C_D v_cy + C_L v_x) (no division,
+    so v_c = 0 is regular); the moment about L is M_L = -rho/2 S 2R v_c^2 C_M_C - s F_y.
+    """
+    half_rho_S_vc = 0.5 * rho * S * v_c
+    F_x = -half_rho_S_vc * (C_D * v_x - C_L * v_cy)                     # (A.8), (A.10)
+    F_y = -half_rho_S_vc * (C_D * v_cy + C_L * v_x)
+    M_L = -half_rho_S_vc * v_c * two_R * C_M_C - s * F_y                # moment about L
+    m = m_l + m_c
+    a_x = (m_l * g * cos_g + F_x - m_c * s * omega * omega) / m         # (A.11)
+    b1 = -m_l * g * sin_g + F_y                                         # (A.12) right side
+    j = m_c * (i2 + s * s)
+    det = m * j - (m_c * s) ** 2                                        # = m_c m_l N (A.29)
+    a_y = (j * b1 + m_c * s * M_L) / det                                # dv_y/dt + omega v_x
+    domega = (m * M_L + m_c * s * b1) / det                             # (A.12) with (A.13)
+    return a_x + omega * v_y, a_y - omega * v_x, domega
+
+
+def state_derivative(v_x, v_y, omega, gamma, v_cy, v_c, C_D, C_L, C_M_C, rho,
+                     m_l, m_c, s, S, two_R, i2, g):
+    """Time derivative of the state (:data:`STATE_NAMES`), (A.11)-(A.16), from the state, the
+    canopy kinematics (:func:`canopy_kinematics`), the coefficients at alpha_c and the density."""
+    sin_g, cos_g = sin(gamma), cos(gamma)
+    dv_x, dv_y, domega = accelerations(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C,
+                                       rho, m_l, m_c, s, S, two_R, i2, g)
+    return (dv_x, dv_y, domega, omega,                                  # (A.14)
+            v_x * cos_g - v_y * sin_g, -v_x * sin_g - v_y * cos_g)      # (A.15), (A.16)
+
+
+def output_row(t, v_x, v_y, omega, gamma, x, y, s):
+    """The 16 values of :data:`OUTPUT_NAMES` (A.17)-(A.25) at time ``t`` (s) of the state.
+
+    Speeds are the square root of the sum of squares (not hypot), the same operations on every
+    backend, so that the compiled look-ahead and the Python path give the same bits.
+    """
+    v_cy = v_y - s * omega                                              # (A.17)
+    alpha = atan2(-v_y, v_x)                                            # (A.21)
+    alpha_c = atan2(-v_cy, v_x)                                         # (A.20)
+    return (t, sqrt(v_x * v_x + v_y * v_y), v_x, v_y, gamma, omega,     # (A.19)
+            gamma - alpha, alpha, x, y,                                 # (A.23)
+            sqrt(v_x * v_x + v_cy * v_cy), v_cy, alpha_c, gamma - alpha_c,   # (A.18), (A.22)
+            x - s * cos(gamma), y + s * sin(gamma))                     # (A.24), (A.25)
+
+
+def within_limits(v_x, v_y, omega, gamma, x, y, max_speed, max_omega):
+    """True when the state is finite and inside the limits: 0 < v_x <= max_speed, |v_y| <=
+    max_speed (m/s), |omega| <= max_omega (rad/s), |gamma| < pi/2 (NaN fails every comparison)."""
+    return (0.0 < v_x <= max_speed and -max_speed <= v_y <= max_speed
+            and -max_omega <= omega <= max_omega and -HALF_PI < gamma < HALF_PI
+            and -INF < x + y < INF)
+
+
+def kick(state, delta_gamma: float, delta_omega: float = 0.0):
+    """A gamma kick: rotate the system about the load point by ``delta_gamma`` (rad).
+
+    The load's position and earth-frame velocity are unchanged, so the body components turn by
+    -delta_gamma: v_x' = v_x cos d + v_y sin d, v_y' = -v_x sin d + v_y cos d. ``delta_omega`` (rad/s)
+    is added to omega. Returns a new state tuple (same order as :data:`STATE_NAMES`).
+    """
+    v_x, v_y, omega, gamma, x, y = state
+    c, s = cos(delta_gamma), sin(delta_gamma)
+    return (v_x * c + v_y * s, -v_x * s + v_y * c, omega + delta_omega, gamma + delta_gamma, x, y)
+
+
+def bind(fn, **names):
+    """``fn``'s very code with some of the global names it uses bound to other objects (the numpy
+    elementary functions, or the compiled versions of the equations it calls)."""
+    return types.FunctionType(fn.__code__, {**fn.__globals__, **names}, fn.__name__,
+                              fn.__defaults__, fn.__closure__)
+
+
+_NUMPY = {"sqrt": np.sqrt, "atan2": np.arctan2, "sin": np.sin, "cos": np.cos}
+
+
+def on_arrays(fn):
+    """``fn`` for numpy arrays: the same code with numpy's elementwise sqrt, arctan2, sin, cos."""
+    return bind(fn, **_NUMPY)
