@@ -145,14 +145,14 @@ class _Cases:
             C_D[idx], C_L[idx], C_M_C[idx] = table.evaluate(alpha_c[idx])
         return C_D, C_L, C_M_C
 
-    def rhs(self, Y) -> np.ndarray:
+    def rhs(self, Y, args=None) -> np.ndarray:
         """Derivative (6, n) of the states Y (6, n), or a 6-tuple of rows (n,) (rows as
         :data:`~parachute_sim.physics.model.STATE_NAMES`): :meth:`ParachuteModel.rhs` on arrays."""
         self._counter[0] += 1
         k = self.k
         v_x, v_y, omega, gamma, x, _ = Y
         s = k["s"]
-        v_cy, v_c, alpha_c = _kinematics(v_x, v_y, omega, s)
+        v_cy, v_c, alpha_c, sin_g, cos_g = _kinematics(v_x, v_y, omega, gamma, s)
         C_D, C_L, C_M_C = self.coefficients(alpha_c)
         if self.any_isa:
             rho = self.rho.copy()
@@ -160,7 +160,7 @@ class _Cases:
             m_c = self.m_c0 * rho / RHO0
         else:
             rho, m_c = self.rho_k, self.m_c
-        return np.array(_derivative(v_x, v_y, omega, gamma, v_cy, v_c, C_D, C_L, C_M_C, rho,
+        return np.array(_derivative(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho,
                                     k["m_l"], m_c, s, k["S"], k["two_R"], k["i2"], k["g"]))
 
 

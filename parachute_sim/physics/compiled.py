@@ -41,13 +41,13 @@ _S, _AREA, _TWO_R, _I2, _G, _M_L, _M_C_PER_RHO, _RHO, _ALTITUDE0, _ISA = range(1
 
 if numba is not None:
     _jit = numba.njit(cache=True, nogil=True)
+    # the equations are inlined into their callers (numba IR inlining)
+    _inline = numba.njit(cache=True, nogil=True, inline="always")
     _isa = _jit(isa_density_scalar)
-    _kinematics = _jit(equations.canopy_kinematics)
-    # state_derivative with the accelerations it calls compiled too
-    _derivative = _jit(equations.bind(equations.state_derivative,
-                                      accelerations=_jit(equations.accelerations)))
-    _output_row = _jit(equations.output_row)
-    _within_limits = _jit(equations.within_limits)
+    _kinematics = _inline(equations.canopy_kinematics)
+    _derivative = _inline(equations.state_derivative)
+    _output_row = _inline(equations.output_row)
+    _within_limits = _inline(equations.within_limits)
 
     @_jit
     def _coefficients(alpha_c, knots, poly):
@@ -69,20 +69,21 @@ if numba is not None:
             return cd, -cl, -cm
         return cd, cl, cm
 
-    @_jit
-    def _rhs(y, c, knots, poly):
-        """ParachuteModel.rhs: c holds the constants (see the _S, ... positions)."""
+    @_inline
+    def _rhs(y, args):
+        """ParachuteModel.rhs; args = (constants (see the _S, ... positions), knots, poly)."""
+        c, knots, poly = args
         v_x, v_y, omega, gamma, x, _ = y
         s = c[_S]
         rho = _isa(c[_ALTITUDE0] - x) if c[_ISA] != 0.0 else c[_RHO]
-        v_cy, v_c, alpha_c = _kinematics(v_x, v_y, omega, s)
+        v_cy, v_c, alpha_c, sin_g, cos_g = _kinematics(v_x, v_y, omega, gamma, s)
         C_D, C_L, C_M_C = _coefficients(alpha_c, knots, poly)
-        return _derivative(v_x, v_y, omega, gamma, v_cy, v_c, C_D, C_L, C_M_C, rho, c[_M_L],
+        return _derivative(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho, c[_M_L],
                            c[_M_C_PER_RHO] * rho, s, c[_AREA], c[_TWO_R], c[_I2], c[_G])
 
-    _rk4 = _jit(rk4(_rhs))
+    _rk4 = _inline(rk4(_rhs))
 
-    @_jit
+    @_inline
     def _steps(y, h, n, c, knots, poly):
         """Up to n RK4 steps of size h; stops after the step that reaches the ground (altitude
         c[_ALTITUDE0] - x <= 0 from above). Returns (state, steps taken, previous state)."""
@@ -121,11 +122,11 @@ if numba is not None:
             for _ in range(n):                   # the same additions as Simulator.step
                 t += h
             times[j] = t
-            row = _output_row(t, v_x, v_y, omega, gamma, x, yy, s)
-            for i in range(6):
-                states[j, i] = z[i]
-            for i in range(16):
-                rows[j, i] = row[i]
+            states[j, 0], states[j, 1], states[j, 2] = v_x, v_y, omega
+            states[j, 3], states[j, 4], states[j, 5] = gamma, x, yy
+            (rows[j, 0], rows[j, 1], rows[j, 2], rows[j, 3], rows[j, 4], rows[j, 5], rows[j, 6],
+             rows[j, 7], rows[j, 8], rows[j, 9], rows[j, 10], rows[j, 11], rows[j, 12], rows[j, 13],
+             rows[j, 14], rows[j, 15]) = _output_row(t, v_x, v_y, omega, gamma, x, yy, s)
             y = z
         return times.shape[0]
 

@@ -97,16 +97,18 @@ MAX_SPEED = 1e4
 MAX_OMEGA = 1e3
 
 
-def canopy_kinematics(v_x, v_y, omega, s):
-    """(v_cy, v_c, alpha_c): the canopy's normal velocity (m/s), speed (m/s) and angle of attack
-    (rad), (A.17), (A.18), (A.20)."""
+def canopy_kinematics(v_x, v_y, omega, gamma, s):
+    """(v_cy, v_c, alpha_c, sin gamma, cos gamma): the canopy's normal velocity (m/s), speed (m/s)
+    and angle of attack (rad), (A.17), (A.18), (A.20), and the axis direction the derivative needs."""
     v_cy = v_y - s * omega                                              # (A.17)
-    return v_cy, sqrt(v_x * v_x + v_cy * v_cy), atan2(-v_cy, v_x)       # (A.18), (A.20)
+    return (v_cy, sqrt(v_x * v_x + v_cy * v_cy), atan2(-v_cy, v_x),     # (A.18), (A.20)
+            sin(gamma), cos(gamma))
 
 
-def accelerations(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho,
-                  m_l, m_c, s, S, two_R, i2, g):
-    """dv_x/dt, dv_y/dt (m/s^2), domega/dt (rad/s^2) from (A.11)-(A.13).
+def state_derivative(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho,
+                     m_l, m_c, s, S, two_R, i2, g):
+    """Time derivative of the state (:data:`STATE_NAMES`), (A.11)-(A.16), from the state, the
+    canopy kinematics (:func:`canopy_kinematics`), the coefficients at alpha_c and the density.
 
     With cos alpha_c = v_x / v_c and sin alpha_c = -v_cy / v_c the aerodynamic force is
     F_x = -rho/2 S v_c (C_D v_x - C_L v_cy), F_y = -rho/2 S v_c (C_D v_cy + C_L v_x) (no division,
@@ -123,18 +125,16 @@ def accelerations(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho
     det = m * j - (m_c * s) ** 2                                        # = m_c m_l N (A.29)
     a_y = (j * b1 + m_c * s * M_L) / det                                # dv_y/dt + omega v_x
     domega = (m * M_L + m_c * s * b1) / det                             # (A.12) with (A.13)
-    return a_x + omega * v_y, a_y - omega * v_x, domega
-
-
-def state_derivative(v_x, v_y, omega, gamma, v_cy, v_c, C_D, C_L, C_M_C, rho,
-                     m_l, m_c, s, S, two_R, i2, g):
-    """Time derivative of the state (:data:`STATE_NAMES`), (A.11)-(A.16), from the state, the
-    canopy kinematics (:func:`canopy_kinematics`), the coefficients at alpha_c and the density."""
-    sin_g, cos_g = sin(gamma), cos(gamma)
-    dv_x, dv_y, domega = accelerations(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C,
-                                       rho, m_l, m_c, s, S, two_R, i2, g)
-    return (dv_x, dv_y, domega, omega,                                  # (A.14)
+    return (a_x + omega * v_y, a_y - omega * v_x, domega, omega,        # (A.11)-(A.14)
             v_x * cos_g - v_y * sin_g, -v_x * sin_g - v_y * cos_g)      # (A.15), (A.16)
+
+
+def accelerations(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho,
+                  m_l, m_c, s, S, two_R, i2, g):
+    """dv_x/dt, dv_y/dt (m/s^2), domega/dt (rad/s^2) from (A.11)-(A.13): the first three values of
+    :func:`state_derivative`."""
+    return state_derivative(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho,
+                            m_l, m_c, s, S, two_R, i2, g)[:3]
 
 
 def output_row(t, v_x, v_y, omega, gamma, x, y, s):

@@ -14,23 +14,24 @@ import numpy as np
 
 
 def rk4(rhs):
-    """The classic Runge-Kutta step for ``dy/dt = rhs(y, *args)`` on a 6-state:
-    ``step(y, h, args=())`` -> the state after ``h`` s, a 6-tuple.
+    """The classic Runge-Kutta step for ``dy/dt = rhs(y, args)`` on a 6-state:
+    ``step(y, h, args=None)`` -> the state after ``h`` s, a 6-tuple (``args``: constants passed
+    through to ``rhs``, e.g. the compiled backend's arrays).
 
     ``y`` is any 6-sequence (floats, or arrays of cases with ``h`` a float or an array per case);
     ``rhs`` returns 6 values. ``rhs`` is a closure variable rather than an argument so that numba,
     compiling the step for a compiled ``rhs``, calls it directly and can cache the result.
     """
-    def step(y, h, args=()):
+    def step(y, h, args=None):
         y0, y1, y2, y3, y4, y5 = y
         h2 = 0.5 * h
-        a0, a1, a2, a3, a4, a5 = rhs(y, *args)
+        a0, a1, a2, a3, a4, a5 = rhs(y, args)
         b0, b1, b2, b3, b4, b5 = rhs((y0 + h2 * a0, y1 + h2 * a1, y2 + h2 * a2, y3 + h2 * a3,
-                                      y4 + h2 * a4, y5 + h2 * a5), *args)
+                                      y4 + h2 * a4, y5 + h2 * a5), args)
         c0, c1, c2, c3, c4, c5 = rhs((y0 + h2 * b0, y1 + h2 * b1, y2 + h2 * b2, y3 + h2 * b3,
-                                      y4 + h2 * b4, y5 + h2 * b5), *args)
+                                      y4 + h2 * b4, y5 + h2 * b5), args)
         d0, d1, d2, d3, d4, d5 = rhs((y0 + h * c0, y1 + h * c1, y2 + h * c2, y3 + h * c3,
-                                      y4 + h * c4, y5 + h * c5), *args)
+                                      y4 + h * c4, y5 + h * c5), args)
         h6 = h / 6.0
         return (y0 + h6 * (a0 + 2.0 * (b0 + c0) + d0), y1 + h6 * (a1 + 2.0 * (b1 + c1) + d1),
                 y2 + h6 * (a2 + 2.0 * (b2 + c2) + d2), y3 + h6 * (a3 + 2.0 * (b3 + c3) + d3),

@@ -81,8 +81,9 @@ class Model(abc.ABC):
     def compiled(self):
         """A compiled integrator (``advance``, ``run_ahead``) or None: the Simulator then uses ``rhs``."""
 
-    #: Time derivative of a state: ``rhs(state)``, floats in, tuple out (a callable attribute, so
-    #: that a model can build it as a closure over its constants).
+    #: Time derivative of a state: ``rhs(state, args=None)``, floats in, tuple out (a callable
+    #: attribute, so that a model can build it as a closure over its constants; ``args`` is
+    #: passed through by :func:`~parachute_sim.physics.integrators.rk4`).
     rhs: object
 
     def derivatives(self, t: float, y: np.ndarray) -> np.ndarray:
@@ -182,13 +183,14 @@ class ParachuteModel(Model):
         m_c_per_rho = self.params.apparent_mass / RHO0
         kinematics, derivative = canopy_kinematics, state_derivative
 
-        def rhs(state) -> tuple:
-            """Time derivative of the state (v_x, v_y, omega, gamma, x, y); floats in, tuple out."""
+        def rhs(state, args=None) -> tuple:
+            """Time derivative of the state (v_x, v_y, omega, gamma, x, y); floats in, tuple out
+            (``args``: unused, the place of the compiled backend's constants)."""
             v_x, v_y, omega, gamma, x, _ = state
             rho = isa_density_scalar(altitude0 - x) if isa else rho_const
-            v_cy, v_c, alpha_c = kinematics(v_x, v_y, omega, s)
+            v_cy, v_c, alpha_c, sin_g, cos_g = kinematics(v_x, v_y, omega, gamma, s)
             C_D, C_L, C_M_C = table(alpha_c)
-            return derivative(v_x, v_y, omega, gamma, v_cy, v_c, C_D, C_L, C_M_C, rho,
+            return derivative(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho,
                               m_l, m_c_per_rho * rho, s, S, two_R, i2, g)
         return rhs
 
@@ -226,7 +228,7 @@ class ParachuteModel(Model):
         if abs(gamma) >= HALF_PI:
             return (f"gamma = {gamma:.6g} rad reached |gamma| >= pi/2 (the canopy is level with "
                     "or below the load; the model does not apply)")
-        alpha_c = canopy_kinematics(v_x, v_y, omega, self.s)[2]
+        alpha_c = canopy_kinematics(v_x, v_y, omega, gamma, self.s)[2]
         table = self.table
         if abs(alpha_c) > HALF_PI and not table.in_range(alpha_c):
             return (f"alpha_c = {alpha_c:.6g} rad left the coefficient table (|alpha_c| <= "

@@ -51,6 +51,7 @@ class Simulator:
     t: float = field(init=False, default=0.0)
     state: tuple = field(init=False)
     ground_contact: float | None = field(init=False, default=None)
+    _rk4: tuple = field(init=False, default=(None, None), repr=False, compare=False)
 
     def __post_init__(self):
         if not (self.integration_step > 0.0 and math.isfinite(self.integration_step)):
@@ -111,7 +112,10 @@ class Simulator:
             else:
                 self.state, self.t = y, t + h
             return k
-        rk4_step_ = rk4(model.rhs)
+        rk4_model, rk4_step_ = self._rk4
+        if rk4_model is not model:               # the RK4 step of this model, made once
+            rk4_step_ = rk4(model.rhs)
+            self._rk4 = model, rk4_step_
         y, t = self.state, self.t
         for i in range(n):
             y_new = rk4_step_(y, h)
