@@ -7,6 +7,7 @@ import pytest
 
 from parachute_sim.physics.aerodynamics import CoefficientTable
 from parachute_sim.physics.batch import METHODS, simulate_batch
+from parachute_sim.physics.errors import InputError
 from parachute_sim.physics.model import OUTPUT_NAMES
 from parachute_sim.physics.parameters import Parameters
 from parachute_sim.physics.simulator import simulate
@@ -123,5 +124,5 @@ def test_progress_is_reported():
 ])
 def test_bad_input(kwargs, message):
     args = {"params_list": [Parameters.create()], "duration": 1.0, **kwargs}
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises(InputError, match=message):
         simulate_batch(**args)

@@ -9,6 +9,7 @@ from scipy.integrate import solve_ivp
 from scipy.special import ellipk
 
 from parachute_sim.physics.aerodynamics import CoefficientTable
+from parachute_sim.physics.errors import InputError
 from parachute_sim.physics.model import ParachuteModel, kick
 from parachute_sim.physics.parameters import RHO0, Parameters
 from parachute_sim.physics.simulator import Simulator, rk4_step, simulate
@@ -247,3 +248,14 @@ def test_isa_atmosphere_scales_density_and_apparent_mass():
     assert res["v"][0] == pytest.approx(v0_sea * math.sqrt(1.225 / 0.41351), rel=1e-4)
     # the descent slows as the density grows
     assert res["v"][-1] < res["v"][0]
+
+
+@pytest.mark.parametrize("kwargs, message", [({"duration": 0.0}, "duration"),
+                                             ({"output_dt": math.inf}, "output_dt"),
+                                             ({"method": "euler"}, "method"),
+                                             ({"method": "rk4", "output_dt": 0.03}, "multiple")])
+def test_bad_options_are_input_errors(kwargs, message):
+    with pytest.raises(InputError, match=message):
+        simulate(Parameters.create(), **{"duration": 1.0, **kwargs})
+    with pytest.raises(InputError, match="integration_step"):
+        Simulator(Parameters.create(), 0.0)

@@ -1,5 +1,7 @@
-"""The physics layer: parameters, atmosphere, aerodynamic tables, equations of motion, the model,
-integrators, the fixed-step simulator, batch runs and the compiled backend.
+"""The physics layer: parameters, atmosphere, aerodynamic tables, the equations of motion
+(``equations``: once, for floats, numpy arrays and numba), the model interface and the planar model
+(``model``), the integration formulas (``integrators``: RK4, the contact search, Dormand-Prince,
+Adams-Bashforth-Moulton), the fixed-step simulator, batch runs and the compiled backend.
 
 Imports nothing of the other layers (and no ROS).
 """
