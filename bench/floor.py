@@ -24,16 +24,9 @@ import rclpy  # noqa: E402
 from parachute_sim.physics.model import OUTPUT_NAMES, ParachuteModel  # noqa: E402
 from parachute_sim.physics.parameters import Parameters  # noqa: E402
 from parachute_sim.recording.rosbag2 import McapRecorder  # noqa: E402
-from parachute_sim.ros.messages import (  # noqa: E402
-    TOPIC_QOS,
-    TOPIC_TYPES,
-    StateMessages,
-    diagnostics_message,
-    message_class,
-    raw_publish,
-)
+from parachute_sim.ros.messages import StateMessages, diagnostics_message, raw_publish  # noqa: E402
 from parachute_sim.ros.middleware import use_fastdds_profile  # noqa: E402
-from parachute_sim.ros.node import qos_profile  # noqa: E402
+from parachute_sim.ros.topics import TOPIC_QOS, TOPIC_TYPES, message_class, qos_profile  # noqa: E402
 
 
 def main():
@@ -62,9 +55,9 @@ def main():
     for i in range(args.ticks):
         t_ns = i * period
         batch = []
-        for name, data in msgs.fill(t_ns, row, model):
+        for name, data, stamp_ns in msgs.fill(t_ns, row, model):
             publish[name](data)
-            batch.append((ch[name], data, t_ns))
+            batch.append((ch[name], data, stamp_ns))
         if i % 50 == 0:
             data = diagnostics_message(t_ns, "/" + args.name, "OK", "floor",
                                        dict(zip(OUTPUT_NAMES, row)))

@@ -1,20 +1,16 @@
 """A batch run written as the node records one (``parachute-sim simulate --mcap``).
 
-The node records inside itself (:mod:`parachute_sim.ros.node`); this writes the same topics, types
-and format from a :class:`~parachute_sim.physics.simulator.SimulationResult`, without DDS.
+The node records inside itself (:mod:`parachute_sim.ros.node`, :mod:`parachute_sim.ros.run`);
+this writes the same topics, types and format from a
+:class:`~parachute_sim.physics.simulator.SimulationResult`, without DDS.
 """
 
 from __future__ import annotations
 
 from parachute_sim.physics.model import OUTPUT_NAMES, ParachuteModel
 from parachute_sim.recording.rosbag2 import McapRecorder
-from parachute_sim.ros.messages import (
-    TOPIC_QOS,
-    TOPIC_TYPES,
-    StateMessages,
-    diagnostics_message,
-    event_message,
-)
+from parachute_sim.ros.messages import StateMessages, diagnostics_message, event_message
+from parachute_sim.ros.topics import TOPIC_QOS, TOPIC_TYPES
 
 NODE_NAME = "parachute_sim"
 
@@ -46,8 +42,8 @@ def write_result_mcap(path, result, node_name: str = NODE_NAME, frame_id: str = 
         next_diag = 0
         for row in result.table:
             t_ns = int(round(row[0] * 1e9))
-            for name, data in msgs.fill(t_ns, row, model):
-                rec.write(channels[name], data, t_ns)
+            for name, data, stamp_ns in msgs.fill(t_ns, row, model):
+                rec.write(channels[name], data, stamp_ns)
             if t_ns >= next_diag:
                 values = dict(zip(OUTPUT_NAMES, (float(v) for v in row)))
                 values.update(params)

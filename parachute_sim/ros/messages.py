@@ -14,36 +14,10 @@ imports no rclpy.
 
 from __future__ import annotations
 
-import importlib
-
 from parachute_sim.physics.model import OUTPUT_NAMES
-from parachute_sim.recording.rosbag2 import QosDescription
 from parachute_sim.ros import cdr
 
-#: Message type of each state topic, relative names as published by the node.
-STATE_TOPICS = {
-    "~/load/pose": "geometry_msgs/msg/PoseStamped",
-    "~/canopy/pose": "geometry_msgs/msg/PoseStamped",
-    "~/load/twist": "geometry_msgs/msg/TwistStamped",
-    "~/canopy/twist": "geometry_msgs/msg/TwistStamped",
-    "~/state": "std_msgs/msg/Float64MultiArray",
-}
-#: Every topic the node publishes (and records): its message type, relative names as above.
-TOPIC_TYPES = {**STATE_TOPICS, "/clock": "rosgraph_msgs/msg/Clock",
-               "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
-               "~/events": "diagnostic_msgs/msg/DiagnosticStatus"}
-#: Offered QoS of each topic: reliable keep-last 10, except /clock (keep-last 1, which serves
-#: rclpy's and rclcpp's best-effort time sources and reliable subscribers alike) and the latched
-#: ~/events (transient local, the last 1000).
-TOPIC_QOS = {name: QosDescription() for name in TOPIC_TYPES}
-TOPIC_QOS["/clock"] = QosDescription(depth=1)
-TOPIC_QOS["~/events"] = QosDescription(durability="transient_local", depth=1000)
 
-
-def message_class(type_name: str):
-    """The Python class of a message type such as 'geometry_msgs/msg/PoseStamped'."""
-    package, _, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.msg"), name)
 def raw_publish(publisher):
     """The cheapest call that publishes serialized bytes on an rclpy ``publisher``: its handle's
     ``publish_raw``, which ``Publisher.publish`` calls for bytes after a type check and with the
@@ -72,19 +46,20 @@ class StateMessages:
         self._pose = cdr.pose_stamped(frame_id)
         self._twist = cdr.twist_stamped(frame_id)
 
-    def fill(self, t_ns: int, row, model) -> list[tuple[str, bytes]]:
-        """(topic, serialized message) for one output row of ``model`` (its ``output_names``),
-        stamped ``t_ns``, in the order of :data:`STATE_TOPICS` and then /clock; the poses and
+    def fill(self, t_ns: int, row, model) -> list[tuple[str, bytes, int]]:
+        """(topic, serialized message, ``t_ns``) for one output row of ``model`` (its
+        ``output_names``), stamped ``t_ns``, in the order of
+        :data:`~parachute_sim.ros.topics.STATE_TOPICS` and then /clock; the poses and
         twists are the model's :meth:`~parachute_sim.physics.model.ParachuteModel.world_motion`."""
         sec, nanosec = divmod(t_ns, 1_000_000_000)
         load_pose, load_twist, canopy_pose, canopy_twist = model.world_motion(row)
         pose, twist = self._pose, self._twist
-        return [("~/load/pose", pose(sec, nanosec, *load_pose)),
-                ("~/canopy/pose", pose(sec, nanosec, *canopy_pose)),
-                ("~/load/twist", twist(sec, nanosec, *load_twist)),
-                ("~/canopy/twist", twist(sec, nanosec, *canopy_twist)),
-                ("~/state", self._state(row)),
-                ("/clock", cdr.clock(sec, nanosec))]
+        return [("~/load/pose", pose(sec, nanosec, *load_pose), t_ns),
+                ("~/canopy/pose", pose(sec, nanosec, *canopy_pose), t_ns),
+                ("~/load/twist", twist(sec, nanosec, *load_twist), t_ns),
+                ("~/canopy/twist", twist(sec, nanosec, *canopy_twist), t_ns),
+                ("~/state", self._state(row), t_ns),
+                ("/clock", cdr.clock(sec, nanosec), t_ns)]
 
 
 def _text(v) -> str:

@@ -1,0 +1,491 @@
+"""The run core of the node, without ROS: one simulation run, its requests, ticks and output.
+
+:class:`SimulationRun` owns the :class:`~parachute_sim.physics.simulator.Simulator` and the run
+state (paused, in error, ended, refused requests). Requests (a kick, a reset, pause and resume, a
+step, a parameter change with validated :class:`~parachute_sim.ros.settings.Settings`, a note of a
+refusal) are queued from any thread with :meth:`SimulationRun.put` and applied by the thread that
+runs the simulation (:meth:`SimulationRun.apply_requests`), at a step boundary, so the state changes
+in one place. :meth:`SimulationRun.tick` advances one publish period. Every message goes out as a
+list of ``(topic, serialized bytes, stamp in ns)`` to the ``outlet`` callable: one call per tick
+for the state topics and /clock, one per event or diagnostics message. The pacing (real time,
+accelerated, maximum speed) is :mod:`parachute_sim.ros.pacing`.
+
+Errors: the state is checked after every publish period. A non-finite state, a failed or diverged
+integration (speeds beyond 1e4 m/s) or a state outside the model's domain puts the run in ERROR:
+the simulation goes back to the last good state and pauses itself, the diagnostics say why, every
+request is still answered and a reset recovers (and resumes). No non-finite value is ever sent.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import queue
+import threading
+import time
+
+from parachute_sim.physics.model import MAX_OMEGA, MAX_SPEED
+from parachute_sim.physics.simulator import GammaLimitError, Simulator
+from parachute_sim.ros.messages import StateMessages, diagnostics_message, event_message
+from parachute_sim.ros.settings import Settings
+
+#: How long the diagnostics report WARN after a refused request (s of wall time).
+REJECTION_WARN_S = 1.0
+#: Publish periods computed ahead in one call of the compiled integrator (see Lookahead), and
+#: the most RK4 steps one call may take (~3 ms; with many substeps a period, fewer periods), so
+#: that a request never waits long for the simulation thread.
+LOOKAHEAD_TICKS = 50
+LOOKAHEAD_STEPS = 2_000
+
+
+class Request:
+    """A request queued for the run; ``done`` is set once it has been applied (``ok``, ``message``
+    the answer)."""
+
+    __slots__ = ("kind", "payload", "done", "ok", "message")
+
+    def __init__(self, kind: str, payload=None):
+        self.kind, self.payload = kind, payload
+        self.done = threading.Event()
+        self.ok, self.message = False, "not applied (node shutting down)"
+
+    def finish(self, ok: bool, message: str) -> None:
+        self.ok, self.message = ok, message
+        self.done.set()
+
+
+class Lookahead:
+    """Publish periods computed ahead by :meth:`Simulator.run_ahead`, taken one per tick.
+
+    They are exactly the periods :meth:`Simulator.step` would take, so they are valid for as long
+    as nothing else changes the simulator: ``key`` (the state after the last period taken, the
+    model, the period in ns and the integration step in s) is checked before every tick, and
+    anything that changes one of them (a gust, a reset, a parameter) makes the next tick compute
+    afresh.
+    """
+
+    __slots__ = ("after", "model", "period_ns", "step", "times", "states", "rows", "index")
+
+    def __init__(self, sim: Simulator, period_ns: int, computed):
+        self.after, self.model = sim.state, sim.model
+        self.period_ns, self.step = period_ns, sim.integration_step
+        self.times, self.states, self.rows = computed
+        self.index = 0
+
+    def valid_for(self, sim: Simulator, period_ns: int) -> bool:
+        """Whether the next period computed ahead is the one ``sim`` would take now."""
+        return (self.index < len(self.rows) and self.after is sim.state
+                and self.model is sim.model and self.period_ns == period_ns
+                and self.step == sim.integration_step)
+
+
+# -- the few Simulator fields the run sets (until the Simulator has methods for them) -------------
+
+def _new_simulator(settings: Settings) -> Simulator:
+    """A simulator of ``settings`` using its already loaded (and compiled) model."""
+    sim = Simulator(settings.physics, settings.integration_step)
+    sim.model = settings.model
+    sim.state = settings.model.initial_state()
+    return sim
+
+
+def _use_settings(sim: Simulator, settings: Settings) -> None:
+    """Give ``sim`` the physics (and its model) and the integration step of ``settings``,
+    keeping the state."""
+    if settings.physics != sim.params:
+        sim.params, sim.model = settings.physics, settings.model
+    sim.integration_step = settings.integration_step
+
+
+def _take_period(sim: Simulator, t: float, state: tuple) -> None:
+    """Move ``sim`` to a period computed ahead: time ``t`` (s) and ``state``."""
+    sim.t, sim.state = t, state
+
+
+def _restore(sim: Simulator, before: tuple) -> None:
+    """Put ``sim`` back to ``before`` = (t, state, ground_contact)."""
+    sim.t, sim.state, sim.ground_contact = before
+
+
+class SimulationRun:
+    """One run of the simulation (see the module docstring).
+
+    ``values`` are the active parameter values by name (reported in the diagnostics and the
+    ``start`` event), ``outlet(batch)`` takes a list of (topic, bytes, stamp_ns), ``name`` is the
+    diagnostics status name (the node's fully qualified name), ``wall_clock`` the monotonic wall
+    time in s (for the WARN after a refusal and the speed logged at the end).
+    """
+
+    def __init__(self, settings: Settings, values: dict, outlet, name: str = "parachute_sim",
+                 logger=None, wall_clock=time.monotonic, record_path: str | None = None):
+        self.settings = settings
+        self.values = dict(values)
+        self.outlet = outlet
+        self.name = name
+        self.log = logger or logging.getLogger("parachute_sim")
+        self.clock = wall_clock
+        self.record_path = record_path
+        self.sim = _new_simulator(settings)
+        names = settings.model.output_names
+        self._alpha_c, self._v, self._v_x, self._v_y, self._y = (
+            names.index(n) for n in ("alpha_c", "v", "v_x", "v_y", "y"))
+        self._gamma = settings.model.state_names.index("gamma")      # in the simulator state
+        self.t_ns = 0
+        self.paused = False
+        self.paused_by_error = False
+        self.error: str | None = None
+        self.ended: str | None = None
+        self.rejected = 0
+        self.last_rejection = -math.inf
+        self.recording_error: str | None = None
+        self.requests: queue.SimpleQueue[Request] = queue.SimpleQueue()
+        self.wake = threading.Event()        # set by put(): a request is waiting
+        self._count_lock = threading.Lock()
+        self._next_diag_ns = 0
+        self._diag_key = None
+        self._diag_params = (None, {})
+        self.last_row = None
+        self.ahead: Lookahead | None = None
+        self._messages = StateMessages(settings.frame_id)
+        self.wall_start = self.clock()
+
+    # -- requests (any thread) -------------------------------------------------------------------
+
+    def put(self, req: Request) -> Request:
+        """Queue ``req`` for the next :meth:`apply_requests` and wake the simulation thread."""
+        self.requests.put(req)
+        self.wake.set()
+        return req
+
+    def note_refusal(self, reason: str, request: str) -> None:
+        """Count and log a refusal (any thread); the event is sent at the next apply_requests."""
+        with self._count_lock:
+            self.rejected += 1
+            self.last_rejection = self.clock()
+        self.log.warning(f"refused {request}: {reason}")
+        self.put(Request("refused", (request, reason)))
+
+    def refuse_queued(self, message: str) -> None:
+        """Answer every request still queued with a failure saying ``message``."""
+        while True:
+            try:
+                self.requests.get_nowait().finish(False, message)
+            except queue.Empty:
+                return
+
+    # -- the simulation thread -------------------------------------------------------------------
+
+    def start(self) -> None:
+        """The ``start`` event, the initial state and diagnostics."""
+        self.event("start", "simulation started", **self.active_parameters())
+        self.publish_state()
+        self.publish_diagnostics()
+        self.wall_start = self.clock()
+
+    def apply_requests(self) -> bool:
+        """Apply every queued request; returns True when the time lock must be re-anchored."""
+        if self.requests.empty():
+            return False
+        reanchor = False
+        while True:
+            try:
+                req = self.requests.get_nowait()
+            except queue.Empty:
+                return reanchor
+            try:
+                reanchor |= self._apply(req)
+            except Exception as exc:           # noqa: BLE001 - answer, never crash the thread
+                self.log.error(f"request {req.kind} failed: {exc!r}")
+                req.finish(False, f"request failed: {exc!r}")
+
+    def tick(self) -> None:
+        """Advance one publish period (or to ground contact, or to the end of the duration) and
+        publish."""
+        s, sim = self.settings, self.sim
+        period_ns = s.publish_period_ns
+        if s.duration > 0:
+            period_ns = max(0, min(period_ns, s.duration_ns - self.t_ns))
+            if period_ns == 0:
+                self.end("duration", f"duration of {s.duration:g} s reached")
+                return
+        row = self._from_lookahead(period_ns)
+        if row is not None:                    # the usual case: a period computed ahead
+            self.t_ns += period_ns
+            row[0] = self.t_ns * 1e-9
+        else:                                  # the period taken (and checked) here
+            before = (sim.t, sim.state, sim.ground_contact)
+            try:
+                sim.step(period_ns * 1e-9)
+                problem = sim.model.domain_problem(sim.state)
+            except Exception as exc:           # noqa: BLE001 - e.g. a NaN in the table lookup
+                problem = f"the integration failed ({exc!r})"
+            if problem is not None:
+                _restore(sim, before)
+                self.fail(f"{problem} in the step after t = {self.t_ns * 1e-9:.6f} s; the "
+                          "simulation is paused at the last good state (reset to recover)")
+                return
+            if sim.ground_contact is not None:
+                contact_ns = self.t_ns + int(round((sim.t - before[0]) * 1e9))
+                self.t_ns = max(contact_ns, self.t_ns + 1)
+            else:
+                self.t_ns += period_ns
+        self.publish_state(row)
+        if self.t_ns >= self._next_diag_ns:
+            self.publish_diagnostics()
+        if sim.ground_contact is not None:
+            row = self.last_row
+            self.event("ground_contact", "the load reached the ground", "WARN",
+                       v=row[self._v], v_x=row[self._v_x], v_y=row[self._v_y], y=row[self._y])
+            self.publish_diagnostics()           # WARN: ground contact
+            if s.auto_reset:
+                self._reset("auto_reset after ground contact")
+            else:
+                self.end("ground_contact", "ground contact")
+        elif s.duration > 0 and self.t_ns >= s.duration_ns:
+            self.end("duration", f"duration of {s.duration:g} s reached")
+
+    def _from_lookahead(self, period_ns: int) -> list | None:
+        """Advance the simulator by the next period computed ahead and return its output row
+        (time not set), computing periods ahead first when there are none valid; None when the
+        period must be taken by Simulator.step (no compiled integrator, ground contact or the
+        edge of the limits next, or a period shortened by the end of the run)."""
+        sim, ahead = self.sim, self.ahead
+        if ahead is None or not ahead.valid_for(sim, period_ns):
+            if period_ns != self.settings.publish_period_ns:
+                return None
+            computed = sim.run_ahead(period_ns * 1e-9, LOOKAHEAD_TICKS, MAX_SPEED, MAX_OMEGA,
+                                     LOOKAHEAD_STEPS)
+            if not computed or not computed[0]:
+                self.ahead = None
+                return None
+            ahead = self.ahead = Lookahead(sim, period_ns, computed)
+        i = ahead.index
+        ahead.index = i + 1
+        state = ahead.after = tuple(ahead.states[i])
+        _take_period(sim, ahead.times[i], state)
+        return ahead.rows[i]
+
+    # -- output ---------------------------------------------------------------------------------
+
+    def publish_state(self, row=None) -> None:
+        """Send the state topics and /clock for the current state in one outlet call; ``row`` is
+        its output row when already computed (finite)."""
+        if row is None:
+            row = self.sim.model.output_row(self.t_ns * 1e-9, self.sim.state)
+            total = sum(row)
+            if total - total != 0.0:                    # never publish a non-finite value
+                raise ArithmeticError(f"non-finite output at t = {self.t_ns * 1e-9:.6f} s")
+        self.last_row = row
+        self.outlet(self._messages.fill(self.t_ns, row, self.sim.model))
+
+    def event(self, kind: str, message: str, level: str = "OK", **values) -> None:
+        """Send one ``~/events`` message (see README.md, "Events")."""
+        self.outlet([("~/events", event_message(self.t_ns, kind, message, level, values),
+                      self.t_ns)])
+
+    def level_key(self) -> tuple:
+        """What decides the level of the diagnostics (cheap; sent again when it changes)."""
+        row = self.last_row
+        return (bool(self.error), bool(self.recording_error),
+                self.clock() - self.last_rejection < REJECTION_WARN_S,
+                self.sim.ground_contact is not None,
+                row is not None and not self.sim.model.table.in_range(row[self._alpha_c]),
+                self.paused)
+
+    def diagnostics_on_change(self) -> None:
+        """Send the diagnostics when their level (see level_key) changed since the last ones."""
+        if self.level_key() != self._diag_key:
+            self.publish_diagnostics()
+
+    def status(self) -> tuple[str, str]:
+        """(level, message) of the diagnostics: OK, WARN or ERROR and why."""
+        if self.error:
+            return "ERROR", self.error
+        if self.recording_error:
+            return "ERROR", f"recording failed (the simulation goes on): {self.recording_error}"
+        warnings = []
+        row = self.last_row
+        if row is not None and not self.sim.model.table.in_range(row[self._alpha_c]):
+            warnings.append(f"alpha_c = {row[self._alpha_c]:.4f} rad is outside the coefficient "
+                            f"table (|alpha_c| <= {self.sim.model.table.alpha_max:.4f} rad; its "
+                            "end values are held)")
+        if self.sim.ground_contact is not None:
+            warnings.append("ground contact")
+        if self.clock() - self.last_rejection < REJECTION_WARN_S:
+            warnings.append(f"a request was refused in the last second ({self.rejected} in all)")
+        if warnings:
+            return "WARN", "; ".join(warnings)
+        return "OK", "paused" if self.paused else "running"
+
+    def publish_diagnostics(self) -> None:
+        """Send one /diagnostics message: the level, the output row, the run state and the
+        active parameters."""
+        self._diag_key = self.level_key()
+        level, message = self.status()
+        values = dict(zip(self.sim.model.output_names, self.last_row or ()))
+        values.update({"paused": self.paused, "rejected_requests": self.rejected,
+                       "altitude": self.sim.altitude})
+        values.update(self._parameter_values())
+        self.outlet([("/diagnostics", diagnostics_message(
+            self.t_ns, self.name, level, message, values), self.t_ns)])
+        self._next_diag_ns = self.t_ns + int(round(1e9 / self.settings.diagnostics_rate))
+
+    def _parameter_values(self) -> dict:
+        """The active parameters (and record_path) for the diagnostics, built again only when
+        the settings change (every accepted change replaces them)."""
+        if self._diag_params[0] is not self.settings:
+            values = self.active_parameters()
+            if self.record_path:
+                values["record_path"] = self.record_path
+            self._diag_params = (self.settings, values)
+        return self._diag_params[1]
+
+    def active_parameters(self) -> dict:
+        """The active parameter values by name."""
+        return {k: (float(v) if isinstance(v, float) else v) for k, v in self.values.items()}
+
+    def recording_failed(self, exc: Exception) -> None:
+        """The recorder failed: ERROR in the diagnostics, an event; the simulation goes on."""
+        self.recording_error = str(exc)
+        self.log.error(f"recording failed, the simulation goes on without it: {exc}")
+        self.event("recording_error", f"recording failed: {exc}", "ERROR")
+
+    # -- run state -------------------------------------------------------------------------------
+
+    def fail(self, reason: str) -> None:
+        """ERROR: pause (remembering the error paused it), log, event and diagnostics."""
+        if not self.paused:
+            self.paused_by_error = True
+        self.error = reason
+        self.paused = True
+        self.log.error(reason)
+        self.event("error", reason, "ERROR")
+        self.publish_diagnostics()
+
+    def end(self, kind: str, reason: str) -> None:
+        """End the run (``kind``: duration, ground_contact, shutdown): log the speed, event."""
+        wall = self.clock() - self.wall_start
+        sim_s = self.t_ns * 1e-9
+        self.log.info(f"run ended ({reason}): {sim_s:.3f} s of simulation in {wall:.3f} s "
+                      f"of wall time ({sim_s / wall if wall > 0 else math.inf:.1f}x real time)")
+        self.event("end", f"run ended: {reason}", "OK", reason=kind)
+        self.publish_diagnostics()
+        self.ended = kind
+
+    def shut_down(self) -> None:
+        """The ``end`` event of a run stopped from outside (the node shutting down)."""
+        self.event("end", "run ended: node shut down", reason="shutdown")
+        self.publish_diagnostics()
+
+    def _reset(self, why: str) -> None:
+        self.sim.reset(t=self.t_ns * 1e-9)
+        was_error = self.error
+        self.error = None
+        if was_error and self.paused_by_error:
+            self.paused = False
+        self.paused_by_error = False
+        self.event("reset", why + (" (error cleared)" if was_error else ""),
+                   gamma=self.sim.state[self._gamma])
+        self.publish_state()
+        self.publish_diagnostics()
+
+    def _refuse(self, req: Request, source: str, reason: str) -> bool:
+        self.note_refusal(reason, source)
+        req.finish(False, reason)
+        return False
+
+    def _in_error(self, req: Request, source: str) -> bool:
+        return self._refuse(req, source, f"refused: the simulation is in error ({self.error}); "
+                            "call ~/reset")
+
+    def _apply(self, req: Request) -> bool:
+        handler = self._handlers.get(req.kind)
+        if handler is None:
+            return self._refuse(req, req.kind, f"unknown request {req.kind!r}")
+        return handler(self, req)
+
+    def _apply_refused(self, req: Request) -> bool:
+        request, reason = req.payload
+        self.event("refused", reason, "WARN", request=request, reason=reason)
+        return False
+
+    def _apply_gust(self, req: Request) -> bool:
+        """payload None: the gust of the settings (~/apply_gust); else (delta_gamma in rad,
+        delta_omega in rad/s, source)."""
+        if req.payload is None:
+            s = self.settings
+            dg, dw, source = s.delta_gamma, s.delta_omega, "~/apply_gust"
+        else:
+            dg, dw, source = req.payload
+        if self.error:
+            return self._in_error(req, source)
+        if not (math.isfinite(dg) and math.isfinite(dw)):
+            return self._refuse(req, source, f"refused: delta_gamma = {dg} and delta_omega = "
+                                f"{dw}: the kick must be finite, with |gamma + delta_gamma| < pi/2")
+        try:
+            self.sim.apply_gust(dg, dw)
+        except GammaLimitError as exc:
+            return self._refuse(req, source, f"refused: delta_gamma: {exc}")
+        gamma = self.sim.state[self._gamma]
+        self.event("gust", f"gamma kick of {dg:g} rad ({source})", delta_gamma=dg,
+                   delta_omega=dw, gamma=gamma)
+        # the kicked state goes out at once, stamped with the same time (as reset and pause
+        # do), so the kick is on ~/state within the delivery latency, not a publish period
+        self.publish_state()
+        req.finish(True, f"gust applied at t = {self.t_ns * 1e-9:.6f} s: delta_gamma = {dg:g} "
+                   f"rad, delta_omega = {dw:g} rad/s, new gamma = {gamma:.9f} rad")
+        return False
+
+    def _apply_reset(self, req: Request) -> bool:
+        t = self.t_ns * 1e-9
+        self._reset("reset requested")
+        req.finish(True, f"reset at t = {t:.6f} s: steady descent deflected by gamma0 = "
+                   f"{self.sim.state[self._gamma]:g} rad" + (" (paused)" if self.paused else ""))
+        return True
+
+    def _apply_pause(self, req: Request) -> bool:
+        """payload: True to pause, False to resume."""
+        paused = req.payload
+        if not paused and self.error:
+            return self._refuse(req, "~/set_paused", f"refused: cannot resume, the simulation "
+                                f"is in error ({self.error}); call ~/reset")
+        changed = paused != self.paused
+        self.paused = paused
+        if changed:
+            self.paused_by_error = False
+            self.event("pause" if paused else "resume", "paused" if paused else "resumed")
+        if paused:
+            self.publish_state()             # the state it is paused at, for late comers
+        req.finish(True, f"{'paused' if paused else 'running'} at t = {self.t_ns * 1e-9:.6f} s")
+        return changed
+
+    def _apply_step(self, req: Request) -> bool:
+        if self.error:
+            return self._in_error(req, "~/step")
+        if not self.paused:
+            return self._refuse(req, "~/step", "refused: ~/step works while paused (call "
+                                "~/set_paused with data: true first)")
+        if self.ended is None:
+            self.tick()
+        ok = self.error is None
+        req.finish(ok, f"stepped to t = {self.t_ns * 1e-9:.6f} s" if ok else self.error)
+        return True
+
+    def _apply_parameters(self, req: Request) -> bool:
+        """payload: (validated Settings, the changed values by name)."""
+        settings, changes = req.payload
+        old = self.settings
+        self.settings = settings
+        self.values.update(changes)
+        _use_settings(self.sim, settings)
+        if settings.frame_id != old.frame_id:
+            self._messages.set_frame_id(settings.frame_id)
+        if settings.diagnostics_rate != old.diagnostics_rate:
+            self._next_diag_ns = self.t_ns
+        self.event("parameter", ", ".join(f"{k} = {v}" for k, v in changes.items()),
+                   **dict(changes))
+        req.finish(True, "applied")
+        return settings.real_time_factor != old.real_time_factor
+
+    _handlers = {"refused": _apply_refused, "gust": _apply_gust, "reset": _apply_reset,
+                 "pause": _apply_pause, "step": _apply_step, "parameters": _apply_parameters}

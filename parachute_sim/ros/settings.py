@@ -1,0 +1,85 @@
+"""The node's validated configuration (:class:`Settings`) from parameter values; imports no rclpy."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+
+from parachute_sim.physics.model import ParachuteModel
+from parachute_sim.physics.parameters import ParameterError, Parameters, ParameterSpec, parameter_specs
+
+
+def typed_value(spec: ParameterSpec, value):
+    """``value`` as a value of ``spec``'s type: whole numbers of a decimal parameter become floats;
+    any other type than the parameter's (a string for a number, a number for a boolean, ...) raises
+    ParameterError naming the parameter and what is allowed; so does a value out of range."""
+    if spec.kind is float and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    if type(value) is not spec.kind:
+        raise ParameterError(spec.name, f"got {type(value).__name__} {value!r}; expected "
+                             f"{spec.allowed()}")
+    return spec.coerce(value)
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The node's validated configuration: the physics parameters and the node-only parameters
+    (rates in Hz, times in s, angles in rad, rates of turn in rad/s)."""
+
+    physics: Parameters
+    real_time_factor: float
+    publish_rate: float
+    integration_step: float
+    duration: float
+    auto_reset: bool
+    frame_id: str
+    diagnostics_rate: float
+    delta_gamma: float
+    delta_omega: float
+    model: ParachuteModel = field(compare=False, repr=False)
+
+    @cached_property
+    def publish_period_ns(self) -> int:
+        """The publish period in ns (at least 1)."""
+        return max(1, int(round(1e9 / self.publish_rate)))
+
+    @cached_property
+    def duration_ns(self) -> int:
+        return int(round(self.duration * 1e9))
+
+    @classmethod
+    def from_values(cls, values: dict) -> Settings:
+        """Validate all values (by parameter name) together; raises ParameterError."""
+        specs = parameter_specs()
+        checked = {name: typed_value(specs[name], value) for name, value in values.items()}
+        if not checked["frame_id"].strip():
+            raise ParameterError("frame_id", "must not be empty; expected a frame name such as "
+                                 "'world' or 'map'")
+        physics = Parameters.create({n: v for n, v in checked.items()
+                                     if specs[n].group == "physics"})
+        try:
+            model = ParachuteModel(physics)      # loads the coefficient table: refuses bad files
+        except ParameterError as exc:
+            if exc.name == "coefficients_file":
+                raise ParameterError("coefficients_file", f"{str(exc).split(': ', 1)[1]}; expected "
+                                     "a readable table (config/coefficients/README.md) or '' for "
+                                     "the shipped one") from None
+            raise
+        except (OSError, ValueError) as exc:
+            raise ParameterError("coefficients_file", f"cannot use the table: {exc}; expected a "
+                                 "readable table (config/coefficients/README.md) or '' for the "
+                                 "shipped one") from None
+        try:
+            v0 = model.steady_descent_velocity()
+        except (ArithmeticError, ValueError):
+            v0 = math.nan
+        if not math.isfinite(v0):
+            raise ParameterError("air_density", "no finite steady descent for these parameters")
+        return cls(physics=physics, real_time_factor=checked["real_time_factor"],
+                   publish_rate=checked["publish_rate"],
+                   integration_step=checked["integration_step"], duration=checked["duration"],
+                   auto_reset=checked["auto_reset"], frame_id=checked["frame_id"],
+                   diagnostics_rate=checked["diagnostics_rate"],
+                   delta_gamma=checked["gust.delta_gamma"],
+                   delta_omega=checked["gust.delta_omega"], model=model)
