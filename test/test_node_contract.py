@@ -381,6 +381,11 @@ def test_atomic_set_with_one_bad_value_changes_nothing(start_node, ros_client):
     # wrong type refused with the allowed values; the declared type stays double
     r = c.set_parameters(NS, {"load_mass": True})[0]
     assert not r.successful and "load_mass" in r.reason and "[1, 5000] kg" in r.reason
+    # a string for a number is a type mismatch too (ROS's typed parameters), counted as a refusal
+    refused = len([e for e in events if e.name == "refused"])
+    r = c.set_parameters(NS, {"load_mass": "100"})[0]
+    assert not r.successful and "'load_mass'" in r.reason and "expected" in r.reason
+    assert c.wait_for(lambda: len([e for e in events if e.name == "refused"]) == refused + 1, 5)
     r = c.set_parameters(NS, {"no_such": 1.0})[0]
     assert not r.successful and "no_such" in r.reason and "load_mass" in r.reason
     r = c.set_parameters(NS, {"publish_clock": False})[0]

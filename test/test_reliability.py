@@ -247,6 +247,29 @@ def _msg(name, value) -> ParameterMsg:
     return Parameter(name, value=value).to_parameter_msg()
 
 
+def test_rclpy_parameter_service_raises_on_an_unknown_value_type():
+    """Why the node answers set_parameters(_atomically) itself (parachute_sim.ros.parameters):
+    rclpy's own service callbacks raise (Parameter.from_parameter_msg) on a ParameterValue of an
+    unknown type, so the executor gets the exception and the caller no answer."""
+    import rclpy
+    from rcl_interfaces.srv import SetParameters, SetParametersAtomically
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = rclpy.create_node("plain_rclpy_node", context=context)
+        services = {s.srv_name.rsplit("/", 1)[-1]: s for s in node.services}
+        msg = ParameterMsg(name="use_sim_time", value=ParameterValue(type=200))
+        with pytest.raises(ValueError):
+            services["set_parameters"].callback(SetParameters.Request(parameters=[msg]),
+                                                SetParameters.Response())
+        with pytest.raises(ValueError):
+            services["set_parameters_atomically"].callback(
+                SetParametersAtomically.Request(parameters=[msg]), SetParametersAtomically.Response())
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
 def _check_refusal(reason: str, names):
     assert any(f"'{n}'" in reason for n in names), reason
     assert any(w in reason for w in REASON_WORDS), reason
