@@ -54,7 +54,7 @@ def write_result_mcap(path, result, node_name: str = NODE_NAME, frame_id: str = 
         if result.ground_contact is not None:
             row = result.table[-1]
             event(t_end, "ground_contact", "the load reached the ground", "WARN",
-                  v=float(row[1]), v_x=float(row[2]), v_y=float(row[3]), y=float(row[9]))
+                  **{n: float(row[model.output_names.index(n)]) for n in ("v", "v_x", "v_y", "y")})
         event(t_end, "end", "run ended", reason="ground_contact" if result.ground_contact
               is not None else "duration")
         counts = dict(rec.counts)

@@ -127,8 +127,8 @@ class SimulationRun:
         self.record_path = record_path
         self.sim = _new_simulator(settings)
         names = settings.model.output_names
-        self._alpha_c, self._v, self._v_x, self._v_y, self._y = (
-            names.index(n) for n in ("alpha_c", "v", "v_x", "v_y", "y"))
+        self._t, self._alpha_c, self._v, self._v_x, self._v_y, self._y = (
+            names.index(n) for n in ("t", "alpha_c", "v", "v_x", "v_y", "y"))
         self._gamma = settings.model.state_names.index("gamma")      # in the simulator state
         self.t_ns = 0
         self.paused = False
@@ -211,7 +211,7 @@ class SimulationRun:
         row = self._from_lookahead(period_ns)
         if row is not None:                    # the usual case: a period computed ahead
             self.t_ns += period_ns
-            row[0] = self.t_ns * 1e-9
+            row[self._t] = self.t_ns * 1e-9
         else:                                  # the period taken (and checked) here
             before = (sim.t, sim.state, sim.ground_contact)
             try:
