@@ -82,12 +82,14 @@ class ParachuteSimNode(Node):
                                                   qos_profile(TOPIC_QOS[name]))
                       for name, mtype in TOPIC_TYPES.items()
                       if name != "/clock" or values["publish_clock"]}
-        # the raw publish of every topic; the run's thread is stopped before they are destroyed
-        self._publish = {name: raw_publish(pub) for name, pub in self._pubs.items()}
         self._recorder: McapRecorder | None = None
         self._channels: dict[str, int] = {}
         self._recording_off = False
         self.record_path = self._open_recorder(values["record_path"]) if values["record"] else None
+        # per published topic: (its raw publish, its recorder channel); the run's thread is
+        # stopped before the publishers are destroyed
+        self._routes = {name: (raw_publish(pub), self._channels.get(name))
+                        for name, pub in self._pubs.items()}
         self.run = SimulationRun(settings, values, self._outlet, self.get_fully_qualified_name(),
                                  self.get_logger(), record_path=self.record_path)
         self._thread = RunThread(self.run)
@@ -142,13 +144,13 @@ class ParachuteSimNode(Node):
     def _outlet(self, batch) -> None:
         """Publish every (topic, bytes, stamp_ns) of ``batch`` and record them in one call;
         topics without a publisher (/clock with publish_clock false) are left out."""
-        publish, channels = self._publish, self._channels
+        routes = self._routes
         records = []
         for topic, data, t_ns in batch:
-            pub = publish.get(topic)
-            if pub is not None:
-                pub(data)
-                records.append((channels.get(topic), data, t_ns))
+            route = routes.get(topic)
+            if route is not None:
+                route[0](data)
+                records.append((route[1], data, t_ns))
         rec = self._recorder
         if rec is None or self._recording_off:
             return

@@ -72,12 +72,6 @@ class Lookahead:
         self.times, self.states, self.rows = computed
         self.index = 0
 
-    def valid_for(self, sim: Simulator, period_ns: int) -> bool:
-        """Whether the next period computed ahead is the one ``sim`` would take now."""
-        return (self.index < len(self.rows) and self.after is sim.state
-                and self.model is sim.model and self.period_ns == period_ns
-                and self.step == sim.integration_step)
-
 
 # -- the few Simulator fields the run sets (until the Simulator has methods for them) -------------
 
@@ -95,11 +89,6 @@ def _use_settings(sim: Simulator, settings: Settings) -> None:
     if settings.physics != sim.params:
         sim.params, sim.model = settings.physics, settings.model
     sim.integration_step = settings.integration_step
-
-
-def _take_period(sim: Simulator, t: float, state: tuple) -> None:
-    """Move ``sim`` to a period computed ahead: time ``t`` (s) and ``state``."""
-    sim.t, sim.state = t, state
 
 
 def _restore(sim: Simulator, before: tuple) -> None:
@@ -250,7 +239,9 @@ class SimulationRun:
         period must be taken by Simulator.step (no compiled integrator, ground contact or the
         edge of the limits next, or a period shortened by the end of the run)."""
         sim, ahead = self.sim, self.ahead
-        if ahead is None or not ahead.valid_for(sim, period_ns):
+        if (ahead is None or ahead.index >= len(ahead.rows) or ahead.after is not sim.state
+                or ahead.model is not sim.model or ahead.period_ns != period_ns
+                or ahead.step != sim.integration_step):          # the key of the Lookahead
             if period_ns != self.settings.publish_period_ns:
                 return None
             computed = sim.run_ahead(period_ns * 1e-9, LOOKAHEAD_TICKS, MAX_SPEED, MAX_OMEGA,
@@ -261,8 +252,8 @@ class SimulationRun:
             ahead = self.ahead = Lookahead(sim, period_ns, computed)
         i = ahead.index
         ahead.index = i + 1
-        state = ahead.after = tuple(ahead.states[i])
-        _take_period(sim, ahead.times[i], state)
+        sim.t = ahead.times[i]                  # the period taken (Simulator fields)
+        sim.state = ahead.after = tuple(ahead.states[i])
         return ahead.rows[i]
 
     # -- output ---------------------------------------------------------------------------------
