@@ -17,7 +17,7 @@ from std_srvs.srv import SetBool, Trigger
 from parachute_sim.physics.model import OUTPUT_NAMES
 from parachute_sim.physics.parameters import Parameters
 from parachute_sim.physics.simulator import simulate
-from parachute_sim.recording.rosbag2 import read_messages
+from parachute_sim.recording.reader import read_messages
 
 pytestmark = pytest.mark.ros
 EVENTS_QOS = QoSProfile(depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL,

@@ -17,7 +17,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from parachute_sim.physics.model import OUTPUT_NAMES
-from parachute_sim.recording.rosbag2 import read_messages
+from parachute_sim.recording.reader import read_messages
 
 from ros_helpers import REPO, diag_values, stamp_s
 

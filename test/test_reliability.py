@@ -34,7 +34,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from parachute_sim.physics.model import OUTPUT_NAMES
 from parachute_sim.physics.parameters import parameter_specs
-from parachute_sim.recording.rosbag2 import TruncatedRecording, read_messages
+from parachute_sim.recording.reader import TruncatedRecordingWarning, read_messages
 
 from ros_helpers import ROS_ENV, NodeProcess, RosClient, diag_values, rss_kib, stamp_s
 
@@ -720,7 +720,7 @@ def test_sigkill_leaves_a_file_readable_to_the_last_second(start_node, ros_clien
         recording = read_messages(rec)
         t = [deserialize_message(m.data, Float64MultiArray).data[0] for m in recording
              if m.topic == f"{NS}/state"]
-    assert recording.truncated and any(issubclass(x.category, TruncatedRecording) for x in w)
+    assert recording.truncated and any(issubclass(x.category, TruncatedRecordingWarning) for x in w)
     assert t and t[-1] >= seen - 1.5, (t[-1], seen)            # at most ~1 s of wall time lost
     assert np.allclose(np.diff(t), 0.02, atol=1e-9)
 
@@ -770,7 +770,7 @@ def test_full_disk_is_an_error_the_simulation_goes_on_and_the_file_stays_readabl
         # 1 s flushes of ~70 kB: a few reach the disk before it is full
         _recording_failure(start_node, ros_client, rec, lambda: None, 4.0)
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore", TruncatedRecording)
+            warnings.simplefilter("ignore", TruncatedRecordingWarning)
             recording = read_messages(rec)
             msgs = list(recording)
         assert len(msgs) > 300

@@ -437,15 +437,3 @@ class McapRecorder:
         state = "failed" if self.failed else "closed" if self._closed else "open"
         return f"<McapRecorder {self.path!r} {state} messages={self.message_count}>"
 
-
-# --------------------------------------------------------------------------
-# Names from before the split, for the layers above until they import the new ones (delete then):
-# RecorderError -> RecordingWriteError (writing; reading raises reader.RecordingReadError),
-# TruncatedRecording -> reader.TruncatedRecordingWarning, read_messages -> reader.read_messages,
-# QosDescription -> definitions.QosDescription (imported above).
-# --------------------------------------------------------------------------
-
-from parachute_sim.recording.reader import TruncatedRecordingWarning, read_messages  # noqa: E402, F401
-
-RecorderError = RecordingWriteError
-TruncatedRecording = TruncatedRecordingWarning

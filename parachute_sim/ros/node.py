@@ -43,7 +43,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
 from parachute_sim.physics.parameters import ParameterError
-from parachute_sim.recording.rosbag2 import McapRecorder, RecorderError
+from parachute_sim.recording.rosbag2 import McapRecorder, RecordingWriteError
 from parachute_sim.ros.messages import raw_publish
 from parachute_sim.ros.middleware import use_fastdds_profile
 from parachute_sim.ros.pacing import RunThread
@@ -134,7 +134,7 @@ class ParachuteSimNode(Node):
             for name in self._pubs:
                 self._channels[name] = self._recorder.add_topic(
                     self.resolve_topic_name(name), TOPIC_TYPES[name], TOPIC_QOS[name])
-        except (RecorderError, OSError) as exc:
+        except (RecordingWriteError, OSError) as exc:
             raise ParameterError("record_path", f"{exc}; expected a writable file path (or "
                                  "record:=false)") from None
         path = os.path.abspath(record_path)
@@ -232,7 +232,7 @@ def main(args=None) -> int:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         try:
             node = ParachuteSimNode()
-        except (ParameterError, RecorderError) as exc:
+        except (ParameterError, RecordingWriteError) as exc:
             print(f"parachute_sim_node: error: {exc}", file=sys.stderr)
             return 2
         executor = MultiThreadedExecutor(num_threads=4)

@@ -6,7 +6,7 @@ rclpy (:func:`qos_profile` imports rclpy.qos when called).
 
 from __future__ import annotations
 
-from parachute_sim.recording.rosbag2 import QosDescription
+from parachute_sim.recording.definitions import QosDescription
 
 #: Message type of each state topic, relative names as published by the node.
 STATE_TOPICS = {
