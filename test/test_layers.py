@@ -229,3 +229,20 @@ def test_the_import_without_ros_fails_for_a_module_that_needs_it(tmp_path):
     assert r.returncode == 1
     assert "needs_ros_probe: ImportError: std_msgs" in r.stdout
     assert "parachute_sim.physics.model" not in r.stdout
+
+
+#: The modules of the ROS layer that hold no rclpy: the run core and what it uses, so that the
+#: state machine runs and is tested without DDS (test_run.py).
+ROS_FREE_IN_ROS_LAYER = ("parachute_sim.ros.run", "parachute_sim.ros.pacing", "parachute_sim.ros.settings",
+                         "parachute_sim.ros.messages", "parachute_sim.ros.cdr", "parachute_sim.ros.topics",
+                         "parachute_sim.ros.export", "parachute_sim.ros.middleware")
+
+
+def test_the_run_core_imports_without_ros():
+    r = import_without_ros(ROS_FREE_IN_ROS_LAYER)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_the_node_module_is_wiring_under_300_lines():
+    lines = (REPO / "parachute_sim" / "ros" / "node.py").read_text().count("\n")
+    assert lines < 300, f"parachute_sim/ros/node.py has {lines} lines"

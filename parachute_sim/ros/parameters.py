@@ -29,14 +29,20 @@ from __future__ import annotations
 
 import threading
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType, SetParametersResult
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
 from rclpy.parameter import Parameter
 
 from parachute_sim.physics.parameters import ParameterError, parameter_specs
 from parachute_sim.ros.settings import Settings, typed_value
 
-_TYPES = {float: ParameterType.PARAMETER_DOUBLE, bool: ParameterType.PARAMETER_BOOL,
-          str: ParameterType.PARAMETER_STRING}
+_TYPES = {float: ParameterType.PARAMETER_DOUBLE, int: ParameterType.PARAMETER_INTEGER,
+          bool: ParameterType.PARAMETER_BOOL, str: ParameterType.PARAMETER_STRING}
 
 
 class _Refused(Exception):
@@ -44,7 +50,7 @@ class _Refused(Exception):
 
 
 def descriptor(spec) -> ParameterDescriptor:
-    """The typed descriptor of a parameter spec (decimal parameters with their range)."""
+    """The typed descriptor of a parameter spec (decimal and integer parameters with their range)."""
     desc = ParameterDescriptor(
         name=spec.name, type=_TYPES[spec.kind], read_only=spec.read_only,
         description=f"{spec.description} [{spec.unit}]" if spec.unit else spec.description,
@@ -52,6 +58,8 @@ def descriptor(spec) -> ParameterDescriptor:
     if spec.kind is float:
         desc.floating_point_range = [FloatingPointRange(
             from_value=float(spec.min), to_value=float(spec.max), step=0.0)]
+    elif spec.kind is int:
+        desc.integer_range = [IntegerRange(from_value=int(spec.min), to_value=int(spec.max), step=1)]
     return desc
 
 
