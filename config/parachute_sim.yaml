@@ -16,6 +16,13 @@
     gamma0: 0.25  # [rad]
     omega0: 0.0  # [rad/s]
     coefficients_file: ""
+    wind_speed: 0.0  # [m/s]
+    wind_reference_height: 10.0  # [m]
+    wind_profile: "uniform"
+    wind_exponent: 0.14285714285714285  # [1]
+    wind_vertical: 0.0  # [m/s]
+    turbulence: "none"
+    turbulence_seed: 0  # [1]
     real_time_factor: 1.0  # [1]
     publish_rate: 50.0  # [Hz]
     integration_step: 0.02  # [s]
@@ -28,3 +35,7 @@
     gust.delta_omega: 0.0  # [rad/s]
     record: true
     record_path: ""
+    wind_gust.amplitude: 3.0  # [m/s]
+    wind_gust.duration: 4.0  # [s]
+    wind_gust.direction: "horizontal"
+    scenario_file: ""

@@ -97,6 +97,53 @@ physics:
     description: >-
       Path of a user coefficient table (CSV, see config/coefficients/README.md). Empty: the shipped
       table for porosity.
+  wind_speed:
+    default: 0.0
+    unit: m/s
+    min: -50.0
+    max: 50.0
+    description: >-
+      Steady horizontal wind toward +y' (world x) at wind_reference_height; negative: toward -y'.
+  wind_reference_height:
+    default: 10.0
+    unit: m
+    min: 0.1
+    max: 1000.0
+    description: "Height above the ground at which the steady wind has wind_speed (power_law profile)."
+  wind_profile:
+    default: uniform
+    unit: ""
+    choices: [uniform, power_law]
+    description: >-
+      'uniform': wind_speed at every height; 'power_law': wind_speed (h / wind_reference_height)^
+      wind_exponent, h the canopy's height above the ground, zero at h <= 0.
+  wind_exponent:
+    default: 0.14285714285714285
+    unit: "1"
+    min: 0.0
+    max: 1.0
+    description: "Exponent of the power_law wind profile (1/7 for open terrain)."
+  wind_vertical:
+    default: 0.0
+    unit: m/s
+    min: -20.0
+    max: 20.0
+    description: "Steady vertical wind, positive upward (w_x' = -w_up in the report's axes)."
+  turbulence:
+    default: none
+    unit: ""
+    choices: [none, light, moderate, severe]
+    description: >-
+      Dryden turbulence (MIL-HDBK-1797 / MIL-F-8785C), longitudinal along y' and vertical: W20 = 15,
+      30 and 45 kt for light, moderate and severe; 'none': no turbulence.
+  turbulence_seed:
+    default: 0
+    unit: "1"
+    min: 0
+    max: 4294967295
+    description: >-
+      Seed of the turbulence's white noise, an integer (same seed and integration step: the same
+      turbulence; different seeds: independent).
 
 # Parameters of the ROS node only (parachute_sim_node). `read_only: true`: set at start only.
 node:
@@ -172,3 +219,31 @@ node:
     description: >-
       MCAP file to record to; empty: a new file parachute_sim_YYYYmmdd_HHMMSS.mcap in the working
       directory.
+  wind_gust.amplitude:
+    default: 3.0
+    unit: m/s
+    min: -50.0
+    max: 50.0
+    description: >-
+      Signed amplitude A of the 1-cosine gust started by the ~/apply_wind_gust service (negative:
+      toward -y', or downward).
+  wind_gust.duration:
+    default: 4.0
+    unit: s
+    min: 0.01
+    max: 1000.0
+    description: "Duration D of the 1-cosine gust started by the ~/apply_wind_gust service."
+  wind_gust.direction:
+    default: horizontal
+    unit: ""
+    choices: [horizontal, vertical]
+    description: >-
+      Direction of the 1-cosine gust started by the ~/apply_wind_gust service: 'horizontal' (along
+      y', world x) or 'vertical' (up).
+  scenario_file:
+    default: ""
+    unit: ""
+    read_only: true
+    description: >-
+      Scenario file (YAML: start parameters and a timeline of kick, wind_gust, set and reset events)
+      played in simulation time; empty: none.

@@ -21,7 +21,7 @@ def main():
     for spec in parameter_specs().values():
         v = spec.default
         text = ("true" if v else "false") if isinstance(v, bool) else (
-            f'"{v}"' if isinstance(v, str) else repr(float(v)))
+            f'"{v}"' if isinstance(v, str) else repr(v) if isinstance(v, int) else repr(float(v)))
         unit = f"  # [{spec.unit}]" if spec.unit else ""
         lines.append(f"    {spec.name}: {text}{unit}")
     (config_dir() / "parachute_sim.yaml").write_text("\n".join(lines) + "\n", encoding="utf-8")

@@ -65,13 +65,15 @@ class ParameterSpec:
 
     @property
     def kind(self) -> type:
-        """Python type of the value: float, bool or str."""
+        """Python type of the value: float, int (a whole number, e.g. a seed), bool or str."""
         return type(self.default)
 
     def allowed(self) -> str:
         """Human-readable statement of the allowed values."""
         if self.choices is not None:
             return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.kind is int:
+            return f"an integer in [{self.min}, {self.max}]"
         if self.min is not None:
             unit = f" {self.unit}" if self.unit and self.unit != "1" else ""
             return f"a finite number in [{self.min:g}, {self.max:g}]{unit}"
@@ -99,6 +101,8 @@ class ParameterSpec:
             if not (self.min <= value <= self.max):
                 raise ParameterError(self.name, f"{value:g} is out of range; expected {self.allowed()}")
             return value
+        if self.kind is int:
+            return self._coerce_int(value)
         if self.kind is bool:
             if isinstance(value, str) and value.strip().lower() in ("true", "false"):
                 return value.strip().lower() == "true"
@@ -109,6 +113,23 @@ class ParameterSpec:
             raise ParameterError(self.name, f"got {type(value).__name__}; expected {self.allowed()}")
         if self.choices is not None and value not in self.choices:
             raise ParameterError(self.name, f"{value!r} is not allowed; expected {self.allowed()}")
+        return value
+
+    def _coerce_int(self, value: Any) -> int:
+        """An integer parameter: ints (not bools) and strings of whole numbers, in [min, max]."""
+        if isinstance(value, bool):
+            raise ParameterError(self.name, f"got a boolean; expected {self.allowed()}")
+        if isinstance(value, str):
+            try:
+                value = int(value.strip())
+            except ValueError:
+                raise ParameterError(
+                    self.name, f"{value!r} is not an integer; expected {self.allowed()}") from None
+        if not isinstance(value, int):
+            raise ParameterError(self.name, f"got {type(value).__name__} {value!r}; "
+                                 f"expected {self.allowed()}")
+        if not (self.min <= value <= self.max):
+            raise ParameterError(self.name, f"{value} is out of range; expected {self.allowed()}")
         return value
 
 
@@ -156,6 +177,13 @@ class Parameters:
     gamma0                    gamma_0    rad     initial deflection
     omega0                               rad/s   initial angular velocity
     coefficients_file                            user coefficient table ('' = shipped)
+    wind_speed                w        m/s     steady wind toward +y' at wind_reference_height
+    wind_reference_height     h_ref    m       height of wind_speed (power_law profile)
+    wind_profile                                'uniform' or 'power_law'
+    wind_exponent                      1       exponent of the power_law profile
+    wind_vertical             w_up     m/s     steady vertical wind, positive up
+    turbulence                                  'none', 'light', 'moderate' or 'severe' (Dryden)
+    turbulence_seed                    1       seed of the turbulence's white noise (integer)
     ========================  =========  ======  ===================================================
     """
 
@@ -172,6 +200,13 @@ class Parameters:
     gamma0: float
     omega0: float
     coefficients_file: str
+    wind_speed: float
+    wind_reference_height: float
+    wind_profile: str
+    wind_exponent: float
+    wind_vertical: float
+    turbulence: str
+    turbulence_seed: int
 
     @classmethod
     def create(cls, values: Mapping[str, Any] | None = None, **kwargs: Any) -> Parameters:
