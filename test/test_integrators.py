@@ -27,7 +27,7 @@ def test_contact_search_finds_the_root_where_plain_regula_falsi_stalls():
 
 
 def test_rk4_is_fourth_order_on_floats_and_arrays():
-    def rhs(y, args=None):                               # harmonic oscillator and a decay
+    def rhs(y, args=None, t=0.0):                        # harmonic oscillator and a decay
         return (y[1], -y[0], -y[2], 0.0 * y[3], 1.0 + 0.0 * y[4], 0.0 * y[5])
     step = rk4(rhs)
     errors = []

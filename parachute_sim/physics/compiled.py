@@ -19,11 +19,12 @@ import math
 
 import numpy as np
 
-from parachute_sim.physics import equations
+from parachute_sim.physics import equations, turbulence, wind
 from parachute_sim.physics.atmosphere import isa_density_scalar
 from parachute_sim.physics.equations import X
 from parachute_sim.physics.integrators import rk4
 from parachute_sim.physics.parameters import RHO0
+from parachute_sim.physics.wind import NO_GUSTS
 
 try:
     import numba
@@ -37,7 +38,7 @@ def available() -> bool:
 
 
 #: Positions in the constants array of :class:`CompiledModel`.
-_S, _AREA, _TWO_R, _I2, _G, _M_L, _M_C_PER_RHO, _RHO, _ALTITUDE0, _ISA = range(10)
+(_S, _AREA, _TWO_R, _I2, _G, _M_L, _M_C_PER_RHO, _RHO, _ALTITUDE0, _ISA) = range(10)
 
 if numba is not None:
     _jit = numba.njit(cache=True, nogil=True)
@@ -46,8 +47,11 @@ if numba is not None:
     _isa = _jit(isa_density_scalar)
     _kinematics = _inline(equations.canopy_kinematics)
     _derivative = _inline(equations.state_derivative)
+    _height = _inline(equations.canopy_height)
     _output_row = _inline(equations.output_row)
     _within_limits = _inline(equations.within_limits)
+    _air = wind.air_velocity_scalar                 # compiled (inline) by its module
+    _advance_to = turbulence.advance_to_kernel      # compiled by its module
 
     @_jit
     def _coefficients(alpha_c, knots, poly):
@@ -70,50 +74,82 @@ if numba is not None:
         return cd, cl, cm
 
     @_inline
-    def _rhs(y, args):
-        """ParachuteModel.rhs; args = (constants (see the _S, ... positions), knots, poly)."""
-        c, knots, poly = args
+    def _rhs(y, args, t):
+        """ParachuteModel.rhs at time t; args = (constants (see the _S, ... positions), knots, poly,
+        steady wind (5), gust table (4, n), turbulence interval (t0, dt, u0, u1, w0, w1))."""
+        c, knots, poly, steady, gusts, trb = args
         v_x, v_y, omega, gamma, x, _ = y
         s = c[_S]
         rho = _isa(c[_ALTITUDE0] - x) if c[_ISA] != 0.0 else c[_RHO]
         v_cy, v_c, alpha_c, sin_g, cos_g = _kinematics(v_x, v_y, omega, gamma, s)
         C_D, C_L, C_M_C = _coefficients(alpha_c, knots, poly)
+        w_y, w_up, dw_y, dw_up = _air(t, _height(c[_ALTITUDE0], x, s, cos_g), steady[0], steady[1],
+                                      steady[2], steady[3], steady[4], gusts, trb[0], trb[1], trb[2],
+                                      trb[3], trb[4], trb[5])
         return _derivative(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho, c[_M_L],
-                           c[_M_C_PER_RHO] * rho, s, c[_AREA], c[_TWO_R], c[_I2], c[_G])
+                           c[_M_C_PER_RHO] * rho, s, c[_AREA], c[_TWO_R], c[_I2], c[_G],
+                           w_y, w_up, dw_y, dw_up)
 
     _rk4 = _inline(rk4(_rhs))
 
     @_inline
-    def _steps(y, h, n, c, knots, poly):
-        """Up to n RK4 steps of size h; stops after the step that reaches the ground (altitude
-        c[_ALTITUDE0] - x <= 0 from above). Returns (state, steps taken, previous state)."""
+    def _interval(t, h, y, c, turb, k0, out):
+        """The turbulence interval (t0, dt, u0, u1, w0, w1) of the step from t over h, its samples
+        generated first from the state y (AirState.prepare_step); turb = (on, run, z, coef, noise,
+        dt, w20, poe, table)."""
+        on, run, z, coef, noise, dt, w20, poe, table = turb
+        if on == 0.0:
+            return 0.0, 1.0, 0.0, 0.0, 0.0, 0.0
+        j = math.floor((t + 0.5 * h) / dt) - k0
+        if j < 0:
+            j = 0
+        if run[0] < j + 1:
+            s = c[_S]
+            v_x, v_y, omega, gamma, x, _ = y
+            _, v_c, _, _, cos_g = _kinematics(v_x, v_y, omega, gamma, s)
+            _advance_to(run, z, coef, noise, float(j + 1), v_c, _height(c[_ALTITUDE0], x, s, cos_g),
+                        dt, w20, poe, table, out)
+        return (run[0] - 1.0 + k0) * dt, dt, run[2], run[4], run[3], run[5]
+
+    @_inline
+    def _steps(t, y, h, n, c, knots, poly, steady, gusts, turb, k0, out):
+        """Up to n RK4 steps of size h from time t; stops after the step that reaches the ground
+        (altitude c[_ALTITUDE0] - x <= 0 from above). Returns (state, steps taken, previous
+        state, turbulence interval of the last step)."""
         altitude0 = c[_ALTITUDE0]
         previous = y
+        trb = (0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
         for k in range(n):
             previous = y
-            y = _rk4(y, h, (c, knots, poly))
+            trb = _interval(t, h, y, c, turb, k0, out)
+            y = _rk4(y, h, (c, knots, poly, steady, gusts, trb), t)
+            t += h
             if altitude0 - y[X] <= 0.0 < altitude0 - previous[X]:
-                return y, k + 1, previous
-        return y, n, previous
+                return y, k + 1, previous, trb
+        return y, n, previous, trb
 
     @_jit
-    def _advance(y0, y1, y2, y3, y4, y5, h, n, c, knots, poly):
+    def _advance(t, y0, y1, y2, y3, y4, y5, h, n, c, knots, poly, steady, gusts, turb, k0):
         """_steps from the state given as six numbers (each typed on its own, as floats)."""
-        return _steps((float(y0), float(y1), float(y2), float(y3), float(y4), float(y5)), h, n,
-                      c, knots, poly)
+        out = np.empty((2, 1))
+        return _steps(float(t), (float(y0), float(y1), float(y2), float(y3), float(y4), float(y5)),
+                      h, n, c, knots, poly, steady, gusts, turb, k0, out)
 
     @_jit
     def _run_ahead(y0, y1, y2, y3, y4, y5, t, h, n, max_speed, max_omega, c, knots, poly,
-                   times, states, rows):
+                   steady, gusts, turb, k0, times, states, rows, runs):
         """Periods of n RK4 steps of size h from (t, y), as many as ``times`` holds: after each,
-        the time, the state and the output row (equations.output_row, row[0] = t). Stops
-        before a period that reaches the ground or ends outside the limits
-        (equations.within_limits). Returns the number of periods computed."""
+        the time, the state, the output row (equations.output_row, row[0] = t, the air velocity
+        at the end of the period) and the turbulence's run array. Stops before a period that
+        reaches the ground or ends outside the limits (equations.within_limits). Returns the
+        number of periods computed."""
         altitude0 = c[_ALTITUDE0]
         s = c[_S]
+        out = np.empty((2, 1))
         y = (float(y0), float(y1), float(y2), float(y3), float(y4), float(y5))
+        run, zs = turb[1], turb[2]
         for j in range(times.shape[0]):
-            z, _, _ = _steps(y, h, n, c, knots, poly)
+            z, _, _, trb = _steps(t, y, h, n, c, knots, poly, steady, gusts, turb, k0, out)
             v_x, v_y, omega, gamma, x, yy = z
             if altitude0 - x <= 0.0:
                 return j
@@ -124,15 +160,28 @@ if numba is not None:
             times[j] = t
             states[j, 0], states[j, 1], states[j, 2] = v_x, v_y, omega
             states[j, 3], states[j, 4], states[j, 5] = gamma, x, yy
+            w_y, w_up, _, _ = _air(t, _height(altitude0, x, s, math.cos(gamma)), steady[0],
+                                   steady[1], steady[2], steady[3], steady[4], gusts, trb[0],
+                                   trb[1], trb[2], trb[3], trb[4], trb[5])
             (rows[j, 0], rows[j, 1], rows[j, 2], rows[j, 3], rows[j, 4], rows[j, 5], rows[j, 6],
              rows[j, 7], rows[j, 8], rows[j, 9], rows[j, 10], rows[j, 11], rows[j, 12], rows[j, 13],
-             rows[j, 14], rows[j, 15]) = _output_row(t, v_x, v_y, omega, gamma, x, yy, s)
+             rows[j, 14], rows[j, 15], rows[j, 16], rows[j, 17]) = _output_row(
+                t, v_x, v_y, omega, gamma, x, yy, s, w_y, w_up)
+            for i in range(6):
+                runs[j, i] = run[i]
+            for i in range(3):
+                runs[j, 6 + i] = zs[i]
             y = z
         return times.shape[0]
 
 
 class CompiledModel:
-    """The compiled integrator of one :class:`~parachute_sim.physics.model.ParachuteModel`."""
+    """The compiled integrator of one :class:`~parachute_sim.physics.model.ParachuteModel`.
+
+    ``air`` in :meth:`advance` and :meth:`run_ahead` is the run's
+    :class:`~parachute_sim.physics.air.AirState` (None: the parameters' steady wind only); the
+    turbulence's samples are generated inside the compiled loop, in :meth:`advance` into the
+    AirState itself, in :meth:`run_ahead` into a copy (the AirState is unchanged)."""
 
     def __init__(self, model):
         p = model.params
@@ -140,23 +189,48 @@ class CompiledModel:
                                  p.apparent_mass / RHO0, p.air_density, model.altitude0,
                                  1.0 if model.isa else 0.0])
         self._knots, self._poly = model.table.compiled_arrays()
+        self._steady = np.array(model.steady_wind, float)
 
-    def advance(self, state, h: float, n: int):
-        """Up to ``n`` RK4 steps of ``h`` s from ``state``; stops after the step that reaches the
-        ground. Returns (state, steps taken, state before the last step)."""
+    def _air_args(self, air, samples: int, copy: bool):
+        """(steady (5,), gust table, turbulence tuple, k0) for the compiled loops."""
+        if air is None:
+            return self._steady, NO_GUSTS, _NO_TURBULENCE, 0.0
+        steady = np.array(air.steady, float)
+        if air.turbulence is None:
+            return steady, air.gust_table, _NO_TURBULENCE, 0.0
+        run, z, coef, noise, dt, w20, poe, table = air.kernel_args(samples)
+        if copy:
+            run, z, coef = run.copy(), z.copy(), coef.copy()
+        return steady, air.gust_table, (1.0, run, z, coef, noise, dt, w20, poe, table), float(air.k0)
+
+    def advance(self, t: float, state, h: float, n: int, air=None):
+        """Up to ``n`` RK4 steps of ``h`` s from (``t``, ``state``); stops after the step that
+        reaches the ground. Returns (state, steps taken, state before the last step, the
+        turbulence interval (t0, dt, u0, u1, w0, w1) of the last step)."""
         y0, y1, y2, y3, y4, y5 = state
-        return _advance(y0, y1, y2, y3, y4, y5, h, n, self._consts, self._knots, self._poly)
+        steady, gusts, turb, k0 = self._air_args(air, n + 1, copy=False)
+        return _advance(t, y0, y1, y2, y3, y4, y5, h, n, self._consts, self._knots, self._poly,
+                        steady, gusts, turb, k0)
 
     def run_ahead(self, t: float, state, h: float, n: int, count: int, max_speed: float,
-                  max_omega: float):
+                  max_omega: float, air=None):
         """``count`` periods of ``n`` RK4 steps of ``h`` s from (t, state) in one call, for as
         long as the motion stays inside the limits and above the ground (see ``_run_ahead``).
-        Returns (times, states, rows): lists of the periods computed (possibly none)."""
-        times, states, rows = np.empty(count), np.empty((count, 6)), np.empty((count, 16))
+        Returns (times, states, rows, runs): lists of the periods computed (possibly none);
+        ``runs`` the turbulence's run array and filter state after each period (9 floats; meaningless
+        without turbulence), for :meth:`~parachute_sim.physics.air.AirState.restore`."""
+        times, states, rows = np.empty(count), np.empty((count, 6)), np.empty((count, 18))
+        runs = np.empty((count, 9))
         y0, y1, y2, y3, y4, y5 = state
+        steady, gusts, turb, k0 = self._air_args(air, n * count + 1, copy=True)
         k = _run_ahead(y0, y1, y2, y3, y4, y5, t, h, n, max_speed, max_omega, self._consts,
-                       self._knots, self._poly, times, states, rows)
-        return times[:k].tolist(), states[:k].tolist(), rows[:k].tolist()
+                       self._knots, self._poly, steady, gusts, turb, k0, times, states, rows, runs)
+        return times[:k].tolist(), states[:k].tolist(), rows[:k].tolist(), runs[:k]
+
+
+#: The turbulence argument of the compiled loops without turbulence (same types as with).
+_NO_TURBULENCE = (0.0, np.zeros(6), np.zeros(3), np.zeros(11), np.zeros((1, 3)), 1.0, 0.0,
+                  np.zeros(0), np.zeros(0))
 
 
 def make_compiled(model) -> CompiledModel | None:

@@ -14,16 +14,31 @@ gamma is the angle of the axis from the vertical, omega = d gamma / dt. In earth
 y' horizontal): e_x = (cos gamma, -sin gamma), e_y = (-sin gamma, -cos gamma), so that
 d e_x / dt = omega e_y and d e_y / dt = -omega e_x.
 
-Equations (derived from Newton-Euler, checked against the report's (A.11)-(A.14); the summary form
-(A.26)-(A.29) of the report has transcription errors and is not used):
+Wind. The air velocity w = (w_y, w_up) at the canopy centre is uniform over the system and lies in
+the plane: w_y along y' (world x), w_up positive up (w_x' = -w_up, x' points down). The state's v_x,
+v_y are the body-axis components of the load's velocity RELATIVE TO THE AIR (in still air: as in the
+report). The fluid's inertial force on the canopy is -m_c (a_C - Dw/Dt) and the load's inertia is
+m_l a_L = m_l (du_L/dt + Dw/Dt) (u: velocity relative to the air), so the relative motion obeys the
+report's equations with the gravity on the load replaced by the effective g_eff = g - Dw/Dt acting on
+m_l only; in earth axes g_eff = (g + dw_up/dt, -dw_y/dt), in body axes
 
-    (A.11)  (m_l + m_c)(dv_x/dt - omega v_y) + m_c s omega^2 = m_l g cos gamma + F_x
-    (A.12)  (m_l + m_c)(dv_y/dt + omega v_x) - m_c s domega/dt = -m_l g sin gamma + F_y
+    G_x = (g + dw_up/dt) cos gamma + (dw_y/dt) sin gamma
+    G_y = -(g + dw_up/dt) sin gamma + (dw_y/dt) cos gamma
+
+Dw/Dt is the air's own acceleration (the gusts' and the interpolated turbulence's slopes; zero for the
+steady wind and its altitude profile). The aerodynamics use the relative velocities (v_cy, v_c,
+alpha_c from the state); the apparent moment of inertia is unchanged. Equations (derived from
+Newton-Euler, checked against the report's (A.11)-(A.14); the summary form (A.26)-(A.29) of the
+report has transcription errors and is not used):
+
+    (A.11)  (m_l + m_c)(dv_x/dt - omega v_y) + m_c s omega^2 = m_l G_x + F_x
+    (A.12)  (m_l + m_c)(dv_y/dt + omega v_x) - m_c s domega/dt = m_l G_y + F_y
     (A.13)  m_c (i_c^2 + s^2) domega/dt - m_c s (dv_y/dt + omega v_x) = M_L
     (A.14)  dgamma/dt = omega
-    (A.15)  dx'/dt = v cos beta  = v_x cos gamma - v_y sin gamma
-    (A.16)  dy'/dt = -v sin beta = -v_x sin gamma - v_y cos gamma
+    (A.15)  dx'/dt = v cos beta - w_up  = v_x cos gamma - v_y sin gamma - w_up
+    (A.16)  dy'/dt = -v sin beta + w_y  = -v_x sin gamma - v_y cos gamma + w_y
 
+(in still air G_x = g cos gamma, G_y = -g sin gamma: the report's equations as printed)
 with q = rho/2 v_c^2, F_x = -q S (C_D cos alpha_c + C_L sin alpha_c), F_y = q S (C_D sin alpha_c -
 C_L cos alpha_c) (A.8, A.10) and M_L = -q S 2R C_M,L, the aerodynamic moment about L with C_M,L the
 moment coefficient about the load point (:func:`~parachute_sim.physics.aerodynamics.moment_about_load_point`).
@@ -36,7 +51,7 @@ Symbols (the state is :data:`STATE_NAMES`, the output row :data:`OUTPUT_NAMES`):
 report     code            unit     meaning
 =========  ==============  =======  ===========================================================
 t          t               s        time
-v_x, v_y   v_x, v_y        m/s      load velocity in body axes
+v_x, v_y   v_x, v_y        m/s      load velocity relative to the air, body axes
 omega      omega           rad/s    angular velocity of the parachute axis
 gamma      gamma           rad      axis angle from the vertical
 x', y'     x, y            m        load position in earth axes (x' down, y' horizontal), 0 at t=0
@@ -56,6 +71,8 @@ g          g               m/s^2    gravity
 rho        rho             kg/m^3   air density
 C_D, C_L   C_D, C_L        1        canopy drag and lift coefficients at alpha_c
 C_M,C      C_M_C           1        canopy moment coefficient about its centre C
+w_y, w_up  w_y, w_up       m/s      air velocity at the canopy centre: along y', up
+Dw/Dt      dw_y, dw_up     m/s^2    the air's own acceleration (gusts, turbulence)
 =========  ==============  =======  ===========================================================
 
 The angles of attack use atan2, which equals the report's arctan while v_x > 0 and stays defined
@@ -80,17 +97,19 @@ STATE_NAMES = ("v_x", "v_y", "omega", "gamma", "x", "y")
 #: Index of each state column.
 V_X, V_Y, OMEGA, GAMMA, X, Y = range(6)
 
-#: The report's 15 output quantities, preceded by time: the CSV and ROS ``~/state`` contract.
+#: The report's 15 output quantities, preceded by time and followed by the air velocity at the
+#: canopy centre: the CSV and ROS ``~/state`` contract. v, v_x, v_y, alpha, beta, v_c, v_cy,
+#: alpha_c, beta_c are relative to the air; positions are earth-fixed.
 OUTPUT_NAMES = ("t", "v", "v_x", "v_y", "gamma", "omega", "beta", "alpha", "x", "y",
-                "v_c", "v_cy", "alpha_c", "beta_c", "x_c", "y_c")
+                "v_c", "v_cy", "alpha_c", "beta_c", "x_c", "y_c", "w_y", "w_up")
 #: Units of :data:`OUTPUT_NAMES`.
 OUTPUT_UNITS = {"t": "s", "v": "m/s", "v_x": "m/s", "v_y": "m/s", "gamma": "rad", "omega": "rad/s",
                 "beta": "rad", "alpha": "rad", "x": "m", "y": "m", "v_c": "m/s", "v_cy": "m/s",
-                "alpha_c": "rad", "beta_c": "rad", "x_c": "m", "y_c": "m"}
+                "alpha_c": "rad", "beta_c": "rad", "x_c": "m", "y_c": "m", "w_y": "m/s", "w_up": "m/s"}
 #: Index of each output column by name.
 COL = {name: i for i, name in enumerate(OUTPUT_NAMES)}
 (COL_T, COL_V, COL_V_X, COL_V_Y, COL_GAMMA, COL_OMEGA, COL_BETA, COL_ALPHA, COL_X, COL_Y,
- COL_V_C, COL_V_CY, COL_ALPHA_C, COL_BETA_C, COL_X_C, COL_Y_C) = (COL[n] for n in OUTPUT_NAMES)
+ COL_V_C, COL_V_CY, COL_ALPHA_C, COL_BETA_C, COL_X_C, COL_Y_C, COL_W_Y, COL_W_UP) = (COL[n] for n in OUTPUT_NAMES)
 
 #: Beyond these the integration has diverged (no parachute gets there): m/s and rad/s.
 MAX_SPEED = 1e4
@@ -106,9 +125,11 @@ def canopy_kinematics(v_x, v_y, omega, gamma, s):
 
 
 def state_derivative(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho,
-                     m_l, m_c, s, S, two_R, i2, g):
+                     m_l, m_c, s, S, two_R, i2, g, w_y=0.0, w_up=0.0, dw_y=0.0, dw_up=0.0):
     """Time derivative of the state (:data:`STATE_NAMES`), (A.11)-(A.16), from the state, the
-    canopy kinematics (:func:`canopy_kinematics`), the coefficients at alpha_c and the density.
+    canopy kinematics (:func:`canopy_kinematics`), the coefficients at alpha_c, the density and
+    the air velocity w = (w_y, w_up) (m/s) and its time derivative Dw/Dt = (dw_y, dw_up) (m/s^2)
+    (the defaults: still air).
 
     With cos alpha_c = v_x / v_c and sin alpha_c = -v_cy / v_c the aerodynamic force is
     F_x = -rho/2 S v_c (C_D v_x - C_L v_cy), F_y = -rho/2 S v_c (C_D v_cy + C_L v_x) (no division,
@@ -119,26 +140,36 @@ def state_derivative(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, 
     F_y = -half_rho_S_vc * (C_D * v_cy + C_L * v_x)
     M_L = -half_rho_S_vc * v_c * two_R * C_M_C - s * F_y                # moment about L
     m = m_l + m_c
-    a_x = (m_l * g * cos_g + F_x - m_c * s * omega * omega) / m         # (A.11)
-    b1 = -m_l * g * sin_g + F_y                                         # (A.12) right side
+    g_down = g + dw_up                                                  # g_eff = g - Dw/Dt, x' down
+    G_x = g_down * cos_g + dw_y * sin_g                                 # its body components
+    G_y = dw_y * cos_g - g_down * sin_g
+    a_x = (m_l * G_x + F_x - m_c * s * omega * omega) / m               # (A.11)
+    b1 = m_l * G_y + F_y                                                # (A.12) right side
     j = m_c * (i2 + s * s)
     det = m * j - (m_c * s) ** 2                                        # = m_c m_l N (A.29)
     a_y = (j * b1 + m_c * s * M_L) / det                                # dv_y/dt + omega v_x
     domega = (m * M_L + m_c * s * b1) / det                             # (A.12) with (A.13)
     return (a_x + omega * v_y, a_y - omega * v_x, domega, omega,        # (A.11)-(A.14)
-            v_x * cos_g - v_y * sin_g, -v_x * sin_g - v_y * cos_g)      # (A.15), (A.16)
+            v_x * cos_g - v_y * sin_g - w_up,                           # (A.15)
+            -v_x * sin_g - v_y * cos_g + w_y)                           # (A.16)
 
 
 def accelerations(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho,
-                  m_l, m_c, s, S, two_R, i2, g):
+                  m_l, m_c, s, S, two_R, i2, g, dw_y=0.0, dw_up=0.0):
     """dv_x/dt, dv_y/dt (m/s^2), domega/dt (rad/s^2) from (A.11)-(A.13): the first three values of
-    :func:`state_derivative`."""
+    :func:`state_derivative` (they depend on the air's acceleration, not on its velocity)."""
     return state_derivative(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho,
-                            m_l, m_c, s, S, two_R, i2, g)[:3]
+                            m_l, m_c, s, S, two_R, i2, g, 0.0, 0.0, dw_y, dw_up)[:3]
 
 
-def output_row(t, v_x, v_y, omega, gamma, x, y, s):
-    """The 16 values of :data:`OUTPUT_NAMES` (A.17)-(A.25) at time ``t`` (s) of the state.
+def canopy_height(altitude0, x, s, cos_g):
+    """The canopy centre's height above the ground (m): altitude0 - x'_c, x'_c = x' - s cos gamma (A.24)."""
+    return altitude0 - (x - s * cos_g)
+
+
+def output_row(t, v_x, v_y, omega, gamma, x, y, s, w_y=0.0, w_up=0.0):
+    """The 18 values of :data:`OUTPUT_NAMES` (A.17)-(A.25) at time ``t`` (s) of the state, with the
+    air velocity (w_y, w_up) (m/s) at the canopy centre at that instant.
 
     Speeds are the square root of the sum of squares (not hypot), the same operations on every
     backend, so that the compiled look-ahead and the Python path give the same bits.
@@ -149,7 +180,8 @@ def output_row(t, v_x, v_y, omega, gamma, x, y, s):
     return (t, sqrt(v_x * v_x + v_y * v_y), v_x, v_y, gamma, omega,     # (A.19)
             gamma - alpha, alpha, x, y,                                 # (A.23)
             sqrt(v_x * v_x + v_cy * v_cy), v_cy, alpha_c, gamma - alpha_c,   # (A.18), (A.22)
-            x - s * cos(gamma), y + s * sin(gamma))                     # (A.24), (A.25)
+            x - s * cos(gamma), y + s * sin(gamma),                     # (A.24), (A.25)
+            w_y, w_up)
 
 
 def within_limits(v_x, v_y, omega, gamma, x, y, max_speed, max_omega):

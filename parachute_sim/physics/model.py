@@ -31,6 +31,7 @@ from parachute_sim.physics.equations import (
     STATE_NAMES,
     X,
     accelerations,
+    canopy_height,
     canopy_kinematics,
     kick,
     on_arrays,
@@ -39,6 +40,7 @@ from parachute_sim.physics.equations import (
     within_limits,
 )
 from parachute_sim.physics.parameters import RHO0, ParameterError, Parameters
+from parachute_sim.physics.wind import NO_GUSTS, air_velocity_scalar, steady_wind
 
 __all__ = ["MAX_OMEGA", "MAX_SPEED", "OUTPUT_NAMES", "OUTPUT_UNITS", "STATE_NAMES", "Model",
            "ParachuteModel", "accelerations", "kick", "load_coefficients"]
@@ -81,14 +83,14 @@ class Model(abc.ABC):
     def compiled(self):
         """A compiled integrator (``advance``, ``run_ahead``) or None: the Simulator then uses ``rhs``."""
 
-    #: Time derivative of a state: ``rhs(state, args=None)``, floats in, tuple out (a callable
+    #: Time derivative of a state: ``rhs(state, args=None, t=0.0)``, floats in, tuple out (a callable
     #: attribute, so that a model can build it as a closure over its constants; ``args`` is
     #: passed through by :func:`~parachute_sim.physics.integrators.rk4`).
     rhs: object
 
-    def derivatives(self, t: float, y: np.ndarray) -> np.ndarray:
-        """``rhs`` in the form scipy's ``solve_ivp`` expects."""
-        return np.array(self.rhs(y.tolist()))
+    def derivatives(self, t: float, y: np.ndarray, args=None) -> np.ndarray:
+        """``rhs`` in the form scipy's ``solve_ivp`` expects (``args``: passed on to ``rhs``)."""
+        return np.array(self.rhs(y.tolist(), args, t))
 
     @abc.abstractmethod
     def initial_state(self) -> tuple:
@@ -140,6 +142,13 @@ class ParachuteModel(Model):
         self.g = p.gravity
         self.isa = p.atmosphere == "isa"
         self.altitude0 = p.altitude
+        #: The steady wind of the parameters: (wind_speed m/s, reference height m, exponent,
+        #: power_law 1.0/0.0, wind_vertical m/s), the first arguments of the air velocity.
+        self.steady_wind = (p.wind_speed, p.wind_reference_height, p.wind_exponent,
+                            1.0 if p.wind_profile == "power_law" else 0.0, p.wind_vertical)
+        #: The run's air (:class:`~parachute_sim.physics.air.AirState`, set by the Simulator) or
+        #: None: the steady wind of the parameters only.
+        self.air = None
         #: Time derivative of the state (v_x, v_y, omega, gamma, x, y): floats in, tuple out.
         self.rhs = self._make_rhs()
         self._compiled = False
@@ -156,7 +165,7 @@ class ParachuteModel(Model):
             self._compiled = compiled.make_compiled(self) if enabled else None
             if self._compiled is not None:   # compile (or load from numba's cache) now, not
                 state = self.steady_state()  # in the first step of a run
-                self._compiled.advance(state, 0.02, 0)
+                self._compiled.advance(0.0, state, 0.02, 0)
                 self._compiled.run_ahead(0.0, state, 0.02, 1, 1, 1.0, 1.0)
         return self._compiled
 
@@ -181,18 +190,40 @@ class ParachuteModel(Model):
         table, isa = self.table, self.isa
         rho_const, altitude0 = self.params.air_density, self.altitude0
         m_c_per_rho = self.params.apparent_mass / RHO0
-        kinematics, derivative = canopy_kinematics, state_derivative
+        kinematics, derivative, height, air_velocity = (canopy_kinematics, state_derivative,
+                                                        canopy_height, air_velocity_scalar)
+        steady0 = self.steady_wind
+        no_turbulence = (0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
 
-        def rhs(state, args=None) -> tuple:
-            """Time derivative of the state (v_x, v_y, omega, gamma, x, y); floats in, tuple out
-            (``args``: unused, the place of the compiled backend's constants)."""
+        def rhs(state, args=None, t=0.0) -> tuple:
+            """Time derivative of the state (v_x, v_y, omega, gamma, x, y) at time ``t`` (s); floats
+            in, tuple out. ``args``: the air, (steady wind, gust table, turbulence interval) as
+            :func:`~parachute_sim.physics.wind.air_velocity_scalar` takes them, or None: the
+            parameters' steady wind only."""
             v_x, v_y, omega, gamma, x, _ = state
             rho = isa_density_scalar(altitude0 - x) if isa else rho_const
             v_cy, v_c, alpha_c, sin_g, cos_g = kinematics(v_x, v_y, omega, gamma, s)
             C_D, C_L, C_M_C = table(alpha_c)
+            steady, gusts, turbulence = (steady0, NO_GUSTS, no_turbulence) if args is None else args
+            w_y, w_up, dw_y, dw_up = air_velocity(t, height(altitude0, x, s, cos_g), *steady, gusts,
+                                                  *turbulence)
             return derivative(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho,
-                              m_l, m_c_per_rho * rho, s, S, two_R, i2, g)
+                              m_l, m_c_per_rho * rho, s, S, two_R, i2, g, w_y, w_up, dw_y, dw_up)
         return rhs
+
+    def air_args(self) -> tuple:
+        """The :attr:`rhs` argument of the air as it is now: (steady, gust table, turbulence)."""
+        air = self.air
+        if air is None:
+            return (self.steady_wind, NO_GUSTS, (0.0, 1.0, 0.0, 0.0, 0.0, 0.0))
+        return (air.steady, air.gust_table, air.segment())
+
+    def wind(self, t: float, state) -> tuple:
+        """(w_y, w_up, dw_y/dt, dw_up/dt) in m/s and m/s^2: the air at the canopy centre at time
+        ``t`` (s) for ``state``, with the run's air (:attr:`air`) as it is now."""
+        steady, gusts, turbulence = self.air_args()
+        return air_velocity_scalar(t, canopy_height(self.altitude0, state[X], self.s, math.cos(state[3])),
+                                   *steady, gusts, *turbulence)
 
     # -- equilibrium and initial state ------------------------------------------------------------
 
@@ -242,27 +273,37 @@ class ParachuteModel(Model):
         qz, qw) in m, a twist (v_x, v_y, v_z, w_x, w_y, w_z) in m/s and rad/s. World frame (REP
         103, ENU), the motion in its x-z plane: world x = the report's y', world z = altitude =
         ``altitude`` - x'; the orientation is a rotation about +y by gamma (body +z from the load
-        to the canopy); the twists are earth-frame velocities (A.15, A.16), angular y = omega.
+        to the canopy); the twists are earth-frame velocities, the velocities relative to the air
+        (A.15, A.16) plus the air velocity (w_y, w_up) of the row (uniform: the same at both
+        points), angular y = omega.
         """
-        (_, v, _, _, gamma, omega, beta, _, x, y, v_c, _, _, beta_c, x_c, y_c) = row
+        (_, v, _, _, gamma, omega, beta, _, x, y, v_c, _, _, beta_c, x_c, y_c, w_y, w_up) = row
         altitude0 = self.altitude0
         qy, qw = math.sin(0.5 * gamma), math.cos(0.5 * gamma)
-        # dx'/dt = v cos beta, dy'/dt = -v sin beta (A.15, A.16); the same for the canopy
+        # dx'/dt = v cos beta - w_up, dy'/dt = -v sin beta + w_y (A.15, A.16); the same for the canopy
         return ((y, 0.0, altitude0 - x, 0.0, qy, 0.0, qw),
-                (-v * math.sin(beta), 0.0, -v * math.cos(beta), 0.0, omega, 0.0),
+                (-v * math.sin(beta) + w_y, 0.0, -v * math.cos(beta) + w_up, 0.0, omega, 0.0),
                 (y_c, 0.0, altitude0 - x_c, 0.0, qy, 0.0, qw),
-                (-v_c * math.sin(beta_c), 0.0, -v_c * math.cos(beta_c), 0.0, omega, 0.0))
+                (-v_c * math.sin(beta_c) + w_y, 0.0, -v_c * math.cos(beta_c) + w_up, 0.0, omega, 0.0))
 
-    # -- the 15 quantities ------------------------------------------------------------------------
+    # -- the 15 quantities and the wind ------------------------------------------------------------------------
 
-    def outputs(self, t, states) -> np.ndarray:
-        """The 16 columns of :data:`OUTPUT_NAMES` for times ``t`` (n,) and states (n, 6)."""
+    def outputs(self, t, states, wind=None) -> np.ndarray:
+        """The 18 columns of :data:`OUTPUT_NAMES` for times ``t`` (n,) and states (n, 6); ``wind``
+        (n, 2): (w_y, w_up) at each row in m/s (default: the parameters' steady wind there)."""
         t = np.atleast_1d(np.asarray(t, float))
         y = np.atleast_2d(np.asarray(states, float))
         v_x, v_y, omega, gamma, x, yy = y.T
-        return np.column_stack(_output_columns(t, v_x, v_y, omega, gamma, x, yy, self.s))
+        if wind is None:
+            wind = np.column_stack(steady_wind(canopy_height(self.altitude0, x, self.s, np.cos(gamma)),
+                                               *self.steady_wind))
+        wind = np.asarray(wind, float).reshape(-1, 2)
+        return np.column_stack(_output_columns(t, v_x, v_y, omega, gamma, x, yy, self.s,
+                                               wind[:, 0], wind[:, 1]))
 
     def output_row(self, t: float, state) -> tuple:
-        """The 16 values of :data:`OUTPUT_NAMES` for one state (floats, no numpy; for the node)."""
+        """The 18 values of :data:`OUTPUT_NAMES` for one state (floats, no numpy; for the node),
+        the air velocity being that of the run's air (:attr:`air`) as it is now."""
         v_x, v_y, omega, gamma, x, y = state
-        return output_row(t, v_x, v_y, omega, gamma, x, y, self.s)
+        w_y, w_up = self.wind(t, state)[:2]
+        return output_row(t, v_x, v_y, omega, gamma, x, y, self.s, w_y, w_up)

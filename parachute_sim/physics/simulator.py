@@ -20,11 +20,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from parachute_sim.physics.air import AirState
 from parachute_sim.physics.equations import COL, GAMMA, HALF_PI
 from parachute_sim.physics.errors import InputError, ParachuteSimError
 from parachute_sim.physics.integrators import locate_contact, rk4, rk4_step  # noqa: F401 (re-exported)
 from parachute_sim.physics.model import ParachuteModel, kick
 from parachute_sim.physics.parameters import Parameters
+from parachute_sim.physics.wind import Gust
 
 #: Default fixed integration step in s (see BENCHMARKS.md for the accuracy against the reference).
 DEFAULT_STEP = 0.02
@@ -43,36 +45,76 @@ class Simulator:
 
     ``step(duration)`` advances by whole integration steps; ``ground_contact`` holds the contact
     time once the load has reached the ground (the state is then at contact and stepping stops).
+
+    The air (:class:`~parachute_sim.physics.air.AirState`, ``air``) is part of the run's state: the
+    parameters' steady wind or a wind input (:meth:`set_wind_input`), the 1-cosine gusts
+    (:meth:`add_wind_gust`) and the turbulence samples; the model reads it for its output rows
+    (``model.air``). The state's velocities are relative to the air.
     """
 
     params: Parameters
     integration_step: float = DEFAULT_STEP
     model: ParachuteModel = field(init=False)
     t: float = field(init=False, default=0.0)
-    state: tuple = field(init=False)
+    _state: tuple = field(init=False, repr=False)
     ground_contact: float | None = field(init=False, default=None)
+    air: AirState = field(init=False, repr=False, compare=False)
     _rk4: tuple = field(init=False, default=(None, None), repr=False, compare=False)
+    _ahead: list | None = field(init=False, default=None, repr=False, compare=False)
 
     def __post_init__(self):
         if not (self.integration_step > 0.0 and math.isfinite(self.integration_step)):
             raise InputError(f"integration_step must be a positive number of seconds, "
                              f"got {self.integration_step}")
         self.model = ParachuteModel(self.params)
-        self.state = self.model.initial_state()
+        self.air = AirState(self.params, self.integration_step, self.model.altitude0, self.model.s)
+        self.model.air = self.air
+        self._state = self.model.initial_state()
+
+    @property
+    def state(self) -> tuple:
+        """The state (v_x, v_y, omega, gamma, x, y): velocities relative to the air (m/s, rad/s),
+        gamma (rad), the load's earth-fixed position (m)."""
+        return self._state
+
+    @state.setter
+    def state(self, value) -> None:
+        # a period of the last run_ahead taken by setting (t, state) to it: the turbulence's
+        # samples follow (the node takes look-ahead periods this way)
+        self._state = value
+        ahead = self._ahead
+        if ahead is not None:
+            times, states, runs, cursor = ahead
+            for k in range(cursor, len(times)):
+                if times[k] == self.t and states[k] == list(value):
+                    self.air.restore(runs[k])
+                    ahead[3] = k + 1
+                    return
 
     def reset(self, t: float = 0.0) -> None:
-        """Restart from the initial state (steady descent deflected by gamma0) at time ``t``."""
+        """Restart from the initial state (steady descent deflected by gamma0, relative to the air)
+        at time ``t``. The air is the air: the gusts still active at ``t`` and the turbulence
+        stream are kept (going back in time restarts the turbulence from its seed); a wind input
+        stays in force."""
         self.t = t
+        self._ahead = None
         self.state = self.model.initial_state()
         self.ground_contact = None
+        self.air.forget_gusts_before(t)
+        self.air.restart_turbulence_if_before(t, self.model.altitude0 - self.model.s)
 
     def set_params(self, params: Parameters) -> None:
-        """Change the parameters, keeping the current state (applies from the next step)."""
+        """Change the parameters, keeping the current state (applies from the next step); the
+        steady wind and turbulence follow the new values."""
         self.model = ParachuteModel(params)
         self.params = params
+        self.air.set_params(params, self.t, self.model.altitude0, self.model.s)
+        self.model.air = self.air
+        self._ahead = None
 
     def apply_gust(self, delta_gamma: float, delta_omega: float = 0.0) -> None:
-        """A gamma kick about the load point (see :func:`~parachute_sim.physics.model.kick`).
+        """A gamma kick about the load point (see :func:`~parachute_sim.physics.model.kick`): the
+        load's earth velocity is kept and w is unchanged, so the relative velocity turns.
 
         Raises :class:`GammaLimitError` and changes nothing when |gamma + delta_gamma| >= pi/2.
         """
@@ -82,6 +124,24 @@ class Simulator:
                 f"kick of {delta_gamma:g} rad would take gamma to {new_gamma:g} rad; "
                 f"|gamma| must stay below pi/2 = {0.5 * math.pi:.6f} rad")
         self.state = kick(self.state, delta_gamma, delta_omega)
+
+    def add_wind_gust(self, amplitude: float, duration: float, direction: str = "horizontal") -> float:
+        """Start a 1-cosine gust now (at ``t``, the next step boundary): signed ``amplitude`` (m/s),
+        ``duration`` (s, > 0), ``direction`` 'horizontal' (along y') or 'vertical' (up); overlapping
+        gusts add. Returns its start time (s). Bad values raise InputError."""
+        self.air.add_gust(Gust(self.t, float(duration), float(amplitude), direction))
+        return self.t
+
+    def set_wind_input(self, w_y: float | None, w_up: float = 0.0) -> None:
+        """Replace the steady wind by a uniform air velocity (``w_y`` along y', ``w_up`` up, m/s)
+        until called again (a step: no inertial term); ``w_y`` None restores the parameters'
+        steady wind."""
+        self.air.set_wind_input(w_y, w_up)
+
+    @property
+    def wind(self) -> tuple[float, float]:
+        """(w_y, w_up) in m/s: the air velocity at the canopy centre now."""
+        return self.model.wind(self.t, self.state)[:2]
 
     @property
     def altitude(self) -> float:
@@ -98,19 +158,21 @@ class Simulator:
         h, n = self._substeps(duration)
         if self.ground_contact is not None:
             return 0
-        model = self.model
+        model, air = self.model, self.air
         altitude0, depth = model.altitude0, model.depth_index
         compiled = model.compiled
         if compiled is not None:                 # compiled RK4: the same steps, in one call
-            y, k, previous = compiled.advance(self.state, h, n)
+            y, k, previous, interval = compiled.advance(self.t, self.state, h, n, air)
             t = self.t
             for _ in range(k - 1):
                 t += h
             if altitude0 - y[depth] <= 0.0 < altitude0 - previous[depth]:
-                self.t, self.state = self._locate_contact(previous, t, h)
+                args = (air.steady, air.gust_table, interval)
+                self.t, self.state = self._locate_contact(previous, t, h, args)
                 self.ground_contact = self.t
             else:
-                self.state, self.t = y, t + h
+                self.t = t + h
+                self.state = y
             return k
         rk4_model, rk4_step_ = self._rk4
         if rk4_model is not model:               # the RK4 step of this model, made once
@@ -118,13 +180,15 @@ class Simulator:
             self._rk4 = model, rk4_step_
         y, t = self.state, self.t
         for i in range(n):
-            y_new = rk4_step_(y, h)
+            args = (air.steady, air.gust_table, air.prepare_step(t, h, y))
+            y_new = rk4_step_(y, h, args, t)
             if altitude0 - y_new[depth] <= 0.0 < altitude0 - y[depth]:
-                self.t, self.state = self._locate_contact(y, t, h)
+                self.t, self.state = self._locate_contact(y, t, h, args)
                 self.ground_contact = self.t
                 return i + 1
             y, t = y_new, t + h
-            self.state, self.t = y, t
+            self.t = t
+            self.state = y
         return n
 
     def _substeps(self, duration: float | None) -> tuple[float, int]:
@@ -138,11 +202,13 @@ class Simulator:
                   max_steps: int | None = None):
         """The next ``count`` periods of ``duration`` s (fewer, at least one, when ``max_steps``
         RK4 steps would not cover them), computed in one call without changing the
-        simulator: lists (times, states, rows), each row the 16 values of
+        simulator: lists (times, states, rows), each row the 18 values of
         :data:`~parachute_sim.physics.model.OUTPUT_NAMES`. Each period is what :meth:`step` would
-        take (the same steps, the same results); the lists stop before a period that reaches the
-        ground or ends outside the limits (speeds in m/s, omega in rad/s; v_x > 0, |gamma| <
-        pi/2, finite), which :meth:`step` must then take. None without the compiled integrator.
+        take (the same steps, the same results, the same turbulence samples); the lists stop
+        before a period that reaches the ground or ends outside the limits (speeds in m/s, omega
+        in rad/s; v_x > 0, |gamma| < pi/2, finite), which :meth:`step` must then take. Setting
+        ``t`` and then ``state`` to a period's values takes that period (the turbulence's samples
+        follow). None without the compiled integrator.
         """
         compiled = self.model.compiled
         if compiled is None or self.ground_contact is not None:
@@ -150,16 +216,19 @@ class Simulator:
         h, n = self._substeps(duration)
         if max_steps is not None:
             count = max(1, min(count, max_steps // n))
-        return compiled.run_ahead(self.t, self.state, h, n, count, max_speed, max_omega)
+        times, states, rows, runs = compiled.run_ahead(self.t, self.state, h, n, count, max_speed,
+                                                        max_omega, self.air)
+        self._ahead = [times, states, runs, 0] if self.air.turbulence is not None else None
+        return times, states, rows
 
-    def _locate_contact(self, y0, t0: float, h: float):
+    def _locate_contact(self, y0, t0: float, h: float, args):
         """(time, state) of ground contact within the RK4 step of ``h`` s from (t0, y0)."""
         step, altitude0, depth = rk4(self.model.rhs), self.model.altitude0, self.model.depth_index
 
         def height(dt):
-            return altitude0 - step(y0, dt)[depth]
+            return altitude0 - step(y0, dt, args, t0)[depth]
         dt = locate_contact(height, h, altitude0 - y0[depth])
-        return t0 + dt, step(y0, dt)
+        return t0 + dt, step(y0, dt, args, t0)
 
 
 @dataclass

@@ -220,6 +220,29 @@ def interpolate(t, t0, dt, s0, s1):
     return s0 + (t - t0) * slope, slope
 
 
+#: Positions in a run array of :func:`advance_to_kernel`: the newest sample's index, the next
+#: noise row, the previous sample (u, w) and the newest (u, w), m/s.
+RUN_INDEX, RUN_ROW, RUN_U0, RUN_W0, RUN_U1, RUN_W1 = range(6)
+
+
+def advance_to_kernel(run, state, coef, noise, target, airspeed, h, dt, w20, poe_altitude_ft,
+                      poe_sigma_ftps, out):
+    """Advance the samples until the newest one has the index ``target``, each new sample generated
+    with the airspeed (m/s) and height (m) given (those at the grid time it is generated from).
+
+    ``run`` (6 floats, see :data:`RUN_INDEX`, ...) is updated in place, ``state`` = [z_u, z_1, z_2]
+    and ``coef`` as in :func:`advance_kernel`; ``noise`` must hold the rows needed; ``out`` is a
+    (2, 1) scratch array. Plain arithmetic (numba)."""
+    while run[0] < target:
+        row = int(run[1])
+        advance_kernel(state, coef, noise, row, 1, airspeed, h, dt, w20, poe_altitude_ft,
+                       poe_sigma_ftps, out[0], out[1])
+        run[1] = row + 1
+        run[2], run[3] = run[4], run[5]
+        run[4], run[5] = out[0, 0], out[1, 0]
+        run[0] += 1
+
+
 if numba is not None:
     _jit = numba.njit(cache=True, nogil=True)
     _low_altitude = _jit(_low_altitude)
@@ -227,6 +250,7 @@ if numba is not None:
     _noise_covariance = _jit(_noise_covariance)
     filter_coefficients = _jit(filter_coefficients)
     advance_kernel = _jit(advance_kernel)
+    advance_to_kernel = _jit(advance_to_kernel)
 
 
 class DrydenTurbulence:
@@ -278,6 +302,18 @@ class DrydenTurbulence:
         row = self._row
         self._row += n
         return self._noise, row
+
+    def reserve(self, row: int, n: int) -> tuple[np.ndarray, int]:
+        """Noise rows ``row``... for ``n`` more samples without taking them: (noise array, first
+        row), refilled by whole blocks as :meth:`_take` does (the same stream)."""
+        self._row = row
+        noise, first = self._take(n)
+        self._row = first
+        return noise, first
+
+    def kernel_constants(self) -> tuple:
+        """(dt, W20 m/s, the exceedance altitudes ft, this level's sigma row ft/s) for the kernels."""
+        return self.dt, self._w20, POE_ALTITUDE_FT, self._table
 
     def advance(self, airspeed: float, h: float) -> tuple[float, float]:
         """The next sample (u along y', w up; m/s), one step dt on, for the canopy's airspeed

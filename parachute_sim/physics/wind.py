@@ -31,6 +31,7 @@ them stay compiled); :class:`AirVelocity` packs one configuration for Python cal
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -108,8 +109,51 @@ def air_velocity(t, h, wind_speed, reference_height, exponent, power_law, wind_v
             dg_y + turbulence_dy, dg_up + turbulence_dup)
 
 
+def air_velocity_scalar(t, h, wind_speed, reference_height, exponent, power_law, wind_vertical,
+                        gust_table, turbulence_t0, turbulence_dt, u0, u1, v0, v1):
+    """:func:`air_velocity` for one float time ``t`` (s) and canopy height ``h`` (m), as the
+    integrators' derivative evaluates it (floats, numba): (w_y, w_up, dw_y/dt, dw_up/dt).
+
+    The steady wind as :func:`steady_wind` (the power law evaluated only when ``power_law`` is
+    non-zero); ``gust_table`` a float array (4, n) of the gusts' starts (s), durations (s), signed
+    amplitudes (m/s) and vertical flags (1.0/0.0), summed as :func:`gusts`; the turbulence linear
+    between its samples (u0, v0) at ``turbulence_t0`` and (u1, v1) at ``turbulence_t0 +
+    turbulence_dt`` (s), u along y' and v up (m/s), with that line's slope as its Dw/Dt
+    (:func:`parachute_sim.physics.turbulence.interpolate`).
+    """
+    w_y = wind_speed
+    if power_law != 0.0:
+        w_y = wind_speed * (h / reference_height) ** exponent if h > 0.0 else 0.0
+    slope_u = (u1 - u0) / turbulence_dt
+    slope_v = (v1 - v0) / turbulence_dt
+    tau = t - turbulence_t0
+    w_y = w_y + (u0 + tau * slope_u)
+    w_up = wind_vertical + (v0 + tau * slope_v)
+    dw_y, dw_up = slope_u, slope_v
+    for i in range(gust_table.shape[1]):
+        duration = gust_table[1, i]
+        phase = (t - gust_table[0, i]) / duration
+        if 0.0 <= phase <= 1.0:
+            amplitude = gust_table[2, i]
+            angle = 2.0 * math.pi * phase
+            w = (0.5 * amplitude) * (1.0 - math.cos(angle))
+            dw = (math.pi * amplitude / duration) * math.sin(angle)
+            if gust_table[3, i] != 0.0:
+                w_up += w
+                dw_up += dw
+            else:
+                w_y += w
+                dw_y += dw
+    return w_y, w_up, dw_y, dw_up
+
+
+#: No gusts: the (4, 0) table of :func:`air_velocity_scalar`.
+NO_GUSTS = np.zeros((4, 0))
+
+
 if numba is not None:
     _jit = numba.njit(cache=True, nogil=True)
+    air_velocity_scalar = numba.njit(cache=True, nogil=True, inline="always")(air_velocity_scalar)
     steady_wind = _jit(steady_wind)
     one_minus_cosine_gust = _jit(one_minus_cosine_gust)
     gusts = _jit(gusts)
@@ -160,6 +204,10 @@ class AirVelocity:
     def with_gust(self, gust: Gust) -> AirVelocity:
         """A copy with ``gust`` added (overlapping gusts add)."""
         return dataclasses.replace(self, gusts=(*self.gusts, gust))
+
+    def gust_table(self) -> np.ndarray:
+        """The gusts as the (4, n) float table of :func:`air_velocity_scalar`."""
+        return np.array(self.gust_arrays()).reshape(4, len(self.gusts))
 
     def gust_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(starts s, durations s, amplitudes m/s, vertical 1.0/0.0) as float arrays, for :func:`gusts`."""
