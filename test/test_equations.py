@@ -5,6 +5,8 @@ import math
 import numpy as np
 import pytest
 
+from parachute_sim.physics.wind import NO_GUSTS
+
 from parachute_sim.physics import compiled, equations
 from parachute_sim.physics.aerodynamics import CoefficientTable
 from parachute_sim.physics.batch import _Cases
@@ -42,10 +44,11 @@ def test_float_and_array_derivatives_agree(kw):
 def test_float_and_numba_derivatives_agree(kw):
     model = ParachuteModel(Parameters.create(**kw))
     backend = compiled.CompiledModel(model)
-    args = (backend._consts, backend._knots, backend._poly)
+    args = (backend._consts, backend._knots, backend._poly, backend._steady, NO_GUSTS,
+            (0.0, 1.0, 0.0, 0.0, 0.0, 0.0))
     for y in random_states():
         y = tuple(float(v) for v in y)
-        assert compiled._rhs(y, args) == pytest.approx(model.rhs(y), rel=1e-14, abs=1e-14)
+        assert compiled._rhs(y, args, 0.0) == pytest.approx(model.rhs(y), rel=1e-14, abs=1e-14)
 
 
 def test_output_row_on_floats_equals_outputs_on_arrays():
@@ -76,7 +79,7 @@ def test_named_columns():
             equations.Y] == [STATE_NAMES.index(n) for n in ("v_x", "v_y", "omega", "gamma", "x", "y")]
     assert equations.COL == {n: OUTPUT_NAMES.index(n) for n in OUTPUT_NAMES}
     assert (equations.COL_T, equations.COL_ALPHA_C, equations.COL_Y_C) == (0, 12, 15)
-    assert equations.OUTPUT_NAMES is OUTPUT_NAMES and len(equations.OUTPUT_UNITS) == 16
+    assert equations.OUTPUT_NAMES is OUTPUT_NAMES and len(equations.OUTPUT_UNITS) == 18
 
 
 def test_limits_check():

@@ -48,11 +48,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from parachute_sim.physics.aerodynamics import CoefficientTable
+from parachute_sim.physics.air import NO_TURBULENCE, AirState
 from parachute_sim.physics.atmosphere import isa_density
 from parachute_sim.physics.equations import (
     COL,
     OUTPUT_NAMES,
     X,
+    canopy_height,
     canopy_kinematics,
     on_arrays,
     state_derivative,
@@ -92,6 +94,8 @@ class _Cases:
         self.rho = f([p.air_density for p in params], float)
         self.isa = f([p.atmosphere == "isa" for p in params], bool)
         self.index = np.arange(len(params))
+        #: Each case's air (its steady wind, gusts and turbulence), as the Simulator's.
+        self.air = [AirState(p, 1.0, p.altitude, p.line_length) for p in params]
         self._counter = [0]
         self._derive()
 
@@ -102,6 +106,11 @@ class _Cases:
 
     _PER_CASE = ("m_l", "m_c0", "s", "S", "two_R", "i2", "g", "alt0", "rho", "isa", "index")
 
+    def set_sample_step(self, dt: float) -> None:
+        """The turbulence grid of every case: the integration step ``dt`` (s)."""
+        self.air = [AirState(p, dt, p.altitude, p.line_length) for p in self.params]
+        self._derive()
+
     def _derive(self):
         # values shared by every case enter the arithmetic as floats (fewer array operations)
         def compact(a):
@@ -111,6 +120,12 @@ class _Cases:
         self.any_isa = len(self.isa_idx) > 0
         self.m_c = compact(self.m_c0 * self.rho / RHO0)     # constant-density cases
         self.rho_k = compact(self.rho)
+        steady = np.array([a.steady for a in self.air], float).reshape(-1, 5)
+        #: 'still': no wind at all; 'uniform': a steady uniform wind; 'general': per-case scalar air.
+        self.wind_kind = ("general" if any(not a.still for a in self.air) or np.any(steady[:, 3] != 0.0)
+                          else "uniform" if np.any(steady[:, [0, 4]] != 0.0) else "still")
+        self.w_y_k, self.w_up_k = compact(steady[:, 0]), compact(steady[:, 4])
+        self.intervals = [None] * len(self.air)
         groups: dict[int, list[int]] = {}
         for k, tab in enumerate(self.tables):
             groups.setdefault(id(tab), []).append(k)
@@ -130,6 +145,7 @@ class _Cases:
         for name in self._PER_CASE:
             setattr(new, name, getattr(self, name)[keep])
         new._counter = self._counter
+        new.air = [self.air[k] for k in keep]
         new._derive()
         return new
 
@@ -145,7 +161,7 @@ class _Cases:
             C_D[idx], C_L[idx], C_M_C[idx] = table.evaluate(alpha_c[idx])
         return C_D, C_L, C_M_C
 
-    def rhs(self, Y, args=None) -> np.ndarray:
+    def rhs(self, Y, args=None, t: float = 0.0) -> np.ndarray:
         """Derivative (6, n) of the states Y (6, n), or a 6-tuple of rows (n,) (rows as
         :data:`~parachute_sim.physics.model.STATE_NAMES`): :meth:`ParachuteModel.rhs` on arrays."""
         self._counter[0] += 1
@@ -160,13 +176,43 @@ class _Cases:
             m_c = self.m_c0 * rho / RHO0
         else:
             rho, m_c = self.rho_k, self.m_c
+        if self.wind_kind == "still":
+            return np.array(_derivative(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C,
+                                        rho, k["m_l"], m_c, s, k["S"], k["two_R"], k["i2"], k["g"]))
+        w_y, w_up, dw_y, dw_up = self.air_velocity(Y, cos_g, t)
         return np.array(_derivative(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho,
-                                    k["m_l"], m_c, s, k["S"], k["two_R"], k["i2"], k["g"]))
+                                    k["m_l"], m_c, s, k["S"], k["two_R"], k["i2"], k["g"],
+                                    w_y, w_up, dw_y, dw_up))
+
+    def prepare_step(self, t: float, h, Y) -> None:
+        """Generate each case's turbulence samples for the step from ``t`` over ``h`` s, from its
+        state in ``Y`` (6, n), as the Simulator does (:meth:`AirState.prepare_step`)."""
+        if self.wind_kind != "general":
+            return
+        hs = np.broadcast_to(h, (len(self.air),))
+        self.intervals = [a.prepare_step(t, float(hs[i]), tuple(float(v) for v in Y[:, i]))
+                          for i, a in enumerate(self.air)]
+
+    def winds(self, t: float, Y) -> np.ndarray:
+        """(w_y, w_up) of every case at time ``t`` (s) for the states ``Y`` (6, n): (n, 2), m/s."""
+        if self.wind_kind == "still":
+            return np.zeros((len(self.air), 2))
+        w_y, w_up, _, _ = self.air_velocity(Y, np.cos(Y[3]), t)
+        return np.column_stack(np.broadcast_arrays(w_y, w_up))
+
+    def air_velocity(self, Y, cos_g, t):
+        """(w_y, w_up, dw_y/dt, dw_up/dt) of every case at time ``t`` (s): arrays (n,) or floats."""
+        if self.wind_kind == "uniform":
+            return self.w_y_k, self.w_up_k, 0.0, 0.0
+        h = np.broadcast_to(canopy_height(self.alt0, Y[X], self.k["s"], cos_g), (len(self.air),))
+        out = np.array([a.at(t, float(h[i]), self.intervals[i] or NO_TURBULENCE)
+                        for i, a in enumerate(self.air)]).reshape(-1, 4)
+        return out[:, 0], out[:, 1], out[:, 2], out[:, 3]
 
 
-def _rk4_step(cases: _Cases, Y: np.ndarray, h) -> np.ndarray:
-    """One RK4 step of size h (float, or array (n,) per case) for states Y (6, n)."""
-    return np.array(rk4(cases.rhs)(Y, h))
+def _rk4_step(cases: _Cases, Y: np.ndarray, h, t: float = 0.0) -> np.ndarray:
+    """One RK4 step of size h (float, or array (n,) per case) from time ``t`` (s) for states Y (6, n)."""
+    return np.array(rk4(cases.rhs)(Y, h, None, t))
 
 
 @dataclass
@@ -187,6 +233,9 @@ class BatchResult:
     tables: list[CoefficientTable]
     steps: int = 0
     evaluations: int = 0
+    #: (N, n_t, 2) the air velocity (w_y, w_up) in m/s at each output instant; (N, 2) at contact.
+    winds: np.ndarray | None = None
+    contact_winds: np.ndarray | None = None
     _results: list | None = field(default=None, repr=False)
 
     def __len__(self):
@@ -210,20 +259,23 @@ class BatchResult:
             for i, p in enumerate(self.params):
                 model = ParachuteModel(p, self.tables[i])
                 contact = self.ground_contact[i]
+                winds = self.winds[i] if self.winds is not None else np.zeros((len(self.t), 2))
                 if math.isnan(contact):
                     times, states, gc = self.t, self.states[i], None
                 else:
                     keep = self.t < contact
                     times = np.append(self.t[keep], contact)
                     states = np.vstack([self.states[i][keep], self.contact_states[i]])
+                    contact_w = self.contact_winds[i] if self.contact_winds is not None else (0.0, 0.0)
+                    winds = np.vstack([winds[keep], contact_w])
                     gc = float(contact)
-                out.append(SimulationResult(model.outputs(times, states), p, gc,
+                out.append(SimulationResult(model.outputs(times, states, winds), p, gc,
                                             f"batch-{self.method}"))
             self._results = out
         return self._results
 
     def array(self) -> np.ndarray:
-        """All outputs as one array (N, n_rows, 16), NaN-padded after each case's last row."""
+        """All outputs as one array (N, n_rows, 18), NaN-padded after each case's last row."""
         res = self.results()
         n = max(len(r.table) for r in res)
         out = np.full((len(res), n, len(OUTPUT_NAMES)), np.nan)
@@ -296,6 +348,7 @@ def simulate_batch(params_list, duration: float = 60.0, output_dt: float = 0.1,
     Y = np.array([ParachuteModel(p, tab).initial_state()
                   for p, tab in zip(params_list, resolved)]).T.copy()          # (6, N)
     states[:, 0, :] = Y.T
+    winds = np.zeros((n_cases, n_t, 2))
     # integrate the cases ordered by coefficient table, so that each table evaluates a slice
     first_of = {}
     order = sorted(range(n_cases), key=lambda k: first_of.setdefault(id(resolved[k]), k))
@@ -303,6 +356,10 @@ def simulate_batch(params_list, duration: float = 60.0, output_dt: float = 0.1,
     Y = Y[:, order]
     cases = _Cases([params_list[k] for k in order], [resolved[k] for k in order])
     cases.index = order
+    cases.set_sample_step(integration_step)
+    if method == "dopri5" and any(a.turbulence is not None for a in cases.air):
+        raise InputError("turbulence in a batch needs a fixed-step method: 'rk4' or 'abm6' "
+                         "(not 'dopri5')")
     stepper = {"rk4": _RK4, "abm6": _ABM6, "dopri5": _Dopri5}[method](
         cases, Y, integration_step, rtol, atol, contact_t, contact_y)
     for k in range(1, n_t):
@@ -310,10 +367,12 @@ def simulate_batch(params_list, duration: float = 60.0, output_dt: float = 0.1,
         if len(stepper.cases) == 0:
             break
         states[stepper.cases.index, k, :] = stepper.Y.T
+        winds[stepper.cases.index, k, :] = stepper.cases.winds(float(times[k]), stepper.Y)
         if progress is not None:
             progress(k / (n_t - 1))
+    winds[order, 0, :] = cases.winds(0.0, Y)
     return BatchResult(params_list, times, states, contact_t, contact_y, method, resolved,
-                       stepper.steps, stepper.evaluations)
+                       stepper.steps, stepper.evaluations, winds=winds, contact_winds=stepper.contact_w)
 
 
 class _Stepper:
@@ -324,6 +383,7 @@ class _Stepper:
         self.cases, self.Y, self.t = cases, Y, 0.0
         self.h_max, self.rtol, self.atol = integration_step, rtol, atol
         self.contact_t, self.contact_y = contact_t, contact_y
+        self.contact_w = np.zeros((len(contact_t), 2))
         self.steps = 0
 
     @property
@@ -337,6 +397,7 @@ class _Stepper:
         n = max(1, math.ceil(interval / self.h_max - 1e-9))
         h = interval / n
         for _ in range(n):
+            self.cases.prepare_step(self.t, h, self.Y)
             Y_new = self.step(h)
             self.steps += 1
             self._accept(Y_new, h)
@@ -352,9 +413,13 @@ class _Stepper:
         hit = (alt_new <= 0.0) & (alt_old > 0.0)
         if hit.any():
             idx = np.flatnonzero(hit)
-            t_c, Y_c = _locate_contact(cases.subset(idx), Y[:, idx], h)
+            t_c, Y_c = _locate_contact(cases.subset(idx), Y[:, idx], h, self.t)
             self.contact_t[cases.index[idx]] = self.t + t_c
             self.contact_y[cases.index[idx]] = Y_c.T
+            hit_cases = cases.subset(idx)
+            for i, k in enumerate(cases.index[idx]):
+                self.contact_w[k] = hit_cases.subset(np.array([i])).winds(self.t + t_c[i],
+                                                                           Y_c[:, i:i + 1])[0]
             keep = np.flatnonzero(~hit)
             self.cases = cases.subset(keep)
             Y_new = Y_new[:, keep]
@@ -369,7 +434,7 @@ class _Stepper:
         """Forget the cases not in ``keep`` (positions) in any per-case memory of the method."""
 
 
-def _locate_contact(cases: _Cases, Y0: np.ndarray, h: float):
+def _locate_contact(cases: _Cases, Y0: np.ndarray, h: float, t0: float = 0.0):
     """Contact within a step of length h from Y0 (6, n): (time after the step start (n,), state
     (6, n)), each case by :func:`~parachute_sim.physics.integrators.locate_contact` on the length of
     its RK4 step from Y0 (contact happens once a run, so a search per case costs little)."""
@@ -380,9 +445,9 @@ def _locate_contact(cases: _Cases, Y0: np.ndarray, h: float):
         alt0 = float(case.alt0[0])
 
         def height(dt):
-            return alt0 - float(_rk4_step(case, y0, dt)[X, 0])
+            return alt0 - float(_rk4_step(case, y0, dt, t0)[X, 0])
         root[i] = locate_contact(height, h, alt0 - float(y0[X, 0]))
-        Y_c[:, i:i + 1] = _rk4_step(case, y0, root[i])
+        Y_c[:, i:i + 1] = _rk4_step(case, y0, root[i], t0)
     return root, Y_c
 
 
@@ -390,7 +455,7 @@ class _RK4(_Stepper):
     """Classic 4th-order Runge-Kutta, 4 derivative evaluations per step."""
 
     def step(self, h):
-        return _rk4_step(self.cases, self.Y, h)
+        return _rk4_step(self.cases, self.Y, h, self.t)
 
 
 class _ABM6(_Stepper):
@@ -409,16 +474,16 @@ class _ABM6(_Stepper):
             self.F = []                          # step changed: start again
         self.h_hist = h
         if not self.F:
-            self.F = [cases.rhs(Y)]
+            self.F = [cases.rhs(Y, None, self.t)]
         if len(self.F) < 6:                      # start-up
             Y_new = Y
-            for _ in range(4):
-                Y_new = _rk4_step(cases, Y_new, 0.25 * h)
+            for i in range(4):
+                Y_new = _rk4_step(cases, Y_new, 0.25 * h, self.t + i * 0.25 * h)
         else:
             F = self.F
             Y_p = Y + h * (AB6[0] * F[0] + AB6[1] * F[1] + AB6[2] * F[2] + AB6[3] * F[3]
                            + AB6[4] * F[4] + AB6[5] * F[5])
-            f_p = cases.rhs(Y_p)
+            f_p = cases.rhs(Y_p, None, self.t + h)
             Y_new = Y + h * (AM6[0] * f_p + AM6[1] * F[0] + AM6[2] * F[1] + AM6[3] * F[2]
                              + AM6[4] * F[3] + AM6[5] * F[4])
         return Y_new
@@ -426,7 +491,7 @@ class _ABM6(_Stepper):
     def _accept(self, Y_new, h) -> None:
         super()._accept(Y_new, h)
         if len(self.cases):
-            self.F.insert(0, self.cases.rhs(self.Y))
+            self.F.insert(0, self.cases.rhs(self.Y, None, self.t))
             del self.F[6:]
 
     def drop(self, keep) -> None:
@@ -447,10 +512,10 @@ class _Dopri5(_Stepper):
             self.h = min(0.01, target - self.t)
         while self.t < target - 1e-12 and len(self.cases):
             if self.f is None:
-                self.f = self.cases.rhs(self.Y)
+                self.f = self.cases.rhs(self.Y, None, self.t)
             h = min(self.h, target - self.t)
             last = h >= target - self.t - 1e-12
-            Y_new, f_new, err = dopri_step(self.cases.rhs, self.Y, h, self.f)
+            Y_new, f_new, err = dopri_step(self.cases.rhs, self.Y, h, self.f, self.t)
             scale = self.atol + self.rtol * np.maximum(np.abs(self.Y), np.abs(Y_new))
             norm = float(np.max(np.sqrt(np.mean((err / scale) ** 2, axis=0))))
             if norm > 1.0:
