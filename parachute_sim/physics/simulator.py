@@ -254,48 +254,107 @@ def output_times(duration: float, output_dt: float) -> np.ndarray:
     return np.arange(n + 1) * output_dt
 
 
+def apply_event(sim: Simulator, event) -> None:
+    """Apply one scenario event (:class:`~parachute_sim.physics.scenario.ScenarioEvent`) to ``sim``
+    now: kick (:meth:`Simulator.apply_gust`), wind_gust (:meth:`Simulator.add_wind_gust`), set (the
+    physics parameters among its values, keeping the state; others are the node's and ignored
+    here) or reset (:meth:`Simulator.reset` at the current time)."""
+    v = event.values
+    if event.kind == "kick":
+        sim.apply_gust(v["delta_gamma"], v["delta_omega"])
+    elif event.kind == "wind_gust":
+        sim.add_wind_gust(v["amplitude"], v["duration"], v["direction"])
+    elif event.kind == "set":
+        physics = {n: x for n, x in v.items() if n in Parameters.__dataclass_fields__}
+        if physics:
+            sim.set_params(sim.params.replace(**physics))
+    elif event.kind == "reset":
+        sim.reset(sim.t)
+
+
 def simulate(params: Parameters, duration: float = 60.0, output_dt: float = 0.1,
              method: str = "adaptive", integration_step: float = DEFAULT_STEP,
-             rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL) -> SimulationResult:
+             rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL, scenario=None) -> SimulationResult:
     """Integrate one run from the report's initial state for ``duration`` s.
 
     ``method`` is 'adaptive' (scipy DOP853 with ``rtol``/``atol``) or 'rk4' (the node's fixed-step
     stepper at ``integration_step``; ``output_dt`` must then be a multiple of it). The run ends
     early at ground contact, with a last row at the contact time.
+
+    ``scenario`` (:class:`~parachute_sim.physics.scenario.Scenario`): its events are played
+    (:func:`apply_event`); 'rk4' applies an event at the first step boundary at or after its t, as
+    the node does; 'adaptive' stops exactly at each event time. ``params`` are used as given (the
+    scenario's ``parameters`` are start values for the caller to merge under its own:
+    :func:`~parachute_sim.physics.scenario.start_parameters`). With turbulence the adaptive method
+    integrates one turbulence grid interval (``integration_step``) at a time, generating each
+    sample from its own state at the grid point; without it one solve_ivp call between events.
     """
     if not (duration > 0 and math.isfinite(duration)):
         raise InputError(f"duration must be a positive number of seconds, got {duration}")
     if not (output_dt > 0 and math.isfinite(output_dt)):
         raise InputError(f"output_dt must be a positive number of seconds, got {output_dt}")
     times = output_times(duration, output_dt)
+    events = list(scenario.events) if scenario is not None else []
     if method == "adaptive":
-        model = ParachuteModel(params)
-
-        def ground(t, y):
-            return model.altitude0 - y[model.depth_index]
-        ground.terminal, ground.direction = True, -1
-        sol = solve_ivp(model.derivatives, (0.0, times[-1]), np.array(model.initial_state()),
-                        method="DOP853", rtol=rtol, atol=atol, dense_output=True, events=ground)
-        if sol.status == -1:
-            raise RuntimeError(f"integration failed: {sol.message}")
-        contact = float(sol.t_events[0][0]) if len(sol.t_events[0]) else None
-        if contact is not None:
-            times = np.append(times[times < contact], contact)
-        states = sol.sol(times).T
-        return SimulationResult(model.outputs(times, states), params, contact, method)
+        return _simulate_adaptive(params, times, integration_step, rtol, atol, events)
     if method == "rk4":
         sim = Simulator(params, integration_step)
         per_output = output_dt / integration_step
         if abs(per_output - round(per_output)) > 1e-9 * per_output:
             raise InputError(f"output_dt ({output_dt}) must be a multiple of integration_step "
                              f"({integration_step}) for method 'rk4'")
-        rows_t, rows_y = [0.0], [sim.state]
+        rows = [sim.model.output_row(0.0, sim.state)]
         for k in range(1, len(times)):
             target = k * output_dt
-            sim.step(target - sim.t)
-            rows_t.append(sim.t)
-            rows_y.append(sim.state)
+            if events:
+                while sim.t < target - 1e-9 and sim.ground_contact is None:
+                    while events and events[0].t <= sim.t + 1e-9:
+                        apply_event(sim, events.pop(0))
+                    sim.step()
+            else:
+                sim.step(target - sim.t)
+            rows.append(sim.model.output_row(sim.t, sim.state))
             if sim.ground_contact is not None:
                 break
-        return SimulationResult(sim.model.outputs(rows_t, rows_y), params, sim.ground_contact, method)
+        return SimulationResult(np.array(rows), params, sim.ground_contact, method)
     raise InputError(f"method must be 'adaptive' or 'rk4', got {method!r}")
+
+
+def _simulate_adaptive(params, times, integration_step, rtol, atol, events) -> SimulationResult:
+    """:func:`simulate`'s adaptive method: DOP853 between event times (and turbulence grid points)."""
+    sim = Simulator(params, integration_step)
+    end = float(times[-1])
+    rows_t, rows = [0.0], [sim.model.output_row(0.0, sim.state)]
+    next_out = 1
+    contact = None
+    while sim.t < end - 1e-12:
+        while events and events[0].t <= sim.t + 1e-12:
+            apply_event(sim, events.pop(0))
+        model, air = sim.model, sim.air
+        stop = min(end, events[0].t) if events else end
+        if air.turbulence is not None:             # to the next grid point
+            k = math.floor(sim.t / integration_step + 1e-9) + 1
+            stop = min(stop, k * integration_step)
+        args = (air.steady, air.gust_table, air.prepare_step(sim.t, stop - sim.t, sim.state))
+
+        def ground(t, y, args=None):
+            return model.altitude0 - y[model.depth_index]
+        ground.terminal, ground.direction = True, -1
+        sol = solve_ivp(model.derivatives, (sim.t, stop), np.array(sim.state), method="DOP853",
+                        rtol=rtol, atol=atol, dense_output=True, events=ground, args=(args,))
+        if sol.status == -1:
+            raise RuntimeError(f"integration failed: {sol.message}")
+        if len(sol.t_events[0]):
+            contact = float(sol.t_events[0][0])
+            stop = contact
+        while next_out < len(times) and times[next_out] <= stop + 1e-12 and (
+                contact is None or times[next_out] < contact):
+            t_out = float(times[next_out])
+            rows_t.append(t_out)
+            rows.append(model.output_row(t_out, tuple(float(v) for v in sol.sol(t_out))))
+            next_out += 1
+        sim.t, sim.state = stop, tuple(float(v) for v in sol.sol(stop))
+        if contact is not None:
+            rows.append(model.output_row(contact, sim.state))
+            break
+    return SimulationResult(np.array(rows), params, contact, "adaptive")
