@@ -5,13 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from parachute_sim.physics.wind import NO_GUSTS
-
 from parachute_sim.physics import compiled, equations
 from parachute_sim.physics.aerodynamics import CoefficientTable
 from parachute_sim.physics.batch import _Cases
 from parachute_sim.physics.model import OUTPUT_NAMES, STATE_NAMES, Model, ParachuteModel
 from parachute_sim.physics.parameters import Parameters
+from parachute_sim.physics.wind import NO_GUSTS
 
 CASES = [{}, {"porosity": 0.0, "line_length": 5.0}, {"atmosphere": "isa", "altitude": 8000.0}]
 

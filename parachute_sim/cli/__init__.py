@@ -25,6 +25,7 @@ from parachute_sim.physics.aerodynamics import moment_about_load_point
 from parachute_sim.physics.errors import ParachuteSimError
 from parachute_sim.physics.model import OUTPUT_NAMES, load_coefficients
 from parachute_sim.physics.parameters import Parameters, parse_assignments
+from parachute_sim.physics.scenario import load_scenario, start_parameters
 from parachute_sim.physics.simulator import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEP, simulate
 
 __all__ = ["PROG", "MODULE_COMMANDS", "UsageError", "build_parser", "main"]
@@ -53,6 +54,9 @@ def build_parser() -> argparse.ArgumentParser:
                          epilog=parameter_help(), formatter_class=argparse.RawDescriptionHelpFormatter)
     sim.add_argument("--duration", type=positive(1e6), default=60.0,
                      help="simulated time in s (default 60)")
+    sim.add_argument("--scenario", metavar="FILE", default=None,
+                     help="scenario file (YAML: start parameters and kick, wind_gust, set, reset "
+                          "events); -p values win over its parameters")
     sim.add_argument("--output-dt", type=positive(1e3), default=0.1,
                      help="output step in s (default 0.1)")
     sim.add_argument("--csv", default="-", help="output CSV file ('-' = standard output)")
@@ -91,9 +95,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def cmd_simulate(args) -> int:
     """``parachute-sim simulate``: one run as CSV (and, with ``--mcap``, as the node records it)."""
-    params = Parameters.create(parse_assignments(args.param))
+    scenario = load_scenario(args.scenario) if args.scenario else None
+    params = start_parameters(scenario, parse_assignments(args.param))
     result = simulate(params, args.duration, args.output_dt, method=args.method,
-                      integration_step=args.integration_step, rtol=args.rtol, atol=args.atol)
+                      integration_step=args.integration_step, rtol=args.rtol, atol=args.atol,
+                      scenario=scenario)
     if args.mcap:
         from parachute_sim.ros.export import write_result_mcap
         with user_path("--mcap", args.mcap):

@@ -109,7 +109,8 @@ OUTPUT_UNITS = {"t": "s", "v": "m/s", "v_x": "m/s", "v_y": "m/s", "gamma": "rad"
 #: Index of each output column by name.
 COL = {name: i for i, name in enumerate(OUTPUT_NAMES)}
 (COL_T, COL_V, COL_V_X, COL_V_Y, COL_GAMMA, COL_OMEGA, COL_BETA, COL_ALPHA, COL_X, COL_Y,
- COL_V_C, COL_V_CY, COL_ALPHA_C, COL_BETA_C, COL_X_C, COL_Y_C, COL_W_Y, COL_W_UP) = (COL[n] for n in OUTPUT_NAMES)
+ COL_V_C, COL_V_CY, COL_ALPHA_C, COL_BETA_C, COL_X_C, COL_Y_C, COL_W_Y, COL_W_UP) = (
+    COL[n] for n in OUTPUT_NAMES)
 
 #: Beyond these the integration has diverged (no parachute gets there): m/s and rad/s.
 MAX_SPEED = 1e4

@@ -42,7 +42,8 @@ def rk4(rhs):
 
 
 def rk4_step(rhs, y, h, args=None, t=0.0):
-    """One RK4 step of ``h`` s from ``y`` at ``t`` for ``dy/dt = rhs(y, args, t)``: ``rk4(rhs)(y, h, args, t)``."""
+    """One RK4 step of ``h`` s from ``y`` at ``t`` for ``dy/dt = rhs(y, args, t)``:
+    ``rk4(rhs)(y, h, args, t)``."""
     return rk4(rhs)(y, h, args, t)
 
 

@@ -284,7 +284,8 @@ class ParachuteModel(Model):
         return ((y, 0.0, altitude0 - x, 0.0, qy, 0.0, qw),
                 (-v * math.sin(beta) + w_y, 0.0, -v * math.cos(beta) + w_up, 0.0, omega, 0.0),
                 (y_c, 0.0, altitude0 - x_c, 0.0, qy, 0.0, qw),
-                (-v_c * math.sin(beta_c) + w_y, 0.0, -v_c * math.cos(beta_c) + w_up, 0.0, omega, 0.0))
+                (-v_c * math.sin(beta_c) + w_y, 0.0, -v_c * math.cos(beta_c) + w_up, 0.0, omega,
+                 0.0))
 
     # -- the 15 quantities and the wind ------------------------------------------------------------------------
 

@@ -278,3 +278,11 @@ def _read_set(reader: _Reader, node, body: dict, index: int, specs) -> dict:
                         + ", ".join(n for n, s in specs.items() if not s.read_only), index)
         values[pname] = _coerce(reader, value_node, pname, index, "set: ")
     return values
+
+
+def start_parameters(scenario: Scenario | None, values=None) -> Parameters:
+    """The physics parameters at the start of ``scenario``'s run: its ``parameters`` under
+    ``values`` (the caller's, e.g. the command line's -p: they win)."""
+    physics_fields = {f.name for f in dataclasses.fields(Parameters)}
+    start = {n: v for n, v in (scenario.parameters if scenario else {}).items() if n in physics_fields}
+    return Parameters.create({**start, **(values or {})})

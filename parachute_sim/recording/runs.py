@@ -1,4 +1,5 @@
-"""Runs read back from recordings: the 16 output columns from ``~/state``, the events from
+"""Runs read back from recordings: the 18 output columns from ``~/state`` (older
+recordings' 16 with w_y = w_up = 0), the events from
 ``~/events`` (of the node's recordings and of ``parachute-sim simulate --mcap``, which
 :mod:`parachute_sim.ros.export` writes).
 
@@ -63,13 +64,34 @@ class _CdrReader:
 
 def float64_multi_array_data(data: bytes) -> tuple[float, ...]:
     """``data`` of a CDR ``std_msgs/msg/Float64MultiArray`` (its layout is skipped)."""
+    return float64_multi_array(data)[1]
+
+
+def float64_multi_array(data: bytes) -> tuple[str, tuple[float, ...]]:
+    """(layout.dim[0].label or '', data) of a CDR ``std_msgs/msg/Float64MultiArray``."""
     cdr = _CdrReader(data)
-    for _ in range(cdr.uint32()):              # layout.dim: label, size, stride
-        cdr.string()
+    label = ""
+    for i in range(cdr.uint32()):              # layout.dim: label, size, stride
+        text = cdr.string()
+        label = text if i == 0 else label
         cdr.uint32()
         cdr.uint32()
     cdr.uint32()                               # layout.data_offset
-    return cdr.float64s()
+    return label, cdr.float64s()
+
+
+def _columns_of(path, label: str, n: int) -> list[int] | None:
+    """Positions in OUTPUT_NAMES of a recorded row's values, from its label (comma-separated
+    names); None: the row is in OUTPUT_NAMES order. Rows recorded before the wind columns (16
+    values) are read with w_y = w_up = 0. An unknown name raises RecordingReadError."""
+    names = [x.strip() for x in label.split(",")] if label else []
+    if not names:
+        return None if n == len(OUTPUT_NAMES) else list(range(n)) if n == 16 else None
+    unknown = [x for x in names if x not in OUTPUT_NAMES]
+    if unknown:
+        raise RecordingReadError(f"{path}: the ~/state label names unknown column "
+                                 f"'{unknown[0]}'; known: {', '.join(OUTPUT_NAMES)}", str(path))
+    return [OUTPUT_NAMES.index(x) for x in names]
 
 
 def diagnostic_status(data: bytes) -> tuple[int, str, str, str, list[tuple[str, str]]]:
@@ -84,7 +106,7 @@ def diagnostic_status(data: bytes) -> tuple[int, str, str, str, list[tuple[str, 
 
 @dataclass
 class RecordedRun:
-    """A run rebuilt from a recording: ``table`` (n, 16) in :data:`OUTPUT_NAMES` order."""
+    """A run rebuilt from a recording: ``table`` (n, 18) in :data:`OUTPUT_NAMES` order."""
 
     table: np.ndarray
     events: list = field(default_factory=list)
@@ -137,10 +159,19 @@ def read_run(path, node_name: str | None = None) -> RecordedRun:
     rows, events = [], []
     for m in messages:
         if m.topic == state_topic:
-            row = _decoded(path, m, float64_multi_array_data)
-            if len(row) != len(OUTPUT_NAMES):
-                raise RecordingReadError(f"{path}: {state_topic} has {len(row)} values, "
+            label, values = _decoded(path, m, float64_multi_array)
+            columns = _columns_of(path, label, len(values))
+            if columns is not None and len(columns) != len(values):
+                columns = None
+            if columns is None and len(values) != len(OUTPUT_NAMES):
+                raise RecordingReadError(f"{path}: {state_topic} has {len(values)} values, "
                                          f"expected {len(OUTPUT_NAMES)}", str(path))
+            row = values
+            if columns is not None:
+                full = [0.0] * len(OUTPUT_NAMES)      # absent wind columns: still air then
+                for k, v in zip(columns, values):
+                    full[k] = v
+                row = tuple(full)
             rows.append(row)
         elif m.topic == events_topic:
             level, name, message, _, pairs = _decoded(path, m, diagnostic_status)
