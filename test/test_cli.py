@@ -19,7 +19,7 @@ from parachute_sim.physics.model import ParachuteModel
 from parachute_sim.physics.parameters import Parameters
 
 REPO = Path(__file__).resolve().parents[1]
-HEADER = "t,v,v_x,v_y,gamma,omega,beta,alpha,x,y,v_c,v_cy,alpha_c,beta_c,x_c,y_c"
+HEADER = "t,v,v_x,v_y,gamma,omega,beta,alpha,x,y,v_c,v_cy,alpha_c,beta_c,x_c,y_c,w_y,w_up"
 
 
 def read_csv(text):
@@ -33,7 +33,7 @@ def test_simulate_writes_the_contract_csv(cli, tmp_path):
     assert r.returncode == 0, r.stderr
     header, data = read_csv(out.read_text())
     assert ",".join(header) == HEADER
-    assert data.shape == (601, 16)
+    assert data.shape == (601, 18)
     assert np.allclose(data[:, 0], np.arange(601) * 0.1)
     assert data[0, 8] == 0.0 and data[0, 9] == 0.0          # x, y start at 0
     assert data[0, 4] == 0.25                               # gamma0
@@ -55,7 +55,7 @@ def test_simulate_to_stdout_with_rk4(cli):
     r = cli("simulate", "--duration", 1, "--output-dt", 0.5, "--method", "rk4")
     assert r.returncode == 0, r.stderr
     header, data = read_csv(r.stdout)
-    assert ",".join(header) == HEADER and data.shape == (3, 16)
+    assert ",".join(header) == HEADER and data.shape == (3, 18)
 
 
 def test_coefficients_csv(cli, tmp_path):

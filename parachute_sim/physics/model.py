@@ -287,7 +287,7 @@ class ParachuteModel(Model):
                 (-v_c * math.sin(beta_c) + w_y, 0.0, -v_c * math.cos(beta_c) + w_up, 0.0, omega,
                  0.0))
 
-    # -- the 15 quantities and the wind ------------------------------------------------------------------------
+    # -- the 15 quantities and the wind ---------------------------------------------------------------
 
     def outputs(self, t, states, wind=None) -> np.ndarray:
         """The 18 columns of :data:`OUTPUT_NAMES` for times ``t`` (n,) and states (n, 6); ``wind``
