@@ -48,7 +48,9 @@ def test_topics_types_frames_and_rate(start_node, ros_client):
         assert len(lst) > 50
     assert c.wait_for(lambda: len(diags) >= 1, 5)
     msg = states[-1]
-    assert msg.layout.dim[0].label == ",".join(OUTPUT_NAMES) and len(msg.data) == 16
+    # the report's 15 quantities after t, then the air velocity at the canopy (w_y, w_up)
+    assert msg.layout.dim[0].label == ",".join(OUTPUT_NAMES) and len(msg.data) == 18
+    assert OUTPUT_NAMES[16:] == ("w_y", "w_up")
     p, cp = poses[-1], cposes[-1]
     assert p.header.frame_id == "earth"
     # canopy above the load along body +z, at distance s
