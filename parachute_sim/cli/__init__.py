@@ -119,13 +119,14 @@ def cmd_coefficients(args) -> int:
 
 def cmd_demo(args) -> int:
     """The default drop: the node flies it as fast as possible and records it; then the recording
-    is analysed and plotted. Without rclpy the same run is simulated and written as a batch run."""
+    is analysed, plotted and animated (``drop.gif``, 10 frames per second, real time). Without rclpy
+    the same run is simulated and written as a batch run."""
     import json
     import subprocess
     from pathlib import Path
 
     from parachute_sim.analysis.plots import run_figures
-    from parachute_sim.cli.analyze import print_oscillations, summarize_recording
+    from parachute_sim.cli.analyze import print_oscillations, summarize_recording, write_animation
     params = parse_assignments(args.param)
     Parameters.create(params)                              # refuse bad input before starting
     out = Path(args.out)
@@ -159,12 +160,13 @@ def cmd_demo(args) -> int:
     with user_path("--out", out):
         paths = run_figures(run.columns(), out, label="demo drop")
         (out / "analysis.json").write_text(json.dumps(strict_json(summary), indent=2) + "\n")
+    write_animation(out / "drop.gif", "gif", run, fps=10.0, speed=1.0)
     print(f"{summary['samples']} states recorded over {summary['duration_s']:.1f} s; "
           f"{len(summary['oscillations'])} oscillations of gamma")
     print_oscillations(summary)
     print(f"velocity / angle frequency ratio {summary['velocity_to_angle_frequency_ratio']:.3f}; "
           f"max |beta_c| / max |beta| = {summary['beta_c_to_beta_ratio']:.3f}")
-    for p in [mcap, out / "run.csv", out / "analysis.json", *paths]:
+    for p in [mcap, out / "run.csv", out / "analysis.json", *paths, out / "drop.gif"]:
         print(f"wrote {p}")
     return 0
 
