@@ -231,3 +231,17 @@ def test_demo_writes_drop_gif(cli, tmp_path):
     assert r.returncode == 0, r.stderr
     with Image.open(tmp_path / "demo" / "drop.gif") as gif:
         assert abs(gif.n_frames - 5 * 10) <= 1 and gif.info["duration"] == 100
+
+
+@pytest.mark.parametrize("wind_speed, arrow", [(0.0, False), (5.0, True)])
+def test_the_gif_shows_the_recorded_wind(cli, tmp_path, wind_speed, arrow):
+    """The recording's w_y, w_up columns (air velocity at the canopy) give the wind arrow."""
+    path = tmp_path / "run.mcap"
+    r = cli("simulate", "--duration", 3, "--output-dt", 0.02, "--mcap", path,
+            "-p", f"wind_speed={wind_speed}")
+    assert r.returncode == 0, r.stderr
+    out = tmp_path / "drop.gif"
+    assert cli("analyze", path, "--animate", out).returncode == 0
+    with Image.open(out) as gif:
+        gif.seek(gif.n_frames - 1)
+        assert (len(pixels_of(gif.convert("RGB"), "wind")) > 50) is arrow
