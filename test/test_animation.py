@@ -245,3 +245,15 @@ def test_the_gif_shows_the_recorded_wind(cli, tmp_path, wind_speed, arrow):
     with Image.open(out) as gif:
         gif.seek(gif.n_frames - 1)
         assert (len(pixels_of(gif.convert("RGB"), "wind")) > 50) is arrow
+
+
+def test_the_trail_is_drawn_through_the_recorded_positions_in_view():
+    """A trail 2 m left of the load (20 px at 0.1 m/px), from 10 m above it down to its level, after
+    a piece far above the frame: only the piece in view is drawn, where the positions are."""
+    d = drawer()
+    x = np.concatenate([np.linspace(0.0, 20.0, 50), np.linspace(30.0, 40.0, 50)])
+    image = d.draw(1.0, state(40.0, 2.5, 0.2), trail_y=np.full_like(x, 0.5), trail_x=x)
+    found = pixels_of(image, "trail")
+    assert len(found) > 150
+    assert np.all(np.abs(found[:, 1] - 80) <= 1.5)                 # column of y = 0.5 m
+    assert found[:, 0].min() == 0 and abs(found[:, 0].max() - 100) <= 2   # 10 m above to the load

@@ -175,12 +175,25 @@ class FrameDrawer:
         if ground_row < v.height_px:
             draw.rectangle([0, int(round(ground_row)), v.width_px, v.height_px], fill=_index("ground"))
         if len(trail_y) > 1:
-            cols, rows = self.pixel(camera, trail_y, self.altitude0 - np.asarray(trail_x))
-            draw.line(list(zip(cols.tolist(), rows.tolist(), strict=True)), fill=_index("trail"), width=2)
+            self._draw_trail(draw, *self.pixel(camera, trail_y, self.altitude0 - np.asarray(trail_x)))
         self._draw_parachute(draw, camera, y, self.altitude0 - x, y_c, self.altitude0 - x_c)
         self._draw_labels(draw, t, state, time_decimals)
         self._draw_wind(draw, state)
         return image
+
+    def _draw_trail(self, draw, cols: np.ndarray, rows: np.ndarray) -> None:
+        """The trail through the pixels ``cols``, ``rows``: only its pieces in the frame (with one
+        point beyond each end of a piece), so that the cost stays that of the part in view."""
+        v, pad = self.view, 10
+        inside = (cols > -pad) & (cols < v.width_px + pad) & (rows > -pad) & (rows < v.height_px + pad)
+        keep = inside.copy()
+        keep[:-1] |= inside[1:]
+        keep[1:] |= inside[:-1]
+        edges = np.flatnonzero(np.diff(np.concatenate(([0], keep.astype(np.int8), [0]))))
+        for start, stop in zip(edges[::2], edges[1::2], strict=True):
+            if stop - start > 1:
+                points = list(zip(cols[start:stop].tolist(), rows[start:stop].tolist(), strict=True))
+                draw.line(points, fill=_index("trail"), width=2)
 
     def _draw_grid(self, draw, camera) -> None:
         v, g = self.view, self._grid
@@ -275,12 +288,21 @@ def frames(columns: Mapping[str, np.ndarray], altitude0: float, canopy_radius: f
 
 def write_gif(path, count_and_frames: tuple[int, Iterator], fps: float) -> int:
     """Write the frames of :func:`frames` as a looping GIF at ``fps`` frames per second; returns the
-    frame count. ``fps`` above :data:`GIF_MAX_FPS` raises :class:`AnimationError`."""
+    frame count. ``fps`` above :data:`GIF_MAX_FPS` raises :class:`AnimationError`.
+
+    The frames are encoded one by one as they are drawn (pillow's GIF header and frame encoders),
+    so that the memory does not grow with the length of the run; each frame is a whole image with
+    the fixed palette."""
+    from PIL import GifImagePlugin
     _check_gif_frame_rate(fps)
     count, images = count_and_frames
-    first = next(images)
-    first.save(path, save_all=True, append_images=images, duration=1000.0 / fps, loop=0,
-               optimize=False)
+    with open(path, "wb") as f:
+        for k, image in enumerate(images):
+            if k == 0:
+                header, _ = GifImagePlugin.getheader(image, info={"loop": 0, "optimize": False})
+                f.write(b"".join(header))
+            f.write(b"".join(GifImagePlugin.getdata(image, duration=1000.0 / fps)))
+        f.write(b";")                                            # GIF trailer
     return count
 
 
