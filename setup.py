@@ -16,7 +16,7 @@ setup(
          glob("config/coefficients/*.csv") + glob("config/coefficients/*.md")),
     ],
     install_requires=["setuptools", "numpy", "scipy", "PyYAML", "mcap", "mcap-ros2-support"],
-    extras_require={"test": ["pytest", "hypothesis", "rosbags"], "plots": ["matplotlib"]},
+    extras_require={"test": ["pytest", "hypothesis", "rosbags"], "plots": ["matplotlib", "pillow"]},
     zip_safe=True,
     maintainer="parachute_sim maintainers",
     maintainer_email="parachute-sim@example.org",
