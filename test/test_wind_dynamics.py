@@ -289,3 +289,89 @@ def test_the_physics_notes_gust_responses():
     assert 0.385 <= swing_h < 0.395
     assert 0.025 <= swing_v < 0.035
     assert 0.55 <= dv_v < 0.65
+
+
+# -- turbulence: the same run on every path ---------------------------------------------------------
+
+TURBULENT = {"turbulence": "moderate", "turbulence_seed": 42, "wind_speed": 3.0, "wind_profile": "power_law",
+             "altitude": 300.0}
+
+
+def node_path(params, steps, step=0.02):
+    """What the node does: Simulator.step() once per tick; (times, states, rows)."""
+    sim = Simulator(params, step)
+    times, states, rows = [], [], []
+    for _ in range(steps):
+        sim.step()
+        times.append(sim.t)
+        states.append(sim.state)
+        rows.append(sim.model.output_row(sim.t, sim.state))
+    return np.array(times), np.array(states), np.array(rows)
+
+
+@pytest.fixture(scope="module")
+def compiled_available():
+    return pytest.importorskip("numba")
+
+
+def test_turbulence_the_node_steps_and_the_look_ahead_give_the_same_bits(compiled_available):
+    params = Parameters.create(**TURBULENT)
+    times, states, rows = node_path(params, 500)
+    ahead = Simulator(params, 0.02)
+    a_times, a_states, a_rows = ahead.run_ahead(0.02, 500, 1e4, 1e3)
+    assert len(a_times) == 500
+    assert np.array_equal(times, a_times) and np.array_equal(states, a_states)
+    assert np.array_equal(rows, a_rows)
+    # taking look-ahead periods keeps the turbulence stream: stepping on continues it
+    for t, state in zip(a_times[:250], a_states[:250]):
+        ahead.t = t
+        ahead.state = tuple(state)
+    ahead.step()
+    sim = Simulator(params, 0.02)
+    sim.step(0.02 * 251)
+    assert ahead.state == sim.state
+
+
+def test_turbulence_simulate_rk4_is_the_node_path_bit_for_bit(compiled_available):
+    params = Parameters.create(**TURBULENT)
+    times, states, rows = node_path(params, 1000)
+    result = simulate(params, duration=20.0, output_dt=0.1, method="rk4", integration_step=0.02)
+    every = slice(4, None, 5)                                   # the node's rows at 0.1, 0.2, ...
+    assert np.array_equal(result.table[1:, 0], times[every])
+    assert np.array_equal(result.table[1:], rows[every])
+    assert np.std(np.diff(result["w_y"])) > 1e-3
+
+
+def test_turbulence_the_python_path_equals_the_compiled_one_to_rounding(compiled_available, monkeypatch):
+    params = Parameters.create(**TURBULENT)
+    compiled = simulate(params, duration=20.0, output_dt=0.1, method="rk4")
+    monkeypatch.setenv("PARACHUTE_SIM_COMPILED", "0")
+    assert Simulator(params).model.compiled is None
+    python = simulate(params, duration=20.0, output_dt=0.1, method="rk4")
+    difference = np.max(np.abs(python.table - compiled.table))
+    print("python - compiled, turbulence:", difference)
+    assert difference < 1e-9
+    assert np.std(np.diff(compiled["w_up"])) > 1e-3
+
+
+def test_turbulence_different_seeds_give_different_uncorrelated_flights():
+    runs = [simulate(Parameters.create(**{**TURBULENT, "turbulence_seed": seed}), duration=30.0,
+                     output_dt=0.02, method="rk4") for seed in (42, 42, 43)]
+    assert np.array_equal(runs[0].table, runs[1].table)
+    assert np.max(np.abs(runs[0]["gamma"] - runs[2]["gamma"])) > 1e-3
+    for name in ("w_y", "w_up"):
+        # the increments of the samples are driven by the white noise: independent across seeds
+        a, b = np.diff(runs[0][name]), np.diff(runs[2][name])
+        r = np.corrcoef(a, b)[0, 1]
+        print(name, "correlation of the increments, seeds 42 and 43:", r)
+        assert abs(r) < 0.1                                    # 1500 samples: ~0.03 by chance
+        assert np.corrcoef(a, np.diff(runs[1][name]))[0, 1] == pytest.approx(1.0, abs=1e-15)
+
+
+@pytest.mark.xfail(strict=True, reason="batch rk4 on the compiled kernel: in progress")
+def test_turbulence_batch_rk4_is_simulate_rk4_bit_for_bit():
+    from parachute_sim.physics.batch import simulate_batch
+    params = Parameters.create(**TURBULENT)
+    batch = simulate_batch([params], 20.0, 0.1, method="rk4", integration_step=0.02)
+    single = simulate(params, duration=20.0, output_dt=0.1, method="rk4", integration_step=0.02)
+    assert np.array_equal(batch.result(0).table, single.table)

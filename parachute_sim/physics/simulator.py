@@ -306,13 +306,12 @@ def simulate(params: Parameters, duration: float = 60.0, output_dt: float = 0.1,
         rows = [sim.model.output_row(0.0, sim.state)]
         for k in range(1, len(times)):
             target = k * output_dt
-            if events:
-                while sim.t < target - 1e-9 and sim.ground_contact is None:
-                    while events and events[0].t <= sim.t + 1e-9:
-                        apply_event(sim, events.pop(0))
-                    sim.step()
-            else:
-                sim.step(target - sim.t)
+            # one integration step at a time, as the node steps at its default publish rate:
+            # the same steps of exactly integration_step, so the same states bit for bit
+            while sim.t < target - 1e-9 and sim.ground_contact is None:
+                while events and events[0].t <= sim.t + 1e-9:
+                    apply_event(sim, events.pop(0))
+                sim.step()
             rows.append(sim.model.output_row(sim.t, sim.state))
             if sim.ground_contact is not None:
                 break
