@@ -168,3 +168,41 @@ def test_demo_writes_the_recording_its_analysis_and_figures(cli, tmp_path):
     summary = json.loads((out / "analysis.json").read_text())
     assert summary["samples"] == len((out / "run.csv").read_text().splitlines()) - 1
     assert summary["duration_s"] == pytest.approx(5.0, abs=0.05)
+
+
+# -- simulate --scenario ----------------------------------------------------------------------------
+
+def test_simulate_scenario_matches_the_events_applied_by_hand_and_p_wins(cli, tmp_path):
+    from test_scenario import PLAYED, by_hand_rk4
+
+    from parachute_sim.physics.scenario import write_scenario
+    path = tmp_path / "drop.yaml"
+    write_scenario(path, PLAYED)
+    r = cli("simulate", "--scenario", path, "--method", "rk4", "--duration", 16, "--output-dt", 0.1)
+    assert r.returncode == 0, r.stderr
+    hand = by_hand_rk4(Parameters.create(porosity=0.042, load_mass=110.0))
+    assert r.stdout.splitlines()[1:] == [",".join(f"{v:.12g}" for v in row) for row in hand]
+    # -p wins over the file's parameters (load_mass 110 there)
+    r = cli("simulate", "--scenario", path, "--method", "rk4", "--duration", 16, "--output-dt", 0.1,
+            "-p", "load_mass=80")
+    assert r.returncode == 0, r.stderr
+    hand = by_hand_rk4(Parameters.create(porosity=0.042, load_mass=80.0))
+    assert r.stdout.splitlines()[1:] == [",".join(f"{v:.12g}" for v in row) for row in hand]
+
+
+@pytest.mark.parametrize("text, where", [
+    ("events:\n  - {t: 1.0, reset: {}}\n  - {t: 2.0, gust: {}}\n", "events[1] (line 3)"),
+    ("events:\n  - {t: 5.0, reset: {}}\n  - {t: 3.0, reset: {}}\n", "events[1] (line 3)"),
+    ("events:\n  - {t: 1.0, wind_gust: {amplitude: 3, duration: -4, direction: horizontal}}\n",
+     "events[0] (line 2)"),
+    ("parameters: {porosity: 0.042\nevents: []\n", "line 2"),
+])
+def test_a_bad_scenario_file_is_exit_2_with_one_line_naming_file_and_event(cli, tmp_path, text, where):
+    path = tmp_path / "bad_drop.yaml"
+    path.write_text(text)
+    r = cli("simulate", "--scenario", path, "--duration", 1)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    assert str(path) in lines[0] and where in lines[0] and "Traceback" not in r.stderr
+    assert r.stdout == ""

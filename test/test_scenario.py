@@ -1,15 +1,23 @@
-"""Scenario files (parachute_sim.physics.scenario): loading, one-line errors, round trip."""
+"""Scenario files (parachute_sim.physics.scenario): loading, one-line errors, round trip; simulate
+playing them (rk4 at the first step boundary at or after t, adaptive exactly at t)."""
 
+import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 
+from parachute_sim.physics.equations import COL, STATE_NAMES
 from parachute_sim.physics.errors import ParachuteSimError
+from parachute_sim.physics.model import ParachuteModel, kick
+from parachute_sim.physics.parameters import Parameters
 from parachute_sim.physics.scenario import (
     Scenario,
     ScenarioError,
     ScenarioEvent,
     load_scenario,
+    start_parameters,
     write_scenario,
 )
+from parachute_sim.physics.simulator import Simulator, simulate
 
 VALID = """\
 parameters: {porosity: 0.042, load_mass: 120, record: false}      # optional start values
@@ -159,3 +167,86 @@ def test_the_parameter_table_offers_the_models_choices():
     assert specs["wind_profile"].choices == WIND_PROFILES
     assert specs["turbulence"].choices == TURBULENCE_LEVELS
     assert specs["scenario_file"].read_only
+
+
+# -- simulate with a scenario -----------------------------------------------------------------------
+
+#: Events off the 0.02 s step grid (but 12.0) of every kind.
+PLAYED = Scenario(parameters={"porosity": 0.042, "load_mass": 110.0}, events=(
+    ScenarioEvent(3.01, "kick", {"delta_gamma": 0.2, "delta_omega": 0.05}),
+    ScenarioEvent(5.005, "wind_gust", {"amplitude": 3.0, "duration": 4.0, "direction": "horizontal"}),
+    ScenarioEvent(6.13, "wind_gust", {"amplitude": -1.0, "duration": 2.0, "direction": "vertical"}),
+    ScenarioEvent(8.03, "set", {"load_mass": 130.0, "wind_speed": 2.0}),
+    ScenarioEvent(12.0, "reset", {}),
+))
+
+
+def by_hand_rk4(params, duration=16.0, output_dt=0.1, step=0.02):
+    """The PLAYED events applied by hand to a Simulator stepped by 0.02 s: each at the first step
+    boundary at or after its time (3.02, 5.02, 6.14, 8.04 and 12.0)."""
+    sim = Simulator(params, step)
+    at_step = {151: "kick", 251: "gust", 307: "vertical", 402: "set", 600: "reset"}
+    rows = [sim.model.output_row(0.0, sim.state)]
+    for k in range(1, round(duration / step) + 1):
+        what = at_step.get(k - 1)
+        if what == "kick":
+            sim.apply_gust(0.2, 0.05)
+        elif what == "gust":
+            sim.add_wind_gust(3.0, 4.0, "horizontal")
+        elif what == "vertical":
+            sim.add_wind_gust(-1.0, 2.0, "vertical")
+        elif what == "set":
+            sim.set_params(sim.params.replace(load_mass=130.0, wind_speed=2.0))
+        elif what == "reset":
+            sim.reset(sim.t)
+        sim.step()
+        if k % round(output_dt / step) == 0:
+            rows.append(sim.model.output_row(sim.t, sim.state))
+    return np.array(rows)
+
+
+def test_rk4_applies_each_event_at_the_first_step_boundary_at_or_after_its_time():
+    params = start_parameters(PLAYED)
+    assert params.porosity == 0.042 and params.load_mass == 110.0
+    played = simulate(params, duration=16.0, output_dt=0.1, method="rk4", scenario=PLAYED)
+    hand = by_hand_rk4(params)
+    assert np.array_equal(played.table, hand)
+    # every event acted: one step early or late is a different run
+    assert not np.array_equal(played.table, simulate(params, duration=16.0, method="rk4").table)
+    early = Scenario(events=(ScenarioEvent(3.0, "kick", {"delta_gamma": 0.2, "delta_omega": 0.05}),))
+    late = Scenario(events=(ScenarioEvent(3.03, "kick", {"delta_gamma": 0.2, "delta_omega": 0.05}),))
+    one = Scenario(events=PLAYED.events[:1])
+    runs = [simulate(params, duration=5.0, method="rk4", scenario=s).table for s in (early, one, late)]
+    assert not np.array_equal(runs[0], runs[1]) and not np.array_equal(runs[1], runs[2])
+    after_reset = played.table[played["t"] >= 12.0 - 1e-9]
+    assert after_reset[0, COL["gamma"]] != params.gamma0      # the reset row is 12.0, stepped on
+    assert np.all(played["w_y"][played["t"] > 8.2] != 0.0)    # the set wind_speed holds after the reset
+
+
+def test_adaptive_applies_each_event_exactly_at_its_time():
+    """A kick at 3.01 s: the run up to 3.01 is the run without it; from 3.01 it is the kicked
+    state integrated on (a kick 0.01 s early or late would differ by ~1e-3 rad)."""
+    params = Parameters.create()
+    tight = {"rtol": 1e-12, "atol": 1e-12}
+    event = ScenarioEvent(3.01, "kick", {"delta_gamma": 0.2, "delta_omega": 0.05})
+    played = simulate(params, duration=6.0, output_dt=0.01, scenario=Scenario(events=(event,)), **tight)
+    free = simulate(params, duration=3.01, output_dt=0.01, **tight)
+    before = played["t"] <= 3.01 + 1e-12
+    assert np.max(np.abs(played.table[before] - free.table)) < 1e-12
+    state = tuple(free.table[-1, COL[n]] for n in STATE_NAMES)
+    model = ParachuteModel(params)
+    after = played["t"] > 3.01 + 1e-12
+    ref = solve_ivp(model.derivatives, (3.01, 6.0), np.array(kick(state, 0.2, 0.05)), method="DOP853",
+                    t_eval=played["t"][after], **tight)
+    gamma_difference = np.max(np.abs(ref.y[3] - played["gamma"][after]))
+    assert gamma_difference < 1e-9, gamma_difference
+    # the gust and the reset too, against the rk4 run of the same events on step boundaries
+    aligned = Scenario(events=(
+        ScenarioEvent(3.02, "kick", {"delta_gamma": 0.2, "delta_omega": 0.05}),
+        ScenarioEvent(5.02, "wind_gust", {"amplitude": 3.0, "duration": 4.0, "direction": "horizontal"}),
+        ScenarioEvent(8.04, "set", {"load_mass": 130.0, "wind_speed": 2.0}),
+        ScenarioEvent(12.0, "reset", {})))
+    adaptive = simulate(params, duration=16.0, scenario=aligned, **tight)
+    rk4 = simulate(params, duration=16.0, method="rk4", integration_step=0.005, scenario=aligned)
+    assert np.max(np.abs(adaptive["gamma"] - rk4["gamma"])) < 1e-6
+    assert np.max(np.abs(adaptive["y"] - rk4["y"])) < 1e-5
