@@ -244,3 +244,42 @@ def test_analyze_refuses_what_is_not_a_usable_recording(cli, tmp_path):
     r = cli("analyze", empty)
     assert r.returncode == 2 and "no ~/state topic" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def write_state_recording(path, label, rows):
+    """A recording of ``~/state`` messages as the node writes them (Float64MultiArray, one labelled
+    dimension), with ``label`` and the value rows given."""
+    from parachute_sim.recording.rosbag2 import McapRecorder
+    from parachute_sim.ros.cdr import Float64MultiArraySerializer
+    serialize = Float64MultiArraySerializer(label, len(rows[0]))
+    with McapRecorder(path) as rec:
+        channel = rec.add_topic("/parachute_sim/state", "std_msgs/msg/Float64MultiArray")
+        for row in rows:
+            rec.write(channel, serialize(row), int(round(row[0] * 1e9)))
+
+
+def test_read_run_reads_old_16_column_and_new_18_column_recordings(tmp_path):
+    from parachute_sim.recording.reader import RecordingReadError
+    params = Parameters.create(wind_speed=4.0, wind_vertical=-0.5)
+    table = simulate(params, duration=2.0, output_dt=0.1, method="rk4").table
+    assert np.all(table[:, 16] == 4.0) and np.all(table[:, 17] == -0.5)
+    # before the wind columns: 16 values, the label without w_y, w_up: read with still air
+    old = tmp_path / "old.mcap"
+    write_state_recording(old, ",".join(OUTPUT_NAMES[:16]), table[:, :16].tolist())
+    run = read_run(old)
+    assert run.table.shape == (len(table), 18)
+    assert np.array_equal(run.table[:, :16], table[:, :16])
+    assert np.all(run.table[:, 16:] == 0.0)
+    # the 18 columns, and a label in another order: each value lands in its column
+    new = tmp_path / "new.mcap"
+    write_state_recording(new, ",".join(OUTPUT_NAMES), table.tolist())
+    assert np.array_equal(read_run(new).table, table)
+    order = [0, 17, 16, *range(1, 16)]
+    shuffled = tmp_path / "shuffled.mcap"
+    write_state_recording(shuffled, ",".join(OUTPUT_NAMES[i] for i in order), table[:, order].tolist())
+    assert np.array_equal(read_run(shuffled).table, table)
+    # a name the reader does not know
+    bad = tmp_path / "unknown.mcap"
+    write_state_recording(bad, ",".join([*OUTPUT_NAMES[:16], "w_z"]), table[:, :17].tolist())
+    with pytest.raises(RecordingReadError, match="unknown column 'w_z'"):
+        read_run(bad)
