@@ -16,52 +16,16 @@ from parachute_sim.physics.simulator import Simulator, rk4_step, simulate
 
 
 def earth_frame_rhs(params: Parameters, table: CoefficientTable):
-    """Newton-Euler written in the earth frame with (x', y', gamma) as coordinates.
+    """Newton-Euler written in the earth frame with (x', y', gamma) as coordinates, in still air
+    (:func:`test_wind_dynamics.earth_frame_rhs_with_wind`).
 
     Shares nothing with the body-frame derivation but the report's definitions: canopy position
     (A.24, A.25), the angle of attack alpha_c = gamma - beta_c with beta_c the angle of the canopy
     velocity from the vertical, drag against the velocity, lift normal to it (turned from the drag
     by +90 deg in the sense of increasing gamma, as in (A.8)), and C_M positive restoring.
     """
-    m_l, s, g = params.load_mass, params.line_length, params.gravity
-    S, R, i2 = params.reference_area, params.canopy_radius, params.inertia_radius_sq
-
-    def cross(a, b):        # moment in the sense of increasing gamma (clockwise in x'-y')
-        return -(a[0] * b[1] - a[1] * b[0])
-
-    def rhs(t, z):
-        X, Y, gam, Xd, Yd, gamd = z
-        rho = params.air_density
-        m_c = params.apparent_mass * rho / RHO0
-        I_c = m_c * i2
-        r = s * np.array([-math.cos(gam), math.sin(gam)])                 # C - L
-        dr_dgam = s * np.array([math.sin(gam), math.cos(gam)])
-        V_C = np.array([Xd, Yd]) + dr_dgam * gamd
-        speed = np.hypot(*V_C)
-        beta_c = math.atan2(-V_C[1], V_C[0])
-        alpha_c = gam - beta_c
-        C_D, C_L, C_M_C = table(alpha_c)
-        q = 0.5 * rho * speed ** 2 * S
-        drag_dir = -V_C / speed
-        lift_dir = np.array([drag_dir[1], -drag_dir[0]])
-        F = q * (C_D * drag_dir + C_L * lift_dir)
-        M_C = -q * 2 * R * C_M_C
-        # r_C'' = r_L'' + dr_dgam gam'' + s gam'^2 (cos gam, -sin gam)
-        centripetal = s * gamd ** 2 * np.array([math.cos(gam), -math.sin(gam)])
-        A = np.zeros((3, 3))
-        b = np.zeros(3)
-        # total force: m_l r_L'' + m_c r_C'' = m_l g e_down + F
-        A[0:2, 0:2] = (m_l + m_c) * np.eye(2)
-        A[0:2, 2] = m_c * dr_dgam
-        b[0:2] = m_l * g * np.array([1.0, 0.0]) + F - m_c * centripetal
-        # canopy moments about L: I_c gam'' + r x m_c r_C'' = M_C + r x F
-        A[2, 0] = cross(r, m_c * np.array([1.0, 0.0]))
-        A[2, 1] = cross(r, m_c * np.array([0.0, 1.0]))
-        A[2, 2] = I_c + cross(r, m_c * dr_dgam)
-        b[2] = M_C + cross(r, F) - cross(r, m_c * centripetal)
-        Xdd, Ydd, gamdd = np.linalg.solve(A, b)
-        return [Xd, Yd, gamd, Xdd, Ydd, gamdd]
-    return rhs
+    from test_wind_dynamics import Air, earth_frame_rhs_with_wind
+    return earth_frame_rhs_with_wind(params, table, Air())
 
 
 def body_to_earth(state):
