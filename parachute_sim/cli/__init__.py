@@ -37,6 +37,7 @@ MODULE_COMMANDS = {
     "study": ("parachute_sim.cli.study", "reproduce the report's parameter studies (CSV tables and figures)"),
     "linearize": ("parachute_sim.cli.linearize",
                   "linearised equations at steady descent against the non-linear ones"),
+    "replay": ("parachute_sim.cli.replay", "play a recording (MCAP) on ROS 2 topics, as ros2 bag play"),
 }
 
 
