@@ -19,6 +19,7 @@ Times: log times in ns of the recording, wall times in ns of ``time.monotonic_ns
 from __future__ import annotations
 
 import math
+import os
 import threading
 import time
 import warnings
@@ -41,6 +42,10 @@ SPIN_S = 0.001
 #: time), so that pause, rate changes and stop get through.
 YIELD_S, YIELD_EVERY_S = 0.0002, 0.005
 CLOCK_TOPIC = "/clock"
+#: While it plays at a rate > 0, the playback thread asks for real-time scheduling with this
+#: priority (Linux SCHED_FIFO, the lowest), else for this niceness (see set_thread_realtime).
+REALTIME_PRIORITY = 1
+THREAD_NICENESS = -10
 #: rmw's enum values, for offered_qos_profiles of rosbag2 metadata before version 9 (integers).
 _QOS_ENUMS = {
     "history": ("system_default", "keep_last", "keep_all", "unknown"),
@@ -237,7 +242,7 @@ def make_playlist(recording: Recording, installed: Callable[[str], bool], *,
         other = by_name.setdefault(t.name, t)
         if other.msg_type != t.msg_type:
             raise ReplayError(f"--remap puts {other.recorded} ({other.msg_type}) and {t.recorded} "
-                              f"({t.msg_type}) on one topic {t.name}")
+                              f"({t.msg_type}) on one topic {t.name}: topics of different types")
     index = {t.recorded: i for i, t in enumerate(played)}
     first_ns = recording.messages[0][0]
     start_ns = first_ns + round(start_offset * 1e9)
@@ -265,6 +270,29 @@ def skipped_warning(playlist: Playlist) -> str | None:
 
 # -- when it is played ------------------------------------------------------------------------------
 
+def set_thread_realtime(on: bool) -> bool:
+    """Put the calling thread under real-time scheduling (Linux SCHED_FIFO, priority
+    :data:`REALTIME_PRIORITY`; ``on``) or back to normal scheduling; where that is not allowed,
+    ``on`` asks for niceness :data:`THREAD_NICENESS` instead. True when the thread now has the
+    real-time policy. On a loaded machine a thread under normal scheduling can be woken several
+    ms late; under SCHED_FIFO it runs as soon as its sleep ends (the kernel keeps 5 % of each
+    second for other tasks in any case)."""
+    try:
+        if on:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+        else:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        return on
+    except (OSError, AttributeError):
+        pass
+    if on:
+        try:
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), THREAD_NICENESS)
+        except (OSError, AttributeError):
+            pass
+    return False
+
+
 class Playback:
     """Plays a :class:`Playlist` through ``publish(topic_index, data)`` (see the module docstring).
 
@@ -289,6 +317,7 @@ class Playback:
         self.paused = paused
         self.sent = 0                       # messages published (all loops)
         self.send_log: list[tuple[int, int, int | None, int]] | None = [] if send_log else None
+        self.realtime = False               # whether the playback thread has SCHED_FIFO
         self._next = 0                      # index of the next message
         self._position_ns = playlist.start_ns     # log time reached
         self._anchor: tuple[int, int] | None = None   # (wall ns, log ns)
@@ -414,6 +443,7 @@ class Playback:
     def run(self) -> None:
         """Play until the end (or, looping, until :meth:`stop`)."""
         cond = self._cond
+        timed = False                       # whether the thread has asked for real-time scheduling
         next_clock = time.monotonic_ns()
         spin_ns = round(SPIN_S * 1e9)
         next_yield = 0
@@ -427,6 +457,9 @@ class Playback:
                 if not self._wrap():
                     break
                 t_ns = self._times[self._next]
+                if timed != (self.rate > 0.0):      # as fast as possible: normal scheduling
+                    timed = self.rate > 0.0
+                    self.realtime = set_thread_realtime(timed)
                 if self.rate == 0.0:
                     self._send(None)
                     self._position_ns = t_ns

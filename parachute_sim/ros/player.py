@@ -108,8 +108,7 @@ class ReplayNode(Node):
                                                           "already paused"))
         self.create_service(Trigger, "~/resume", self._srv(self.playback.resume, "playing",
                                                            "not paused"))
-        self.create_service(Trigger, "~/toggle_paused", self._srv(
-            self.playback.toggle, "paused", "playing"))
+        self.create_service(Trigger, "~/toggle_paused", self._srv_toggle)
         self.create_service(Trigger, "~/play_next", self._srv(
             self.playback.play_next, "published the next message",
             "not published: not paused, or at the end"))
@@ -122,6 +121,11 @@ class ReplayNode(Node):
             response.message = yes if response.success else no
             return response
         return callback
+
+    def _srv_toggle(self, request, response):
+        response.success = True
+        response.message = "paused" if self.playback.toggle() else "playing"
+        return response
 
     def _check_rate(self, params) -> SetParametersResult:
         for p in params:
