@@ -9,6 +9,7 @@ import pickle
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections import Counter, defaultdict
 
@@ -182,7 +183,6 @@ def test_playback_pause_play_next_and_rate_without_dds(recording):
     pl = make_playlist(load_recording(recording), lambda t: True, topics=[STATE], duration=1.0)
     sent = []
     pb = Playback(pl, lambda i, data: sent.append(data), rate=0.0, paused=True)
-    import threading
     thread = threading.Thread(target=pb.run)
     thread.start()
     assert pb.play_next() and pb.play_next()
@@ -192,6 +192,14 @@ def test_playback_pause_play_next_and_rate_without_dds(recording):
     assert sent == [m[2] for m in pl.messages] and pb.done
     with pytest.raises(ReplayError, match="rate"):
         pb.set_rate(-1)
+    from parachute_sim.ros.player import _progress_line
+    assert "100.0 %  rate 0  playing" in _progress_line(pb) and "1.000 s]" in _progress_line(pb)
+
+
+def test_the_playback_module_imports_without_ros():
+    from test_layers import import_without_ros
+    r = import_without_ros(["parachute_sim.ros.playback", "parachute_sim.cli.replay"])
+    assert r.returncode == 0, r.stdout + r.stderr
 
 
 # -- over DDS --------------------------------------------------------------------------------------
