@@ -235,7 +235,8 @@ def test_the_import_without_ros_fails_for_a_module_that_needs_it(tmp_path):
 #: state machine runs and is tested without DDS (test_run.py).
 ROS_FREE_IN_ROS_LAYER = ("parachute_sim.ros.run", "parachute_sim.ros.pacing", "parachute_sim.ros.settings",
                          "parachute_sim.ros.messages", "parachute_sim.ros.cdr", "parachute_sim.ros.topics",
-                         "parachute_sim.ros.export", "parachute_sim.ros.middleware")
+                         "parachute_sim.ros.export", "parachute_sim.ros.middleware",
+                         "parachute_sim.ros.playback")
 
 
 def test_the_run_core_imports_without_ros():
