@@ -47,11 +47,14 @@ START_ALTITUDE = 20000.0
 @dataclass(frozen=True)
 class Case:
     """One run of a study: ``label`` for legends, ``values`` the swept quantities (column name with
-    unit -> value) written into the tables, ``params`` the full parameter set."""
+    unit -> value) written into the tables, ``params`` the full parameter set, ``scenario`` the
+    events of the run (:class:`~parachute_sim.physics.scenario.Scenario`; only in studies flown one
+    by one, see :class:`Study`)."""
 
     label: str
     params: Parameters
     values: dict = field(default_factory=dict, hash=False, compare=False)
+    scenario: object = field(default=None, hash=False, compare=False)
 
 
 @dataclass
@@ -425,9 +428,179 @@ def _fig_initial_conditions(data: StudyData, out: Path) -> list[Path]:
                         "eta = 0: time histories from gamma0 = 0.10 and 0.40 (W_l = 100 kp)")]
 
 
+# -- the wind studies -----------------------------------------------------------------------------
+
+#: Gust-response study: amplitude (m/s, toward +y') and start time (s) of the horizontal 1-cosine
+#: gust, its durations D (s), the runs' length (s).
+GUST_AMPLITUDE = 3.0
+GUST_START = 5.0
+GUST_DURATIONS = tuple(float(d) for d in np.arange(1.0, 20.0 + 1e-9, 0.5))
+GUST_RUN_DURATION = 60.0
+#: Turbulence study: the levels, the seeds of each, the flights' length (s) and start altitude (m,
+#: the parameter's default: the flight ends some 150-300 m above the ground).
+TURBULENCE_LEVELS = ("light", "moderate", "severe")
+TURBULENCE_SEEDS = tuple(range(10))
+TURBULENCE_RUN_DURATION = 120.0
+TURBULENCE_ALTITUDE = 1000.0
+
+
+def gust_scenario(duration: float, amplitude: float = GUST_AMPLITUDE, start: float = GUST_START):
+    """A scenario of one horizontal 1-cosine gust: ``amplitude`` (m/s), ``duration`` (s) from
+    ``start`` (s)."""
+    from parachute_sim.physics.scenario import Scenario, ScenarioEvent
+    return Scenario(events=(ScenarioEvent(start, "wind_gust", {
+        "amplitude": amplitude, "duration": duration, "direction": "horizontal"}),))
+
+
+def _cases_gust_response(porosities=POROSITIES, durations=GUST_DURATIONS):
+    # from the steady descent (gamma0 = 0): the response is the gust's alone
+    return [Case(f"eta = {e:g}, D = {d:g} s", base(porosity=e, gamma0=0.0),
+                 {"porosity": e, "gust_duration_s": d}, gust_scenario(d))
+            for e in porosities for d in durations]
+
+
+def _cases_turbulence(levels=TURBULENCE_LEVELS, seeds=TURBULENCE_SEEDS):
+    # the standard parachute from the steady descent (gamma0 = 0) at 1000 m, no mean wind
+    return [Case(f"{lv}, seed {k}", base(altitude=TURBULENCE_ALTITUDE, gamma0=0.0, turbulence=lv,
+                                         turbulence_seed=k),
+                 {"turbulence": lv, "seed": k}) for lv in levels for k in seeds]
+
+
+def lateral_speed(run) -> np.ndarray:
+    """The load's lateral (y', horizontal) velocity over the earth, dy'/dt = -v sin beta + w_y
+    (A.16), m/s."""
+    return -run["v"] * np.sin(run["beta"]) + run["w_y"]
+
+
+def pendulum_period(params: Parameters) -> float:
+    """The pendulum period (s) the gust durations are compared with: the period of the linearised
+    model's swing mode (:func:`_linear_swing`, the linearised equations about the steady descent)."""
+    return float(_linear_swing(params)[0])
+
+
+def _extra_gust_response(data: StudyData) -> None:
+    from parachute_sim.analysis.linearize import formula_period
+    rows = data.tables["summary"]
+    for row, run in zip(rows, data.runs):
+        row["peak_gamma_rad"] = row["max_gamma_rad"]
+        row["peak_lateral_speed_mps"] = float(np.max(np.abs(lateral_speed(run))))
+    largest = []
+    for e in sorted({c.values["porosity"] for c in data.cases}):
+        sel = [(r, c) for r, c in zip(rows, data.cases) if c.values["porosity"] == e]
+        best, case = max(sel, key=lambda rc: rc[0]["peak_gamma_rad"])
+        T = pendulum_period(case.params)
+        largest.append({"porosity": e, "largest_response_duration_s": best["gust_duration_s"],
+                        "peak_gamma_rad": best["peak_gamma_rad"],
+                        "pendulum_period_s": T, "duration_to_period": best["gust_duration_s"] / T,
+                        "T_formula_s": formula_period(case.params)})
+    data.tables["largest_response"] = largest
+
+
+def _fig_gust_response(data: StudyData, out: Path) -> list[Path]:
+    plt = _plots().pyplot()
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 6.5), sharex=True)
+    for k, big in enumerate(data.tables["largest_response"]):
+        rows = data.summary(porosity=big["porosity"])
+        d = [r["gust_duration_s"] for r in rows]
+        label = f"eta = {big['porosity']:g}"
+        a1.plot(d, np.degrees([r["peak_gamma_rad"] for r in rows]), "o-", ms=3, color=f"C{k}", label=label)
+        a2.plot(d, [r["peak_lateral_speed_mps"] for r in rows], "o-", ms=3, color=f"C{k}", label=label)
+        for a in (a1, a2):
+            a.axvline(big["pendulum_period_s"], color=f"C{k}", ls="--", lw=1)
+    a1.set_ylabel("peak |gamma| [deg]")
+    a2.set_ylabel("peak lateral speed of the load [m/s]")
+    a2.set_xlabel("gust duration D [s]")
+    paths = [_finish(fig, (a1, a2), f"Response to a horizontal 1-cosine gust of {GUST_AMPLITUDE:g} m/s "
+                     "from the steady descent (W_l = 100 kp, s = 9.1 m); dashed: the pendulum period "
+                     "(linearised swing mode)", out / "gust_response.png", fontsize=8)]
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for d in (1.0, 5.0, 20.0):
+        run = data.run(f"eta = 0.096, D = {d:g} s")
+        a1.plot(run["t"], run["w_y"], label=f"D = {d:g} s")
+        a2.plot(run["t"], np.degrees(run["gamma"]), label=f"D = {d:g} s")
+    a1.set_ylabel("air velocity w_y [m/s]")
+    a2.set_ylabel("gamma [deg]")
+    a2.set_xlabel("time t [s]")
+    paths.append(_finish(fig, (a1, a2), "Gusts of three durations and the swing they excite (eta = 0.096)",
+                         out / "gust_time_histories.png", fontsize=8, loc="upper right"))
+    return paths
+
+
+def _rms(x) -> float:
+    return float(np.sqrt(np.mean(np.square(x))))
+
+
+def _extra_turbulence(data: StudyData) -> None:
+    from parachute_sim.physics import turbulence as dryden
+    rows = data.tables["summary"]
+    for row, run in zip(rows, data.runs):
+        row["rms_gamma_rad"] = _rms(run["gamma"])
+        row["lateral_drift_m"] = row["y_end_m"]
+        row["rms_w_y_mps"], row["rms_w_up_mps"] = _rms(run["w_y"]), _rms(run["w_up"])
+    levels = []
+    for lv in dict.fromkeys(c.values["turbulence"] for c in data.cases):
+        sel = data.summary(turbulence=lv)
+        col = {k: np.array([r[k] for r in sel]) for k in ("rms_gamma_rad", "max_gamma_rad",
+                                                         "max_alpha_c_rad", "lateral_drift_m",
+                                                         "rms_w_y_mps", "rms_w_up_mps")}
+        p = data.cases[[c.values["turbulence"] for c in data.cases].index(lv)].params
+        sigma_u, sigma_w, _, _ = dryden.dryden_intensities(p.altitude - p.line_length, lv)
+        row = {"turbulence": lv, "W20_kt": dryden.W20_KT[dryden.TURBULENCE_LEVELS.index(lv)],
+               "seeds": len(sel)}
+        for k in ("rms_gamma_rad", "max_gamma_rad", "max_alpha_c_rad"):
+            row[k + "_mean"], row[k + "_max"] = float(col[k].mean()), float(col[k].max())
+        row["lateral_drift_m_rms"] = _rms(col["lateral_drift_m"])
+        row["lateral_drift_m_max"] = float(np.max(np.abs(col["lateral_drift_m"])))
+        row["rms_w_y_mps_mean"] = float(col["rms_w_y_mps"].mean())
+        row["rms_w_up_mps_mean"] = float(col["rms_w_up_mps"].mean())
+        row["sigma_u_start_mps"], row["sigma_w_start_mps"] = sigma_u, sigma_w
+        levels.append(row)
+    data.tables["levels"] = levels
+
+
+def _fig_turbulence(data: StudyData, out: Path) -> list[Path]:
+    plt = _plots().pyplot()
+    levels = [r["turbulence"] for r in data.tables["levels"]]
+    panels = (("rms_gamma_rad", "RMS gamma [deg]"), ("max_gamma_rad", "max |gamma| [deg]"),
+              ("max_alpha_c_rad", "max |alpha_c| [deg]"), ("lateral_drift_m", "lateral drift y'(end) [m]"))
+    fig, axes = plt.subplots(1, 4, figsize=(11, 4))
+    for a, (key, label) in zip(axes, panels):
+        for i, lv in enumerate(levels):
+            ys = np.array([r[key] for r in data.summary(turbulence=lv)])
+            ys = np.degrees(ys) if key.endswith("_rad") else ys
+            a.plot(np.full(len(ys), i) + np.linspace(-0.15, 0.15, len(ys)), ys, "o", ms=4, color=f"C{i}")
+            a.plot([i - 0.25, i + 0.25], [ys.mean()] * 2, "k-", lw=1.5)
+        a.set_xticks(range(len(levels)), levels)
+        a.set_xlim(-0.6, len(levels) - 0.4)
+        a.set_ylabel(label)
+    seeds = len(data.summary(turbulence=levels[0]))
+    paths = [_finish(fig, axes, f"Dryden turbulence (MIL-HDBK-1797), {seeds} seeds per level, "
+                     f"{TURBULENCE_RUN_DURATION:g} s from {TURBULENCE_ALTITUDE:g} m (W_l = 100 kp, eta = "
+                     "0.096, no mean wind); bar: the mean over the seeds", out / "turbulence.png")]
+    fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True)
+    for i, lv in enumerate(levels):
+        run = data.run(f"{lv}, seed 0")
+        a1.plot(run["t"], run["w_y"], lw=0.8, color=f"C{i}", label=lv)
+        a2.plot(run["t"], run["w_up"], lw=0.8, color=f"C{i}", label=lv)
+        a3.plot(run["t"], np.degrees(run["gamma"]), lw=0.8, color=f"C{i}", label=lv)
+    a1.set_ylabel("w_y [m/s]")
+    a2.set_ylabel("w_up [m/s]")
+    a3.set_ylabel("gamma [deg]")
+    a3.set_xlabel("time t [s]")
+    paths.append(_finish(fig, (a1, a2, a3), "Turbulence of seed 0 at the three levels and the swing",
+                         out / "turbulence_time_histories.png", fontsize=8, loc="upper right", ncol=3))
+    return paths
+
+
 @dataclass(frozen=True)
 class Study:
-    """A study: its report figure, what it shows, its cases, extra tables and figures."""
+    """A study: its report figure, what it shows, its cases, extra tables and figures.
+
+    ``duration`` (s) is its runs' length. ``flown_alone`` False: its cases are integrated with every
+    other such study's in one batch (:func:`~parachute_sim.physics.batch.simulate_batch`, which needs
+    the common :data:`DURATION`); True: each case is flown by itself with the node's fixed-step
+    stepper (:func:`~parachute_sim.physics.simulator.simulate`, method 'rk4', step
+    :data:`OUTPUT_DT`), its ``scenario``'s events played (the wind studies: gusts, turbulence)."""
 
     name: str
     figure: str
@@ -435,6 +608,8 @@ class Study:
     cases: object
     figures: object
     extra: object = None
+    duration: float = DURATION
+    flown_alone: bool = False
 
 
 STUDIES = {s.name: s for s in (
@@ -454,15 +629,35 @@ STUDIES = {s.name: s for s in (
           _cases_altitude, _fig_altitude),
     Study("initial-conditions", "Fig. 14", "eta = 0 from gamma0 = 0.10 (drift) and 0.40 (no drift)",
           _cases_initial_conditions, _fig_initial_conditions),
+    Study("gust-response", "wind", f"horizontal 1-cosine gusts of {GUST_AMPLITUDE:g} m/s, D = 1-20 s, "
+          "three porosities: peak |gamma| and lateral speed against D",
+          _cases_gust_response, _fig_gust_response, _extra_gust_response, GUST_RUN_DURATION, True),
+    Study("turbulence", "wind", "Dryden light, moderate, severe, 10 seeds each, 120 s: RMS and max "
+          "|gamma|, max |alpha_c|, lateral drift",
+          _cases_turbulence, _fig_turbulence, _extra_turbulence, TURBULENCE_RUN_DURATION, True),
 )}
 NAMES = tuple(STUDIES) + ("all",)
 
 
 # -- running --------------------------------------------------------------------------------------
 
-def compute(names=None, progress=None) -> dict[str, StudyData]:
-    """Integrate the cases of the studies ``names`` (default: all) in one batch and build their
-    tables (no files). ``progress``: optional callable(fraction) during the integration."""
+def fly(case: Case, duration: float):
+    """One case flown by itself for ``duration`` s: the node's fixed-step stepper (rk4 at
+    :data:`OUTPUT_DT`), the events of its scenario played at the step boundaries."""
+    from parachute_sim.physics.simulator import simulate
+    return simulate(case.params, duration, OUTPUT_DT, method="rk4", integration_step=OUTPUT_DT,
+                    scenario=case.scenario)
+
+
+def compute(names=None, progress=None, timings=None) -> dict[str, StudyData]:
+    """Integrate the cases of the studies ``names`` (default: all) and build their tables (no
+    files): the cases of the studies not ``flown_alone`` in one batch (a case shared by studies
+    once), then the others one by one (:func:`fly`). ``progress``: optional callable(fraction) during
+    the integration (fraction of the flight seconds done). ``timings``: optional dict, filled with
+    ``batch_cases``, ``batch_s`` (cases integrated together, seconds taken), ``alone_cases`` and
+    ``alone_s`` (runs flown one by one)."""
+    import time
+
     from parachute_sim.physics.batch import simulate_batch
     names = list(STUDIES) if names is None else list(names)
     for n in names:
@@ -470,15 +665,37 @@ def compute(names=None, progress=None) -> dict[str, StudyData]:
             raise InputError(f"unknown study {n!r}; expected one of {', '.join(NAMES)}")
     per_study = {n: STUDIES[n].cases() for n in names}
     unique: dict[Parameters, int] = {}
-    for cases in per_study.values():
-        for c in cases:
-            unique.setdefault(c.params, len(unique))
-    params = list(unique)
-    batch = simulate_batch(params, DURATION, OUTPUT_DT, progress=progress)
-    runs = batch.results()
+    for n, cases in per_study.items():
+        if not STUDIES[n].flown_alone:
+            for c in cases:
+                unique.setdefault(c.params, len(unique))
+    alone = [(n, c) for n, cases in per_study.items() if STUDIES[n].flown_alone for c in cases]
+    batch_work = len(unique) * DURATION
+    work = batch_work + sum(STUDIES[n].duration for n, _ in alone)
+
+    def report(done):
+        if progress is not None:
+            progress(done / work)
+
+    t0 = time.perf_counter()
+    batch_runs = []
+    if unique:
+        batch_runs = simulate_batch(list(unique), DURATION, OUTPUT_DT,
+                                    progress=lambda f: report(f * batch_work)).results()
+    t1 = time.perf_counter()
+    alone_runs, done = {}, batch_work
+    for n, c in alone:
+        alone_runs.setdefault(n, []).append(fly(c, STUDIES[n].duration))
+        done += STUDIES[n].duration
+        report(done)
+    if timings is not None:
+        timings.update(batch_cases=len(unique), batch_s=t1 - t0, alone_cases=len(alone),
+                       alone_s=time.perf_counter() - t1)
     out = {}
     for n, cases in per_study.items():
-        data = StudyData(n, cases, [runs[unique[c.params]] for c in cases], {})
+        runs = alone_runs.get(n, []) if STUDIES[n].flown_alone else [batch_runs[unique[c.params]]
+                                                                     for c in cases]
+        data = StudyData(n, cases, runs, {})
         summary, osc_rows = [], []
         for c, r in zip(cases, data.runs):
             summary.append({"case": c.label, **c.values, **case_figures(r)})
