@@ -1,12 +1,12 @@
 """The report's parameter studies: their cases, runs, tables and figures (no command line; the
 command ``parachute-sim study NAME [--out DIR]`` is :mod:`parachute_sim.cli.study`).
 
-Each study (Ludwig & Heins, AGARD 444, Section 4, Fig. 5 to 14) is a set of cases (parameter sets)
-integrated together by :func:`parachute_sim.physics.batch.simulate_batch` (all cases at once, vectorised),
-then analysed per oscillation (:func:`parachute_sim.analysis.oscillations.oscillations`: period T,
-damping k, amplitude, each referred to its mean time t_m) and summarised. :func:`compute` integrates the
-cases of several studies in one batch (a case shared by studies once) and builds the tables;
-:func:`write` writes one study into a folder:
+Each of the report's studies (Ludwig & Heins, AGARD 444, Section 4, Fig. 5 to 14) is a set of cases
+(parameter sets) integrated together by :func:`parachute_sim.physics.batch.simulate_batch` (all cases at
+once, vectorised), then analysed per oscillation (:func:`parachute_sim.analysis.oscillations.oscillations`:
+period T, damping k, amplitude, each referred to its mean time t_m) and summarised. :func:`compute`
+integrates the cases of several studies in one batch (a case shared by studies once) and builds the
+tables; :func:`write` writes one study into a folder:
 
 * ``summary.csv``: one row per case, the swept quantities and the figures of the run (see
   :func:`case_figures` for the columns and their units);
@@ -17,8 +17,24 @@ cases of several studies in one batch (a case shared by studies once) and builds
 Unless a study says otherwise: W_l = 100 kp (m_l = 100 kg), apparent mass m_c = 100 kg at sea-level
 density (mu_c = 1), s = 9.1 m, eta = 0.096, gamma0 = 0.25 rad, rho = 1.225 kg/m^3 held constant,
 60 s of flight sampled every 0.02 s (the report integrated "sometimes 60 seconds"). The parameter
-``altitude`` is set to 20 km in every study: with a constant density it only places the ground, which
-no 60 s run reaches (the altitude study sets the density from the ISA instead, held constant).
+``altitude`` is set to 20 km in every study but the turbulence study: with a constant density it only
+places the ground, which no 60 s run reaches (the altitude study sets the density from the ISA
+instead, held constant).
+
+Two wind studies (not in the report) fly each case by itself with the node's fixed-step stepper
+(:func:`fly`: rk4 at 0.02 s, the case's scenario played), from the steady descent (gamma0 = 0):
+
+* ``gust-response``: a horizontal 1-cosine gust of 3 m/s (toward +y') starting at t = 5 s with
+  durations D = 1 to 20 s in steps of 0.5 s, on the three porosities, 60 s runs. ``summary.csv``
+  adds peak_gamma_rad (largest |gamma|) and peak_lateral_speed_mps (largest |dy'/dt| of the load over
+  the earth, :func:`lateral_speed`); ``largest_response.csv``: per porosity the duration of the
+  largest peak |gamma|, the pendulum period (:func:`pendulum_period`: the linearised model's swing
+  mode), their ratio, and the report's formula period T_formula_s for comparison.
+* ``turbulence``: Dryden turbulence light, moderate and severe, seeds 0 to 9 each, 120 s flights of
+  the standard parachute from 1000 m with no mean wind. ``summary.csv`` (one row per flight) adds
+  rms_gamma_rad, lateral_drift_m (y' at the end, m) and the measured rms_w_y_mps, rms_w_up_mps;
+  ``levels.csv``: per level the mean and largest over the seeds of RMS and max |gamma| and max
+  |alpha_c|, the RMS and largest |lateral drift|, the handbook's sigma_u, sigma_w at the start height.
 """
 
 from __future__ import annotations

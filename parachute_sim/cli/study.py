@@ -2,9 +2,11 @@
 
 The options, the progress bar and the files of the studies of
 :mod:`parachute_sim.analysis.studies`: ``NAME`` writes into DIR (default ``out/studies/NAME``),
-``all`` integrates every study's cases in one batch and writes one folder per study under DIR
+``all`` integrates the cases of the report's studies in one batch (the wind studies' runs one by
+one) and writes one folder per study under DIR
 (default ``out/studies``), with a progress bar on stderr. Prints what each study shows, its number of
-cases and the time taken.
+cases and the time taken (the cases integrated together in one batch, the wind studies' runs flown one
+by one, and in all).
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-from parachute_sim.analysis.studies import DURATION, NAMES, STUDIES, compute, write
+from parachute_sim.analysis.studies import DURATION, NAMES, OUTPUT_DT, STUDIES, compute, write
 from parachute_sim.cli.output import user_path
 
 #: Share of the progress bar taken by the integration (the rest: tables and figures).
@@ -58,9 +60,9 @@ def run(args) -> int:
     with user_path("--out", root, "create"):
         root.mkdir(parents=True, exist_ok=True)
     bar = _ProgressBar() if args.name == "all" else None
+    timings: dict = {}
     data = compute(names, progress=(lambda f: bar(INTEGRATION_SHARE * f, "integrating"))
-                   if bar else None)
-    t_int = time.perf_counter() - t0
+                   if bar else None, timings=timings)
     n_files = 0
     for i, name in enumerate(names):
         out = root / name if args.name == "all" else root
@@ -70,11 +72,16 @@ def run(args) -> int:
             bar(INTEGRATION_SHARE + (1 - INTEGRATION_SHARE) * (i + 1) / len(names), name)
     if bar:
         bar.done()
-    n_cases = len({c.params for d in data.values() for c in d.cases})
     elapsed = time.perf_counter() - t0
     for name in names:
         s = STUDIES[name]
         print(f"study {name} ({s.figure}): {s.description}; {len(data[name].cases)} cases")
-    print(f"{n_cases} cases of {DURATION:g} s integrated together in {t_int:.2f} s; wrote {n_files} "
-          f"files to {root} in {elapsed:.2f} s in all")
+    done = []
+    if timings["batch_cases"]:
+        done.append(f"{timings['batch_cases']} cases of {DURATION:g} s integrated together in "
+                    f"{timings['batch_s']:.2f} s")
+    if timings["alone_cases"]:
+        done.append(f"{timings['alone_cases']} wind runs flown one by one (rk4 at {OUTPUT_DT:g} s) in "
+                    f"{timings['alone_s']:.2f} s")
+    print(f"{'; '.join(done)}; wrote {n_files} files to {root} in {elapsed:.2f} s in all")
     return 0
