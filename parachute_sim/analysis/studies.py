@@ -31,7 +31,7 @@ Two wind studies (not in the report) fly each case by itself with the node's fix
   largest peak |gamma|, the pendulum period (:func:`pendulum_period`: the linearised model's swing
   mode), their ratio, and the report's formula period T_formula_s for comparison.
 * ``turbulence``: Dryden turbulence light, moderate and severe, seeds 0 to 9 each, 120 s flights of
-  the standard parachute from 1000 m with no mean wind. ``summary.csv`` (one row per flight) adds
+  the standard parachute from 2000 m with no mean wind. ``summary.csv`` (one row per flight) adds
   rms_gamma_rad, lateral_drift_m (y' at the end, m) and the measured rms_w_y_mps, rms_w_up_mps;
   ``levels.csv``: per level the mean and largest over the seeds of RMS and max |gamma| and max
   |alpha_c|, the RMS and largest |lateral drift|, the handbook's sigma_u, sigma_w at the start height.
@@ -452,12 +452,12 @@ GUST_AMPLITUDE = 3.0
 GUST_START = 5.0
 GUST_DURATIONS = tuple(float(d) for d in np.arange(1.0, 20.0 + 1e-9, 0.5))
 GUST_RUN_DURATION = 60.0
-#: Turbulence study: the levels, the seeds of each, the flights' length (s) and start altitude (m,
-#: the parameter's default: the flight ends some 150-300 m above the ground).
+#: Turbulence study: the levels, the seeds of each, the flights' length (s) and start altitude (m:
+#: in severe turbulence the deepest of the 10 flights descends some 1440 m in 120 s).
 TURBULENCE_LEVELS = ("light", "moderate", "severe")
 TURBULENCE_SEEDS = tuple(range(10))
 TURBULENCE_RUN_DURATION = 120.0
-TURBULENCE_ALTITUDE = 1000.0
+TURBULENCE_ALTITUDE = 2000.0
 
 
 def gust_scenario(duration: float, amplitude: float = GUST_AMPLITUDE, start: float = GUST_START):
@@ -476,7 +476,7 @@ def _cases_gust_response(porosities=POROSITIES, durations=GUST_DURATIONS):
 
 
 def _cases_turbulence(levels=TURBULENCE_LEVELS, seeds=TURBULENCE_SEEDS):
-    # the standard parachute from the steady descent (gamma0 = 0) at 1000 m, no mean wind
+    # the standard parachute from the steady descent (gamma0 = 0), no mean wind
     return [Case(f"{lv}, seed {k}", base(altitude=TURBULENCE_ALTITUDE, gamma0=0.0, turbulence=lv,
                                          turbulence_seed=k),
                  {"turbulence": lv, "seed": k}) for lv in levels for k in seeds]
