@@ -64,7 +64,8 @@ def test_one_study_default_folder(tmp_path, monkeypatch, capsys):
 
 
 @pytest.mark.parametrize("args", [("study", "nonsense"), ("study",),
-                                  ("study", "load", "--out", "/proc/no/such/dir")])
+                                  ("study", "load", "--out", "/proc/no/such/dir"),
+                                  ("study", "load", "--dpi", "0"), ("study", "load", "--dpi", "many")])
 def test_bad_input_is_one_line(args, capsys):
     assert main(list(args)) == 2
     captured = capsys.readouterr()
@@ -176,3 +177,23 @@ def test_turbulence_grows_with_the_level(wind_studies):
     for key in ("rms_gamma_rad_mean", "max_alpha_c_rad_mean", "rms_w_y_mps_mean"):
         values = [r[key] for r in levels]
         assert values[0] < values[1] < values[2], key
+
+
+def test_figure_resolution(tmp_path):
+    """plots.resolution sets the dots per inch of the PNGs written in its block, then the default."""
+    import struct
+
+    from parachute_sim.analysis import plots
+
+    def width(path):                      # PNG IHDR: width at bytes 16-20
+        return struct.unpack(">I", path.read_bytes()[16:20])[0]
+
+    def figure(name):
+        fig, ax = plots.pyplot().subplots(figsize=(4, 3))
+        ax.plot([0, 1], [0, 1])
+        return plots.save_figure(fig, tmp_path / name)
+
+    with plots.resolution(50):
+        small = figure("small.png")
+    assert width(small) == 200
+    assert width(figure("default.png")) == 4 * plots.DEFAULT_DPI

@@ -10,6 +10,7 @@ Angles are drawn in degrees, the unit a reader of the report expects; every axis
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import numpy as np
@@ -23,11 +24,29 @@ def pyplot():
     return plt
 
 
+#: Resolution of the PNG figures (dots per inch): the default, and the one in force
+#: (:func:`resolution`).
+DEFAULT_DPI = 110
+_dpi = [DEFAULT_DPI]
+
+
+@contextlib.contextmanager
+def resolution(dpi: float | None):
+    """Within the block, figures are written at ``dpi`` dots per inch (None: the default, 110)."""
+    previous = _dpi[0]
+    _dpi[0] = DEFAULT_DPI if dpi is None else dpi
+    try:
+        yield
+    finally:
+        _dpi[0] = previous
+
+
 def save_figure(fig, filename) -> Path:
-    """Write ``fig`` as a PNG (110 dpi), creating the folder, close it and return the path."""
+    """Write ``fig`` as a PNG (110 dpi, or that of :func:`resolution`), creating the folder, close it
+    and return the path."""
     path = Path(filename)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=_dpi[0])
     pyplot().close(fig)
     return path
 

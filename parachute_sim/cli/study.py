@@ -1,4 +1,4 @@
-"""``parachute-sim study NAME [--out DIR] [--no-figures]``: the report's parameter studies.
+"""``parachute-sim study NAME [--out DIR] [--no-figures] [--dpi N]``: the report's parameter studies.
 
 The options, the progress bar and the files of the studies of
 :mod:`parachute_sim.analysis.studies`: ``NAME`` writes into DIR (default ``out/studies/NAME``),
@@ -15,7 +15,9 @@ import sys
 import time
 from pathlib import Path
 
+from parachute_sim.analysis.plots import DEFAULT_DPI, resolution
 from parachute_sim.analysis.studies import DURATION, NAMES, OUTPUT_DT, STUDIES, compute, write
+from parachute_sim.cli.options import positive
 from parachute_sim.cli.output import user_path
 
 #: Share of the progress bar taken by the integration (the rest: tables and figures).
@@ -50,6 +52,8 @@ def add_arguments(parser) -> None:
                         help="output directory (default out/studies/NAME; for 'all', out/studies "
                         "with one folder per study)")
     parser.add_argument("--no-figures", action="store_true", help="write the CSV tables only")
+    parser.add_argument("--dpi", type=positive(600.0), default=None,
+                        help=f"resolution of the PNG figures in dots per inch (default {DEFAULT_DPI})")
 
 
 def run(args) -> int:
@@ -66,7 +70,7 @@ def run(args) -> int:
     n_files = 0
     for i, name in enumerate(names):
         out = root / name if args.name == "all" else root
-        with user_path("--out", root):
+        with user_path("--out", root), resolution(args.dpi):
             n_files += len(write(data[name], out, figures=not args.no_figures))
         if bar:
             bar(INTEGRATION_SHARE + (1 - INTEGRATION_SHARE) * (i + 1) / len(names), name)
