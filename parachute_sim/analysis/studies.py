@@ -653,6 +653,8 @@ STUDIES = {s.name: s for s in (
           _cases_turbulence, _fig_turbulence, _extra_turbulence, TURBULENCE_RUN_DURATION, True),
 )}
 NAMES = tuple(STUDIES) + ("all",)
+#: The studies of the report (integrated together in one batch), without the wind studies.
+REPORT_STUDIES = tuple(n for n, s in STUDIES.items() if not s.flown_alone)
 
 
 # -- running --------------------------------------------------------------------------------------
