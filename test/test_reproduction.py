@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from parachute_sim.analysis.linearize import analytic_jacobian, coupling, formula_period, modes
-from parachute_sim.analysis.studies import LINE_LENGTHS, POROSITIES, compute
+from parachute_sim.analysis.studies import LINE_LENGTHS, POROSITIES, REPORT_STUDIES, compute
 from parachute_sim.physics.model import ParachuteModel
 from parachute_sim.physics.parameters import Parameters
 
@@ -41,7 +41,7 @@ TABLES_NOTE = ("does not hold with the shipped reconstructed tables (config/coef
 
 @pytest.fixture(scope="module")
 def studies():
-    return compute()
+    return compute(REPORT_STUDIES)
 
 
 def _increasing(values):
