@@ -6,7 +6,7 @@ padding masked out, and the message deserialized from ours must equal the origin
 
 import math
 
-from geometry_msgs.msg import PoseStamped, TwistStamped
+from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from rclpy.serialization import deserialize_message, serialize_message
@@ -56,6 +56,15 @@ def test_twist_stamped_bytes_equal_rclpy(frame, sec, nsec, v):
     lin, ang = m.twist.linear, m.twist.angular
     lin.x, lin.y, lin.z, ang.x, ang.y, ang.z = v
     assert same_cdr(cdr.twist_stamped(frame)(sec, nsec, *v), m)
+
+
+@settings(max_examples=200, deadline=None)
+@given(frames, secs, nsecs, st.lists(finite, min_size=3, max_size=3))
+def test_vector3_stamped_bytes_equal_rclpy(frame, sec, nsec, v):
+    m = Vector3Stamped()
+    m.header.frame_id, m.header.stamp.sec, m.header.stamp.nanosec = frame, sec, nsec
+    m.vector.x, m.vector.y, m.vector.z = v
+    assert same_cdr(cdr.vector3_stamped(frame)(sec, nsec, *v), m)
 
 
 @settings(max_examples=100, deadline=None)

@@ -56,11 +56,11 @@ def _header(layout: _Layout, frame_id: str) -> bytes:
 def padding_positions(type_name: str, data: bytes) -> set[int]:
     """Positions of alignment padding in ``data`` of a message of ``type_name`` (for tests: Fast
     CDR leaves padding uninitialised, so only the other bytes are comparable)."""
-    if type_name in ("PoseStamped", "TwistStamped"):
+    if type_name in ("PoseStamped", "TwistStamped", "Vector3Stamped"):
         frame_len = struct.unpack_from("<I", data, 12)[0]
         layout = _Layout()
         _header(layout, "x" * (frame_len - 1))
-        layout.prim("d", 7 if type_name == "PoseStamped" else 6)
+        layout.prim("d", {"PoseStamped": 7, "TwistStamped": 6, "Vector3Stamped": 3}[type_name])
         return set(layout.padding)
     if type_name == "Float64MultiArray":
         label_len = struct.unpack_from("<I", data, 8)[0]
@@ -69,7 +69,8 @@ def padding_positions(type_name: str, data: bytes) -> set[int]:
 
 
 class StampedSerializer:
-    """geometry_msgs/PoseStamped (7 doubles) or TwistStamped (6 doubles) with a fixed frame_id."""
+    """geometry_msgs/PoseStamped (7 doubles), TwistStamped (6) or Vector3Stamped (3) with a fixed
+    frame_id."""
 
     def __init__(self, frame_id: str, n_doubles: int):
         layout = _Layout()
@@ -80,6 +81,11 @@ class StampedSerializer:
 
     def __call__(self, sec: int, nanosec: int, *values: float) -> bytes:
         return self._struct.pack(ENCAPSULATION, sec, nanosec, self._frame_len, self._frame, *values)
+
+
+def vector3_stamped(frame_id: str) -> StampedSerializer:
+    """Serializer (sec, nanosec, x, y, z) -> bytes of a Vector3Stamped."""
+    return StampedSerializer(frame_id, 3)
 
 
 def pose_stamped(frame_id: str) -> StampedSerializer:

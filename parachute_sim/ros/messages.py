@@ -5,7 +5,9 @@ World frame (REP 103, ENU), the motion in the x-z plane:
 * world x = the report's y' (horizontal), world z = altitude = altitude0 - x' (up), world y = 0;
 * orientation: a rotation about +y by gamma, so that the body +z axis points from the load to the
   canopy; quaternion (x, y, z, w) = (0, sin(gamma/2), 0, cos(gamma/2));
-* twist: linear velocity in the world frame (x: dy'/dt, z: -dx'/dt), angular.y = omega.
+* twist: linear velocity in the world frame (x: dy'/dt, z: -dx'/dt), angular.y = omega;
+* wind (``~/wind``, Vector3Stamped): the air velocity at the canopy centre in the world frame,
+  x = w_y (along y'), y = 0, z = w_up (m/s).
 
 :meth:`StateMessages.fill` returns the serialized CDR bytes of each topic (precompiled structs, see
 :mod:`parachute_sim.ros.cdr`), so one serialization serves both the publisher and the recorder; it
@@ -40,17 +42,20 @@ class StateMessages:
 
     def __init__(self, frame_id: str):
         self._state = cdr.Float64MultiArraySerializer(",".join(OUTPUT_NAMES), len(OUTPUT_NAMES))
+        self._w_y, self._w_up = OUTPUT_NAMES.index("w_y"), OUTPUT_NAMES.index("w_up")
         self.set_frame_id(frame_id)
 
     def set_frame_id(self, frame_id: str) -> None:
         self._pose = cdr.pose_stamped(frame_id)
         self._twist = cdr.twist_stamped(frame_id)
+        self._wind = cdr.vector3_stamped(frame_id)
 
     def fill(self, t_ns: int, row, model) -> list[tuple[str, bytes, int]]:
         """(topic, serialized message, ``t_ns``) for one output row of ``model`` (its
         ``output_names``), stamped ``t_ns``, in the order of
         :data:`~parachute_sim.ros.topics.STATE_TOPICS` and then /clock; the poses and
-        twists are the model's :meth:`~parachute_sim.physics.model.ParachuteModel.world_motion`."""
+        twists are the model's :meth:`~parachute_sim.physics.model.ParachuteModel.world_motion`,
+        the wind the row's (w_y, 0, w_up)."""
         sec, nanosec = divmod(t_ns, 1_000_000_000)
         load_pose, load_twist, canopy_pose, canopy_twist = model.world_motion(row)
         pose, twist = self._pose, self._twist
@@ -59,6 +64,7 @@ class StateMessages:
                 ("~/load/twist", twist(sec, nanosec, *load_twist), t_ns),
                 ("~/canopy/twist", twist(sec, nanosec, *canopy_twist), t_ns),
                 ("~/state", self._state(row), t_ns),
+                ("~/wind", self._wind(sec, nanosec, row[self._w_y], 0.0, row[self._w_up]), t_ns),
                 ("/clock", cdr.clock(sec, nanosec), t_ns)]
 
 

@@ -4,7 +4,8 @@ level checks; imports no rclpy.
 Pacing: at real_time_factor r > 0 a tick is due when the wall time since the time lock's anchor
 (wall time, simulation time) reaches (simulation time - anchor) / r; a late tick runs at once, so
 the simulation catches up. The anchor is set again after a pause, a reset, a step and a change of
-real_time_factor. At real_time_factor 0 ticks run in bursts as fast as possible.
+real_time_factor (by a request or a scenario event). At real_time_factor 0 ticks run in bursts as
+fast as possible.
 """
 
 from __future__ import annotations
@@ -95,8 +96,8 @@ class RunThread:
             try:
                 if wake.is_set():
                     wake.clear()
-                if run.apply_requests():
-                    anchor = None
+                if run.apply_requests() or run.reanchor:
+                    anchor, run.reanchor = None, False
                 if run.ended:
                     break
                 now = time.monotonic()

@@ -5,7 +5,16 @@ state (paused, in error, ended, refused requests). Requests (a kick, a reset, pa
 step, a parameter change with validated :class:`~parachute_sim.ros.settings.Settings`, a note of a
 refusal) are queued from any thread with :meth:`SimulationRun.put` and applied by the thread that
 runs the simulation (:meth:`SimulationRun.apply_requests`), at a step boundary, so the state changes
-in one place. :meth:`SimulationRun.tick` advances one publish period. Every message goes out as a
+in one place. :meth:`SimulationRun.tick` advances one publish period.
+
+The wind: a ``wind_gust`` request starts a 1-cosine gust at the step boundary it is applied at, a
+``wind_input`` request replaces the steady wind by the air velocity it carries (until the next one).
+A scenario (:mod:`parachute_sim.physics.scenario`) is played in simulation time: each event at the
+first integration-step boundary at or after its t (within 1e-9 s), as ``simulate --method rk4``
+does (:func:`~parachute_sim.physics.simulator.simulate`): a period whose inside holds such a
+boundary is taken one step at a time, and the look-ahead stops before it. Its events are sent like
+those of the requests: ``gust`` (a kick, source scenario), ``wind_gust``, ``parameter`` (a ``set``)
+and ``reset``. Every message goes out as a
 list of ``(topic, serialized bytes, stamp in ns)`` to the ``outlet`` callable: one call per tick
 for the state topics and /clock, one per event or diagnostics message. The pacing (real time,
 accelerated, maximum speed) is :mod:`parachute_sim.ros.pacing`.
@@ -24,13 +33,17 @@ import queue
 import threading
 import time
 
+from parachute_sim.physics.errors import ParachuteSimError
 from parachute_sim.physics.model import MAX_OMEGA, MAX_SPEED
+from parachute_sim.physics.parameters import ParameterError
 from parachute_sim.physics.simulator import GammaLimitError, Simulator
 from parachute_sim.ros.messages import StateMessages, diagnostics_message, event_message
 from parachute_sim.ros.settings import Settings
 
 #: How long the diagnostics report WARN after a refused request (s of wall time).
 REJECTION_WARN_S = 1.0
+#: Tolerance (s) of a scenario event's time against a step boundary (as simulate's rk4 method).
+EVENT_TIME_TOLERANCE = 1e-9
 #: Publish periods computed ahead in one call of the compiled integrator (see Lookahead), and
 #: the most RK4 steps one call may take (~3 ms; with many substeps a period, fewer periods), so
 #: that a request never waits long for the simulation thread.
@@ -76,19 +89,32 @@ class Lookahead:
 # -- the few Simulator fields the run sets (until the Simulator has methods for them) -------------
 
 def _new_simulator(settings: Settings) -> Simulator:
-    """A simulator of ``settings`` using its already loaded (and compiled) model."""
+    """A simulator of ``settings`` using its already loaded (and compiled) model, which reads the
+    simulator's air."""
     sim = Simulator(settings.physics, settings.integration_step)
     sim.model = settings.model
+    sim.model.air = sim.air
     sim.state = settings.model.initial_state()
     return sim
 
 
 def _use_settings(sim: Simulator, settings: Settings) -> None:
-    """Give ``sim`` the physics (and its model) and the integration step of ``settings``,
-    keeping the state."""
+    """Give ``sim`` the physics (and its model, reading the simulator's air) and the integration
+    step of ``settings``, keeping the state; the steady wind and turbulence follow the physics (as
+    Simulator.set_params does, without loading and compiling the model again)."""
     if settings.physics != sim.params:
-        sim.params, sim.model = settings.physics, settings.model
+        model = settings.model
+        model.air = sim.air
+        sim.air.set_params(settings.physics, sim.t, model.altitude0, model.s)
+        sim.params, sim.model = settings.physics, model
+        sim._ahead = None                       # the simulator's look-ahead of the old model
     sim.integration_step = settings.integration_step
+
+
+def _substeps(period: float, step: float) -> tuple[float, int]:
+    """(h, n): a period of ``period`` s as the n equal steps Simulator.step takes (h <= ``step``)."""
+    n = max(1, math.ceil(period / step - 1e-9))
+    return period / n, n
 
 
 def _restore(sim: Simulator, before: tuple) -> None:
@@ -102,11 +128,14 @@ class SimulationRun:
     ``values`` are the active parameter values by name (reported in the diagnostics and the
     ``start`` event), ``outlet(batch)`` takes a list of (topic, bytes, stamp_ns), ``name`` is the
     diagnostics status name (the node's fully qualified name), ``wall_clock`` the monotonic wall
-    time in s (for the WARN after a refusal and the speed logged at the end).
+    time in s (for the WARN after a refusal and the speed logged at the end), ``scenario`` the
+    :class:`~parachute_sim.physics.scenario.Scenario` to play (or None) and ``on_parameters``
+    called with the values a scenario ``set`` changed (by name), after they are in force.
     """
 
     def __init__(self, settings: Settings, values: dict, outlet, name: str = "parachute_sim",
-                 logger=None, wall_clock=time.monotonic, record_path: str | None = None):
+                 logger=None, wall_clock=time.monotonic, record_path: str | None = None,
+                 scenario=None, on_parameters=None):
         self.settings = settings
         self.values = dict(values)
         self.outlet = outlet
@@ -136,6 +165,9 @@ class SimulationRun:
         self.last_row = None
         self.ahead: Lookahead | None = None
         self._messages = StateMessages(settings.frame_id)
+        self.timeline = list(scenario.events) if scenario is not None else []
+        self.on_parameters = on_parameters
+        self.reanchor = False          # a scenario event asks the pacing to re-anchor its time lock
         self.wall_start = self.clock()
 
     # -- requests (any thread) -------------------------------------------------------------------
@@ -190,6 +222,8 @@ class SimulationRun:
     def tick(self) -> None:
         """Advance one publish period (or to ground contact, or to the end of the duration) and
         publish."""
+        if self.timeline:
+            self._play_due()
         s, sim = self.settings, self.sim
         period_ns = s.publish_period_ns
         if s.duration > 0:
@@ -197,14 +231,18 @@ class SimulationRun:
             if period_ns == 0:
                 self.end("duration", f"duration of {s.duration:g} s reached")
                 return
-        row = self._from_lookahead(period_ns)
+        whole = self._periods_before_event(period_ns)
+        row = self._from_lookahead(period_ns, whole) if whole else None
         if row is not None:                    # the usual case: a period computed ahead
             self.t_ns += period_ns
             row[self._t] = self.t_ns * 1e-9
         else:                                  # the period taken (and checked) here
             before = (sim.t, sim.state, sim.ground_contact)
             try:
-                sim.step(period_ns * 1e-9)
+                if whole:
+                    sim.step(period_ns * 1e-9)
+                else:
+                    self._step_through_events(period_ns)
                 problem = sim.model.domain_problem(sim.state)
             except Exception as exc:           # noqa: BLE001 - e.g. a NaN in the table lookup
                 problem = f"the integration failed ({exc!r})"
@@ -233,18 +271,76 @@ class SimulationRun:
         elif s.duration > 0 and self.t_ns >= s.duration_ns:
             self.end("duration", f"duration of {s.duration:g} s reached")
 
-    def _from_lookahead(self, period_ns: int) -> list | None:
+    # -- the scenario timeline -------------------------------------------------------------------
+
+    def _play_due(self) -> None:
+        """Play the scenario events due at the simulator's time (t <= sim.t + tolerance)."""
+        timeline = self.timeline
+        while timeline and timeline[0].t <= self.sim.t + EVENT_TIME_TOLERANCE:
+            self._play(timeline.pop(0))
+
+    def _periods_before_event(self, period_ns: int) -> int:
+        """How many whole periods of ``period_ns`` (at most LOOKAHEAD_TICKS) can be taken before
+        the next scenario event is due inside one: 0 when this period's inside holds the step
+        boundary it is due at."""
+        if not self.timeline:
+            return LOOKAHEAD_TICKS
+        period = period_ns * 1e-9
+        h, n = _substeps(period, self.sim.integration_step)
+        x = (self.timeline[0].t - self.sim.t - (n - 1) * h - EVENT_TIME_TOLERANCE) / period
+        return max(0, min(LOOKAHEAD_TICKS, math.ceil(x)))
+
+    def _step_through_events(self, period_ns: int) -> None:
+        """Take the period of ``period_ns`` one integration step at a time (the steps of
+        Simulator.step), playing the scenario events due at each step boundary inside it (their
+        messages stamped with the boundary's time); stops at ground contact."""
+        sim, start_ns = self.sim, self.t_ns
+        h, n = _substeps(period_ns * 1e-9, sim.integration_step)
+        try:
+            for j in range(n):
+                if j:
+                    self.t_ns = start_ns + int(round(j * h * 1e9))
+                    self._play_due()
+                sim.step(h)
+                if sim.ground_contact is not None:
+                    break
+        finally:
+            self.t_ns = start_ns
+
+    def _play(self, event) -> None:
+        """Play one scenario event now (see the module docstring); a refused one is a refusal
+        (counted, logged, an event), as for a request."""
+        req = Request("scenario")
+        v = event.values
+        if event.kind == "kick":
+            self._kick(req, v["delta_gamma"], v["delta_omega"], "scenario")
+        elif event.kind == "wind_gust":
+            self._wind_gust(req, v["amplitude"], v["duration"], v["direction"], "scenario")
+        elif event.kind == "reset":
+            self._reset("scenario reset")
+            self.reanchor = True
+        elif event.kind == "set":
+            try:
+                settings = Settings.from_values({**self.values, **v})
+            except ParameterError as exc:
+                self._refuse(req, "scenario", f"refused: scenario set at t = {event.t:g} s: {exc}")
+                return
+            self.reanchor |= self._use(settings, dict(v))
+            if self.on_parameters is not None:
+                self.on_parameters(dict(v))
+
+    def _from_lookahead(self, period_ns: int, count: int = LOOKAHEAD_TICKS) -> list | None:
         """Advance the simulator by the next period computed ahead and return its output row
-        (time not set), computing periods ahead first when there are none valid; None when the
-        period must be taken by Simulator.step (no compiled integrator, ground contact or the
-        edge of the limits next, or a period shortened by the end of the run)."""
+        (time not set), computing at most ``count`` periods ahead first when there are none valid;
+        None when the period must be taken by Simulator.step (no compiled integrator, ground
+        contact or the edge of the limits next, or a period shortened by the end of the run)."""
         sim, ahead = self.sim, self.ahead
         if (ahead is None or ahead.index >= len(ahead.rows) or ahead.after is not sim.state
                 or ahead.model is not sim.model or ahead.period_ns != period_ns
                 or ahead.step != sim.integration_step):          # the key of the Lookahead
             if period_ns != self.settings.publish_period_ns:
                 return None
-            computed = sim.run_ahead(period_ns * 1e-9, LOOKAHEAD_TICKS, MAX_SPEED, MAX_OMEGA,
+            computed = sim.run_ahead(period_ns * 1e-9, count, MAX_SPEED, MAX_OMEGA,
                                      LOOKAHEAD_STEPS)
             if not computed or not computed[0]:
                 self.ahead = None
@@ -408,6 +504,10 @@ class SimulationRun:
             dg, dw, source = s.delta_gamma, s.delta_omega, "~/apply_gust"
         else:
             dg, dw, source = req.payload
+        return self._kick(req, dg, dw, source)
+
+    def _kick(self, req: Request, dg: float, dw: float, source: str) -> bool:
+        """The gamma kick (delta_gamma ``dg`` rad, delta_omega ``dw`` rad/s) of ``source``."""
         if self.error:
             return self._in_error(req, source)
         if not (math.isfinite(dg) and math.isfinite(dw)):
@@ -425,6 +525,53 @@ class SimulationRun:
         self.publish_state()
         req.finish(True, f"gust applied at t = {self.t_ns * 1e-9:.6f} s: delta_gamma = {dg:g} "
                    f"rad, delta_omega = {dw:g} rad/s, new gamma = {gamma:.9f} rad")
+        return False
+
+    def _apply_wind_gust(self, req: Request) -> bool:
+        """payload None: the 1-cosine gust of the wind_gust.* settings (~/apply_wind_gust); else
+        (amplitude m/s, duration s, direction, source)."""
+        if req.payload is None:
+            s = self.settings
+            payload = (s.wind_gust_amplitude, s.wind_gust_duration, s.wind_gust_direction,
+                       "~/apply_wind_gust")
+        else:
+            payload = req.payload
+        return self._wind_gust(req, *payload)
+
+    def _wind_gust(self, req: Request, amplitude: float, duration: float, direction: str,
+                   source: str) -> bool:
+        """Start a 1-cosine gust of ``amplitude`` m/s over ``duration`` s now (the step boundary)."""
+        if self.error:
+            return self._in_error(req, source)
+        if not (math.isfinite(amplitude) and math.isfinite(duration) and duration > 0):
+            return self._refuse(req, source, f"refused: amplitude = {amplitude} m/s and duration = "
+                                f"{duration} s: a wind gust needs a finite amplitude and a finite "
+                                "duration > 0")
+        try:
+            t0 = self.sim.add_wind_gust(amplitude, duration, direction)
+        except ParachuteSimError as exc:
+            return self._refuse(req, source, f"refused: wind gust: {exc}")
+        self.ahead = None                      # the air changed: the periods computed ahead too
+        self.event("wind_gust", f"1-cosine {direction} gust of {amplitude:g} m/s over "
+                   f"{duration:g} s from t = {t0:.6f} s ({source})", t0=t0, amplitude=amplitude,
+                   duration=duration, direction=direction)
+        req.finish(True, f"wind gust started at t = {t0:.6f} s: {direction}, amplitude "
+                   f"{amplitude:g} m/s, duration {duration:g} s")
+        return False
+
+    def _apply_wind_input(self, req: Request) -> bool:
+        """payload: (w_y, w_up) in m/s, the air velocity replacing the steady wind (~/wind_input)."""
+        w_y, w_up = req.payload
+        if self.error:
+            return self._in_error(req, "~/wind_input")
+        if not (math.isfinite(w_y) and math.isfinite(w_up)):
+            return self._refuse(req, "~/wind_input", f"refused: w_y = {w_y} and w_up = {w_up}: "
+                                "the wind input must be finite (m/s)")
+        self.sim.set_wind_input(w_y, w_up)
+        self.ahead = None                      # the air changed: the periods computed ahead too
+        self.event("wind_input", f"wind input w_y = {w_y:g} m/s, w_up = {w_up:g} m/s in force "
+                   "(replaces the steady wind)", w_y=w_y, w_up=w_up)
+        req.finish(True, "applied")
         return False
 
     def _apply_reset(self, req: Request) -> bool:
@@ -465,6 +612,13 @@ class SimulationRun:
     def _apply_parameters(self, req: Request) -> bool:
         """payload: (validated Settings, the changed values by name)."""
         settings, changes = req.payload
+        reanchor = self._use(settings, changes)
+        req.finish(True, "applied")
+        return reanchor
+
+    def _use(self, settings: Settings, changes: dict) -> bool:
+        """Put validated ``settings`` (``changes`` by name) in force, keeping the state; the
+        ``parameter`` event. Returns True when the time lock must be re-anchored."""
         old = self.settings
         self.settings = settings
         self.values.update(changes)
@@ -475,8 +629,8 @@ class SimulationRun:
             self._next_diag_ns = self.t_ns
         self.event("parameter", ", ".join(f"{k} = {v}" for k, v in changes.items()),
                    **dict(changes))
-        req.finish(True, "applied")
         return settings.real_time_factor != old.real_time_factor
 
     _handlers = {"refused": _apply_refused, "gust": _apply_gust, "reset": _apply_reset,
-                 "pause": _apply_pause, "step": _apply_step, "parameters": _apply_parameters}
+                 "pause": _apply_pause, "step": _apply_step, "parameters": _apply_parameters,
+                 "wind_gust": _apply_wind_gust, "wind_input": _apply_wind_input}

@@ -8,6 +8,7 @@ from functools import cached_property
 
 from parachute_sim.physics.model import ParachuteModel
 from parachute_sim.physics.parameters import ParameterError, Parameters, ParameterSpec, parameter_specs
+from parachute_sim.physics.scenario import Scenario, load_scenario
 
 
 def typed_value(spec: ParameterSpec, value):
@@ -25,7 +26,8 @@ def typed_value(spec: ParameterSpec, value):
 @dataclass(frozen=True)
 class Settings:
     """The node's validated configuration: the physics parameters and the node-only parameters
-    (rates in Hz, times in s, angles in rad, rates of turn in rad/s)."""
+    (rates in Hz, times in s, angles in rad, rates of turn in rad/s, the ~/apply_wind_gust gust's
+    amplitude in m/s and duration in s; ``scenario_file`` the path of the scenario, '' for none)."""
 
     physics: Parameters
     real_time_factor: float
@@ -37,6 +39,10 @@ class Settings:
     diagnostics_rate: float
     delta_gamma: float
     delta_omega: float
+    wind_gust_amplitude: float
+    wind_gust_duration: float
+    wind_gust_direction: str
+    scenario_file: str
     model: ParachuteModel = field(compare=False, repr=False)
 
     @cached_property
@@ -82,4 +88,15 @@ class Settings:
                    auto_reset=checked["auto_reset"], frame_id=checked["frame_id"],
                    diagnostics_rate=checked["diagnostics_rate"],
                    delta_gamma=checked["gust.delta_gamma"],
-                   delta_omega=checked["gust.delta_omega"], model=model)
+                   delta_omega=checked["gust.delta_omega"],
+                   wind_gust_amplitude=checked["wind_gust.amplitude"],
+                   wind_gust_duration=checked["wind_gust.duration"],
+                   wind_gust_direction=checked["wind_gust.direction"],
+                   scenario_file=checked["scenario_file"], model=model)
+
+
+def load_start_scenario(path: str) -> Scenario | None:
+    """The scenario of the read-only parameter ``scenario_file`` (None for ''), loaded once at start;
+    a bad file raises :class:`~parachute_sim.physics.scenario.ScenarioError` (one line: the file,
+    the event's index or line, the problem)."""
+    return load_scenario(path) if path else None

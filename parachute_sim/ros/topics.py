@@ -15,6 +15,7 @@ STATE_TOPICS = {
     "~/load/twist": "geometry_msgs/msg/TwistStamped",
     "~/canopy/twist": "geometry_msgs/msg/TwistStamped",
     "~/state": "std_msgs/msg/Float64MultiArray",
+    "~/wind": "geometry_msgs/msg/Vector3Stamped",
 }
 #: Every topic the node publishes (and records): its message type, relative names as above.
 TOPIC_TYPES = {**STATE_TOPICS, "/clock": "rosgraph_msgs/msg/Clock",
