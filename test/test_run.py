@@ -10,16 +10,19 @@ import sys
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import Vector3Stamped
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
 
 from parachute_sim.physics.model import OUTPUT_NAMES
 from parachute_sim.physics.parameters import ParameterError, parameter_specs
-from parachute_sim.physics.simulator import Simulator
-from parachute_sim.ros.run import REJECTION_WARN_S, Request, SimulationRun
+from parachute_sim.physics.scenario import parse_scenario
+from parachute_sim.physics.simulator import Simulator, simulate
+from parachute_sim.ros.run import LOOKAHEAD_TICKS, REJECTION_WARN_S, Request, SimulationRun
 from parachute_sim.ros.settings import Settings
 
 G = OUTPUT_NAMES.index("gamma")
+W_Y, W_UP = OUTPUT_NAMES.index("w_y"), OUTPUT_NAMES.index("w_up")
 SPECS = parameter_specs()
 COEFFS_40 = """alpha_deg,C_D,C_L,C_M_C
 0,0.800000,0.000000,0.000000
@@ -69,10 +72,11 @@ def values(**overrides):
     return v
 
 
-def make_run(**overrides):
+def make_run(scenario=None, on_parameters=None, **overrides):
     v = values(**overrides)
     out = Out()
-    run = SimulationRun(Settings.from_values(v), v, out, "/parachute_sim", wall_clock=Clock())
+    run = SimulationRun(Settings.from_values(v), v, out, "/parachute_sim", wall_clock=Clock(),
+                        scenario=scenario, on_parameters=on_parameters)
     run.start()
     return run, out
 
@@ -120,8 +124,8 @@ def test_start_sends_event_state_and_diagnostics():
     run, out = make_run()
     start = out.events("start")
     assert len(start) == 1 and event_values(start[0])["load_mass"] == "100"
-    assert [t for t, _, _ in out.sent[1:7]] == ["~/load/pose", "~/canopy/pose", "~/load/twist",
-                                                "~/canopy/twist", "~/state", "/clock"]
+    assert [t for t, _, _ in out.sent[1:8]] == ["~/load/pose", "~/canopy/pose", "~/load/twist",
+                                                "~/canopy/twist", "~/state", "~/wind", "/clock"]
     assert level(out.diagnostics()[-1]) == "OK"
 
 
@@ -131,7 +135,7 @@ def test_one_outlet_call_per_tick_for_the_state_topics():
     calls = out.calls
     run.tick()
     assert out.calls == calls + 1
-    assert [s for _, _, s in out.sent[-6:]] == [run.t_ns] * 6
+    assert [s for _, _, s in out.sent[-7:]] == [run.t_ns] * 7
 
 
 def test_gust_kicks_gamma_and_is_sent_at_once():
@@ -378,3 +382,197 @@ def test_alpha_c_outside_the_table_warns(tmp_path):
     d = out.diagnostics()[-1]
     assert level(d) == "WARN" and "outside the coefficient table" in d.message
 
+
+
+# -- the wind ------------------------------------------------------------------------------------
+
+def test_wind_topic_is_the_rows_air_velocity_in_the_world_frame():
+    run, out = make_run(wind_speed=4.0, wind_vertical=-1.5, frame_id="earth")
+    run.tick()
+    wind = out.messages("~/wind", Vector3Stamped)[-1]
+    row = out.states()[-1]
+    assert wind.header.frame_id == "earth"
+    assert wind.header.stamp.sec * 1_000_000_000 + wind.header.stamp.nanosec == run.t_ns
+    assert (wind.vector.x, wind.vector.y, wind.vector.z) == (row[W_Y], 0.0, row[W_UP]) == (4.0, 0.0, -1.5)
+
+
+def test_apply_wind_gust_uses_the_wind_gust_parameters_and_is_an_event():
+    run, out = make_run(**{"wind_gust.amplitude": -2.0, "wind_gust.duration": 1.0,
+                           "wind_gust.direction": "vertical"})
+    for _ in range(5):
+        run.tick()
+    req = ask(run, "wind_gust")
+    assert req.ok and "started at t = 0.100000 s" in req.message, req.message
+    e = out.events("wind_gust")[-1]
+    assert "~/apply_wind_gust" in e.message
+    assert event_values(e) == {"t": "0.100000000", "t0": "0.1", "amplitude": "-2", "duration": "1",
+                               "direction": "vertical"}
+    for _ in range(25):                        # to the gust's middle: w_up = A
+        run.tick()
+    assert out.states()[-1][W_UP] == pytest.approx(-2.0, abs=1e-9)
+    assert out.states()[-1][W_Y] == 0.0
+    for _ in range(30):                        # over: still air again
+        run.tick()
+    assert out.states()[-1][W_UP] == 0.0
+
+
+def test_wind_gust_breaks_the_lookahead_and_matches_a_stepped_simulator():
+    v = values(gamma0=0.1)
+    run, out = make_run(**v)
+    for _ in range(3):
+        run.tick()
+    ask(run, "wind_gust", (3.0, 2.0, "horizontal", "test"))
+    for _ in range(60):
+        run.tick()
+
+    def edit(sim, i):
+        if i == 3:
+            sim.add_wind_gust(3.0, 2.0, "horizontal")
+    want = _stepped_rows(v, 63, edit)
+    assert [r[1:] for r in out.states()[1:]] == [list(r[1:]) for r in want]
+
+
+@pytest.mark.parametrize("payload, words", [((math.nan, 1.0, "horizontal", "t"), "finite"),
+                                            ((1.0, -1.0, "horizontal", "t"), "duration > 0"),
+                                            ((1.0, 1.0, "sideways", "t"), "refused: wind gust")])
+def test_wind_gust_refusals_change_nothing(payload, words):
+    run, out = make_run()
+    req = ask(run, "wind_gust", payload)
+    assert not req.ok and words in req.message, req.message
+    assert run.sim.air.gusts == [] and run.rejected == 1
+    assert event_values(out.events("refused")[-1])["request"] == "t"
+
+
+def test_wind_input_replaces_the_steady_wind_until_the_next():
+    run, out = make_run(wind_speed=5.0)
+    run.tick()
+    assert out.states()[-1][W_Y] == 5.0
+    assert ask(run, "wind_input", (-2.0, 0.5)).ok
+    run.tick()
+    assert (out.states()[-1][W_Y], out.states()[-1][W_UP]) == (-2.0, 0.5)
+    assert event_values(out.events("wind_input")[-1]) == {"t": "0.020000000", "w_y": "-2", "w_up": "0.5"}
+    ask(run, "wind_input", (1.0, 0.0))
+    run.tick()
+    assert out.states()[-1][W_Y] == 1.0
+    req = ask(run, "wind_input", (math.inf, 0.0))
+    assert not req.ok and "finite" in req.message and run.rejected == 1
+    run.tick()
+    assert out.states()[-1][W_Y] == 1.0
+
+
+def test_wind_requests_in_error_are_refused():
+    run, out = make_run()
+    enter_error(run)
+    for kind, payload in (("wind_gust", None), ("wind_input", (1.0, 0.0))):
+        req = ask(run, kind, payload)
+        assert not req.ok and "in error" in req.message
+
+
+def test_live_wind_parameters_are_followed_by_the_air():
+    run, out = make_run()
+    run.tick()
+    assert out.states()[-1][W_Y] == 0.0
+    change(run, wind_speed=3.0)
+    run.tick()
+    assert out.states()[-1][W_Y] == 3.0
+    change(run, turbulence="moderate")
+    for _ in range(5):
+        run.tick()
+    assert out.states()[-1][W_Y] != 3.0 and run.sim.air.turbulence is not None
+
+
+def test_diagnostics_carry_the_wind():
+    run, out = make_run(wind_speed=2.5, wind_profile="power_law", turbulence="light")
+    run.tick()
+    run.publish_diagnostics()
+    d = {kv.key: kv.value for kv in out.diagnostics()[-1].values}
+    assert float(d["w_y"]) == pytest.approx(out.states()[-1][W_Y], rel=1e-11)
+    assert "w_up" in d and d["wind_speed"] == "2.5" and d["wind_profile"] == "power_law"
+    assert d["turbulence"] == "light" and d["turbulence_seed"] == "0"
+
+
+# -- the scenario timeline ----------------------------------------------------------------------
+
+SCENARIO = """
+events:
+  - {t: 0.0, wind_gust: {amplitude: 1.0, duration: 2.0, direction: vertical}}
+  - {t: 0.5, kick: {delta_gamma: 0.25, delta_omega: 0.0}}
+  - {t: 1.03, wind_gust: {amplitude: 3.0, duration: 4.0, direction: horizontal}}
+  - {t: 2.0, set: {load_mass: 120.0}}
+  - {t: 3.011, reset: {}}
+  - {t: 3.7, kick: {delta_gamma: -0.1, delta_omega: 0.2}}
+"""
+
+
+def _first_rows(states) -> dict:
+    """The first ~/state row at each time (a kick's or reset's row follows at the same stamp)."""
+    rows = {}
+    for r in states:
+        rows.setdefault(round(r[0], 9), r)
+    return rows
+
+
+@pytest.mark.parametrize("publish_rate", [50.0, 10.0, 2.0])
+def test_scenario_is_simulate_rk4_at_the_same_step(publish_rate, monkeypatch):
+    counts = []
+    real = Simulator.run_ahead
+
+    def counting(sim, duration, count, *args):
+        counts.append(count)
+        return real(sim, duration, count, *args)
+    monkeypatch.setattr(Simulator, "run_ahead", counting)
+    scenario = parse_scenario(SCENARIO)
+    v = values(publish_rate=publish_rate, wind_speed=2.0, wind_profile="power_law",
+               turbulence="moderate", turbulence_seed=7)
+    run, out = make_run(scenario, **v)
+    while run.t_ns < 6_000_000_000:
+        run.tick()
+    want = simulate(Settings.from_values(v).physics, 6.0, 0.02, method="rk4", integration_step=0.02,
+                    scenario=scenario).table
+    got = _first_rows(out.states())
+    period = 1.0 / publish_rate
+    compared = 0
+    for row in want:
+        k = row[0] / period
+        if abs(k - round(k)) < 1e-6:
+            assert got[round(round(k) * period, 9)] == pytest.approx(list(row), abs=1e-9, rel=0)
+            compared += 1
+    assert compared >= 6.0 * publish_rate
+    assert [e.name for e in out.events()][1:] == ["wind_gust", "gust", "wind_gust", "parameter",
+                                                  "reset", "gust"]
+    assert "(scenario)" in out.events("gust")[0].message
+    assert [float(event_values(e)["t"]) for e in out.events()[1:]] == pytest.approx(
+        [0.0, 0.5, 1.04, 2.0, 3.02, 3.7], abs=1e-9)
+    assert run.timeline == [] and min(counts) < LOOKAHEAD_TICKS       # bounded by the events
+    assert len(counts) < 6.0 * publish_rate / 2                         # and still used
+
+
+def test_scenario_refusals_are_refusals_and_set_is_reported():
+    scenario = parse_scenario("""
+events:
+  - {t: 0.1, kick: {delta_gamma: 1.5, delta_omega: 0.0}}
+  - {t: 0.2, set: {real_time_factor: 2.0, wind_gust.amplitude: 4.0}}
+""")
+    changed = []
+    run, out = make_run(scenario, on_parameters=changed.append, gamma0=0.2)
+    for _ in range(12):
+        run.tick()
+    run.apply_requests()                       # the refused event (sent as for a request)
+    refused = out.events("refused")
+    assert run.rejected == 1 and event_values(refused[-1])["request"] == "scenario"
+    assert "pi/2" in refused[-1].message
+    assert changed == [{"real_time_factor": 2.0, "wind_gust.amplitude": 4.0}]
+    assert run.settings.wind_gust_amplitude == 4.0 and run.values["real_time_factor"] == 2.0
+    assert run.reanchor and event_values(out.events("parameter")[-1])["wind_gust.amplitude"] == "4"
+
+
+def test_scenario_is_not_played_while_paused_and_stepping_plays_it():
+    run, out = make_run(parse_scenario("events: [{t: 0.03, wind_gust: {amplitude: 1.0, duration: 1.0, "
+                                       "direction: horizontal}}]"))
+    ask(run, "pause", True)
+    assert out.events("wind_gust") == []
+    ask(run, "step")
+    ask(run, "step")
+    assert out.events("wind_gust") == []
+    ask(run, "step")                           # the boundary at t = 0.04 s
+    assert float(event_values(out.events("wind_gust")[0])["t0"]) == pytest.approx(0.04)

@@ -7,19 +7,24 @@ The node is wiring: its parameters become :class:`~parachute_sim.ros.settings.Se
 and records the same bytes in the MCAP recorder.
 
 Topics (relative to the node): ``~/load/pose``, ``~/canopy/pose`` (PoseStamped),
-``~/load/twist``, ``~/canopy/twist`` (TwistStamped), ``~/state`` (Float64MultiArray, the 16 columns
-of the CSV contract), ``~/events`` (DiagnosticStatus, latched), ``/diagnostics``, ``/clock``
-(:mod:`parachute_sim.ros.topics`). Services: ``~/apply_gust``, ``~/reset``, ``~/step`` (Trigger),
-``~/set_paused`` (SetBool). Subscription: ``~/gust`` (Float64). See README.md for the full
-contract.
+``~/load/twist``, ``~/canopy/twist`` (TwistStamped), ``~/state`` (Float64MultiArray, the 18 columns
+of the CSV contract), ``~/wind`` (Vector3Stamped: the air velocity at the canopy centre, world
+frame), ``~/events`` (DiagnosticStatus, latched), ``/diagnostics``, ``/clock``
+(:mod:`parachute_sim.ros.topics`). Services: ``~/apply_gust``, ``~/apply_wind_gust``, ``~/reset``,
+``~/step`` (Trigger), ``~/set_paused`` (SetBool). Subscriptions: ``~/gust`` (Float64),
+``~/wind_input`` (Vector3Stamped: x horizontal, z up, m/s; replaces the steady wind). The
+read-only parameter ``scenario_file`` plays a scenario in simulation time. See README.md for the
+full contract.
 
 Events: ``~/events`` is diagnostic_msgs/msg/DiagnosticStatus, reliable, transient-local, depth
 1000 (a late subscriber with transient-local durability gets the last 1000 events). One message per
-event: ``name`` = the kind (``start``, ``gust``, ``parameter``, ``reset``, ``pause``, ``resume``,
-``ground_contact``, ``refused``, ``error``, ``recording_error``, ``end``), ``message`` = what
+event: ``name`` = the kind (``start``, ``gust``, ``wind_gust``, ``wind_input``, ``parameter``,
+``reset``, ``pause``, ``resume``, ``ground_contact``, ``refused``, ``error``, ``recording_error``,
+``end``), ``message`` = what
 happened, ``level`` OK, WARN (``ground_contact``, ``refused``) or ERROR (``error``,
 ``recording_error``), ``hardware_id`` = ``parachute_sim``, ``values[0]`` = ``t`` (simulation time
-in s, 9 decimals), then details by kind (``gust``: delta_gamma, delta_omega, gamma; ``parameter``:
+in s, 9 decimals), then details by kind (``gust``: delta_gamma, delta_omega, gamma; ``wind_gust``:
+t0, amplitude, duration, direction; ``wind_input``: w_y, w_up; ``parameter``:
 the changed parameters; ``refused``: request, reason; ``end``: reason; ``start``: every parameter).
 Errors and recovery: see :mod:`parachute_sim.ros.run`.
 """
@@ -35,6 +40,7 @@ import threading
 import time
 
 import rclpy
+from geometry_msgs.msg import Vector3Stamped
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
@@ -43,6 +49,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
 from parachute_sim.physics.parameters import ParameterError
+from parachute_sim.physics.scenario import ScenarioError
 from parachute_sim.recording.rosbag2 import McapRecorder, RecordingWriteError
 from parachute_sim.ros.messages import raw_publish
 from parachute_sim.ros.middleware import use_fastdds_profile
@@ -91,15 +98,20 @@ class ParachuteSimNode(Node):
         self._routes = {name: (raw_publish(pub), self._channels.get(name))
                         for name, pub in self._pubs.items()}
         self.run = SimulationRun(settings, values, self._outlet, self.get_fully_qualified_name(),
-                                 self.get_logger(), record_path=self.record_path)
+                                 self.get_logger(), record_path=self.record_path,
+                                 scenario=self.parameters.scenario, on_parameters=self.parameters.sync)
         self._thread = RunThread(self.run)
 
         group = ReentrantCallbackGroup()
         self.create_service(Trigger, "~/apply_gust", self._srv_apply_gust, callback_group=group)
+        self.create_service(Trigger, "~/apply_wind_gust", self._srv_apply_wind_gust,
+                            callback_group=group)
         self.create_service(Trigger, "~/reset", self._srv_reset, callback_group=group)
         self.create_service(Trigger, "~/step", self._srv_step, callback_group=group)
         self.create_service(SetBool, "~/set_paused", self._srv_set_paused, callback_group=group)
         self.create_subscription(Float64, "~/gust", self._on_gust, 10,
+                                 callback_group=MutuallyExclusiveCallbackGroup())
+        self.create_subscription(Vector3Stamped, "~/wind_input", self._on_wind_input, 10,
                                  callback_group=MutuallyExclusiveCallbackGroup())
         self.parameters.guard_services()
         settings.model.compiled                    # compile the integrator before the clock runs
@@ -172,6 +184,10 @@ class ParachuteSimNode(Node):
         return self._answer("gust", None, response)
 
     @_guarded
+    def _srv_apply_wind_gust(self, request, response):
+        return self._answer("wind_gust", None, response)
+
+    @_guarded
     def _srv_reset(self, request, response):
         return self._answer("reset", None, response)
 
@@ -186,6 +202,10 @@ class ParachuteSimNode(Node):
     @_guarded
     def _on_gust(self, msg: Float64) -> None:
         self.run.put(Request("gust", (float(msg.data), 0.0, "~/gust")))
+
+    @_guarded
+    def _on_wind_input(self, msg: Vector3Stamped) -> None:
+        self.run.put(Request("wind_input", (float(msg.vector.x), float(msg.vector.z))))
 
     # -- the simulation thread -------------------------------------------------------------------
 
@@ -217,7 +237,8 @@ class ParachuteSimNode(Node):
 
 def main(args=None) -> int:
     """Entry point of ``parachute_sim_node``: exit status 0 on SIGINT, SIGTERM and run end,
-    2 (one line on stderr) for a bad start parameter or an unwritable record_path."""
+    2 (one line on stderr) for a bad start parameter, a bad scenario_file or an unwritable
+    record_path."""
     stop = threading.Event()
 
     def on_signal(signum, frame):
@@ -232,7 +253,7 @@ def main(args=None) -> int:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         try:
             node = ParachuteSimNode()
-        except (ParameterError, RecordingWriteError) as exc:
+        except (ParameterError, ScenarioError, RecordingWriteError) as exc:
             print(f"parachute_sim_node: error: {exc}", file=sys.stderr)
             return 2
         executor = MultiThreadedExecutor(num_threads=4)

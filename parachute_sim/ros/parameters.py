@@ -17,6 +17,14 @@ A request to set parameters goes through rclpy's ``Node.set_parameters_atomicall
 3. the post-set callback (:meth:`ParameterCallbacks.post_set`) hands the accepted Settings and
    changes to ``on_change`` (the node queues them for the run).
 
+Start values: a parameter given to the node (rclpy's parameter overrides: ``--ros-args -p NAME:=VALUE``
+and ``--params-file``) wins; otherwise the value from the ``parameters:`` of the scenario of
+``scenario_file`` (loaded once at start, :attr:`ParameterCallbacks.scenario`); otherwise the
+default of config/parameters.yaml. So the scenario's start values are under the node's own, as
+``simulate --scenario`` puts them under -p. A scenario ``set`` event changes values in the run;
+:meth:`ParameterCallbacks.sync` then takes them into ``values`` and rclpy's parameter values (no
+callbacks: they are validated and applied already), so ``ros2 param get`` shows them.
+
 One workaround remains: the standard parameter services call ``Parameter.from_parameter_msg``,
 which raises ValueError for a ParameterValue of unknown type, so the caller would get no answer
 (test_reliability.py::test_rclpy_parameter_service_raises_on_an_unknown_value_type shows it on a
@@ -39,7 +47,7 @@ from rcl_interfaces.msg import (
 from rclpy.parameter import Parameter
 
 from parachute_sim.physics.parameters import ParameterError, parameter_specs
-from parachute_sim.ros.settings import Settings, typed_value
+from parachute_sim.ros.settings import Settings, load_start_scenario, typed_value
 
 _TYPES = {float: ParameterType.PARAMETER_DOUBLE, int: ParameterType.PARAMETER_INTEGER,
           bool: ParameterType.PARAMETER_BOOL, str: ParameterType.PARAMETER_STRING}
@@ -73,18 +81,26 @@ class ParameterCallbacks:
         self.on_refusal = on_refusal          # (reason) -> None: count, log, event
         self.on_change = on_change            # (Settings, changes by name) -> None
         self.values: dict = {}
+        self.scenario = None                  # the Scenario of scenario_file, loaded by declare
         self._request = threading.local()     # what pre_set / on_set noted for this request
         self._stand_in = next(n for n, s in self.specs.items() if not s.read_only)
 
     def declare(self) -> dict:
         """Declare every parameter with its descriptor, start overrides first converted (whole
         numbers for decimal parameters) and checked: a bad one raises ParameterError naming the
-        parameter. Overrides of parameters the node does not have are ignored with a warning.
-        Then add the callbacks. Returns the values by name."""
+        parameter; a bad scenario file raises ScenarioError. The scenario's start values are
+        under the overrides (see the module docstring). Overrides of parameters the node does not
+        have are ignored with a warning. Then add the callbacks. Returns the values by name."""
         node = self.node
         overrides = node._parameter_overrides    # rclpy has no public accessor for them
+
+        def given(name):
+            spec = self.specs[name]
+            return typed_value(spec, overrides[name].value) if name in overrides else spec.default
+        self.scenario = load_start_scenario(given("scenario_file"))
+        start = self.scenario.parameters if self.scenario is not None else {}
         for name, spec in self.specs.items():
-            value = typed_value(spec, overrides[name].value) if name in overrides else spec.default
+            value = given(name) if name in overrides or name not in start else start[name]
             self.values[name] = node.declare_parameter(name, value, descriptor(spec),
                                                        ignore_override=True).value
         for name in overrides:
@@ -95,6 +111,13 @@ class ParameterCallbacks:
         node.add_on_set_parameters_callback(self.on_set)
         node.add_post_set_parameters_callback(self.post_set)
         return dict(self.values)
+
+    def sync(self, changes: dict) -> None:
+        """Take ``changes`` (by name) that the run has put in force (a scenario ``set``) into
+        ``values`` and rclpy's parameter values, without the callbacks (any thread)."""
+        self.values.update(changes)
+        for name, value in changes.items():
+            self.node._parameters[name] = Parameter(name, value=value)   # rclpy's own store
 
     # -- the callbacks ---------------------------------------------------------------------------
 
