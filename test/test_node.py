@@ -2,12 +2,14 @@
 
 import math
 import signal
+import subprocess
+import sys
 import time
 
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import PoseStamped, TwistStamped
+from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
@@ -16,8 +18,11 @@ from std_srvs.srv import SetBool, Trigger
 
 from parachute_sim.physics.model import OUTPUT_NAMES
 from parachute_sim.physics.parameters import Parameters
+from parachute_sim.physics.scenario import ScenarioError, load_scenario, start_parameters
 from parachute_sim.physics.simulator import simulate
 from parachute_sim.recording.reader import read_messages
+
+from ros_helpers import diag_values, stamp_s
 
 pytestmark = pytest.mark.ros
 EVENTS_QOS = QoSProfile(depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL,
@@ -211,7 +216,7 @@ def test_clean_shutdown_on_signal(start_node, ros_client, signum, tmp_path):
     messages = list(recording)
     topics = {m.topic for m in messages}
     assert topics == {f"/parachute_sim/{t}" for t in ("load/pose", "canopy/pose", "load/twist",
-                                                      "canopy/twist", "state", "events")} | {
+                                                      "canopy/twist", "state", "wind", "events")} | {
         "/clock", "/diagnostics"}
     recorded_t = [deserialize_message(m.data, Float64MultiArray).data[0] for m in messages
                   if m.topic == "/parachute_sim/state"]
@@ -231,3 +236,102 @@ def test_invalid_start_parameter_is_a_clear_error(start_node):
 def test_duration_ends_the_run(start_node):
     node = start_node("-p", "real_time_factor:=0.0", "-p", "duration:=30.0")
     assert node.wait(60) == 0, node.log
+
+
+def _events(messages) -> list:
+    return [deserialize_message(m.data, DiagnosticStatus) for m in messages
+            if m.topic == "/parachute_sim/events"]
+
+
+def test_wind_gust_service_wind_input_wind_topic_and_diagnostics(start_node, ros_client, tmp_path):
+    rec = tmp_path / "wind.mcap"
+    node = start_node("-p", "real_time_factor:=2.0", "-p", "wind_speed:=2.0", "-p",
+                      "wind_gust.duration:=0.4", "-p", "frame_id:=earth", record_path=rec)
+    c = ros_client
+    winds = c.subscribe(Vector3Stamped, "/parachute_sim/wind", 1000)
+    diags = c.subscribe(DiagnosticArray, "/diagnostics")
+    states = c.subscribe(Float64MultiArray, "/parachute_sim/state", 1000)
+    ready(c, states)
+    assert c.wait_for(lambda: len(winds) > 2, 5)
+    w = winds[-1]
+    assert w.header.frame_id == "earth" and (w.vector.x, w.vector.y, w.vector.z) == (2.0, 0.0, 0.0)
+    res = c.call(Trigger, "/parachute_sim/apply_wind_gust")
+    assert res.success and "wind gust started at t = " in res.message, res.message
+    t0 = float(res.message.split("t = ")[1].split(" s")[0])
+    # the 1-cosine gust of 3 m/s (the default amplitude) over 0.4 s: 3 m/s more at its middle
+    assert c.wait_for(lambda: any(abs(stamp_s(m.header) - (t0 + 0.2)) < 1e-6 for m in winds), 10)
+    mid = next(m for m in winds if abs(stamp_s(m.header) - (t0 + 0.2)) < 1e-6)
+    assert mid.vector.x == pytest.approx(5.0, abs=1e-9)
+    pub = c.node.create_publisher(Vector3Stamped, "/parachute_sim/wind_input", 10)
+    msg = Vector3Stamped()
+    msg.vector.x, msg.vector.z = -3.0, 1.0
+    assert c.wait_for(lambda: pub.get_subscription_count() > 0, 10)
+    pub.publish(msg)
+    assert c.wait_for(lambda: (winds[-1].vector.x, winds[-1].vector.z) == (-3.0, 1.0), 10)
+    row = states[-1].data
+    assert (row[16], row[17]) == (-3.0, 1.0)                       # ~/state's w_y, w_up
+    assert c.wait_for(lambda: diag_values(diags[-1]).get("w_y") == "-3", 5)
+    d = diag_values(diags[-1])
+    assert d["w_up"] == "1" and d["wind_speed"] == "2" and d["wind_gust.duration"] == "0.4"
+    assert node.signal() == 0, node.log
+    messages = list(read_messages(rec))
+    recorded = [deserialize_message(m.data, Vector3Stamped) for m in messages
+                if m.topic == "/parachute_sim/wind"]
+    assert len(recorded) == sum(m.topic == "/parachute_sim/state" for m in messages)
+    assert [e.name for e in _events(messages)].count("wind_gust") == 1
+    wind_input = [e for e in _events(messages) if e.name == "wind_input"]
+    assert len(wind_input) == 1 and {kv.key: kv.value for kv in wind_input[0].values}["w_y"] == "-3"
+
+
+SCENARIO = """parameters: {wind_speed: 3.0, load_mass: 110.0, turbulence: moderate, wind_profile: power_law}
+events:
+  - {t: 0.5, kick: {delta_gamma: 0.25, delta_omega: 0.0}}
+  - {t: 1.03, wind_gust: {amplitude: 3.0, duration: 2.0, direction: vertical}}
+  - {t: 2.0, set: {porosity: 0.042, publish_rate: 25.0}}
+  - {t: 3.011, reset: {}}
+"""
+
+
+def test_scenario_file_is_simulate_rk4_in_the_recording(start_node, tmp_path):
+    """The scenario's start values are under -p (load_mass 105 wins); the recording is simulate's
+    rk4 run of the same scenario at the same step, to 1e-9."""
+    path = tmp_path / "scenario.yaml"
+    path.write_text(SCENARIO)
+    rec = tmp_path / "scenario.mcap"
+    node = start_node("-p", "real_time_factor:=0.0", "-p", "duration:=4.0", "-p",
+                      f"scenario_file:={path}", "-p", "load_mass:=105.0", record_path=rec)
+    assert node.wait(60) == 0, node.log
+    messages = list(read_messages(rec))
+    rows = {}
+    for m in messages:
+        if m.topic == "/parachute_sim/state":
+            data = list(deserialize_message(m.data, Float64MultiArray).data)
+            rows.setdefault(round(data[0], 9), data)      # a kick's row follows at the same stamp
+    scenario = load_scenario(path)
+    params = start_parameters(scenario, {"load_mass": 105.0})
+    assert params.load_mass == 105.0 and params.wind_speed == 3.0
+    want = simulate(params, 4.0, 0.04, method="rk4", integration_step=0.02, scenario=scenario).table
+    assert len(want) == 101
+    for row in want:
+        assert rows[round(row[0], 9)] == pytest.approx(list(row), abs=1e-9, rel=0), row[0]
+    events = [e for e in _events(messages) if e.name != "start"]
+    assert [e.name for e in events[:4]] == ["gust", "wind_gust", "parameter", "reset"]
+    assert "(scenario)" in events[0].message
+    start = {kv.key: kv.value for kv in _events(messages)[0].values}
+    assert start["load_mass"] == "105" and start["wind_speed"] == "3" and start["turbulence"] == "moderate"
+
+
+def test_bad_scenario_file_is_refused_at_start_with_the_cli_line(start_node, tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("events:\n  - {t: 2.0, reset: {}}\n  - {t: 1.0, reset: {}}\n")
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(path)
+    line = str(err.value)
+    assert "events[1]" in line and "\n" not in line
+    node = start_node("-p", f"scenario_file:={path}")
+    assert node.wait(30) == 2
+    assert node.log.strip().splitlines()[-1] == f"parachute_sim_node: error: {line}", node.log
+    assert "Traceback" not in node.log
+    cli = subprocess.run([sys.executable, "-m", "parachute_sim.cli", "simulate", "--scenario", str(path)],
+                         capture_output=True, text=True)
+    assert cli.returncode == 2 and cli.stderr.strip().endswith(f"error: {line}")
