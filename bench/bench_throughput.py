@@ -1,12 +1,14 @@
 #!/usr/bin/env python3
 """Issue 6 item 1: accelerated throughput of the node against the floor of rclpy + MCAP.
 
-Four measurements in one run, each a separate process on its own ROS domain:
+Five measurements in one run, each a separate process on its own ROS domain:
   1. the floor (bench/floor.py): the same messages published and recorded, no physics;
   2. the node at real_time_factor 0, every topic at publish_rate 50 Hz, recording on, a flight of
      DURATION s (default 600) of simulation time, no subscriber;
   3. the same with a subscriber process receiving every state topic (reliable, the ROS default);
-  4. the same with a best-effort subscriber.
+  4. the same with a best-effort subscriber;
+  5. the node alone (as 2, measured right after it) in wind: moderate Dryden turbulence and a
+     power-law profile of 5 m/s at 10 m; its speed against the still-air run 2 (target >= 0.9).
 The node's speed is simulated seconds per wall second of its simulation loop, as it logs at the end
 of the run ("... x real time"); the floor's is ticks per second times the publish period.
 """
@@ -24,16 +26,19 @@ from pathlib import Path
 from common import node_command, print_table, ros_env, summary
 
 HERE = Path(__file__).resolve().parent
+#: The wind of measurement 5 (node parameters).
+WIND = ("turbulence:=moderate", "wind_profile:=power_law", "wind_speed:=5.0")
 SPEED = re.compile(r"([0-9.]+) s of simulation in ([0-9.]+) s")
 
 
-def run_node(duration: float, domain: int, subscriber: str | None, tmp: Path) -> dict:
-    """One flight; ``subscriber``: None, "reliable" or "best_effort". With a subscriber the flight
+def run_node(duration: float, domain: int, subscriber: str | None, tmp: Path, wind=()) -> dict:
+    """One flight; ``subscriber``: None, "reliable" or "best_effort"; ``wind``: more node
+    parameters (NAME:=VALUE), e.g. :data:`WIND`. With a subscriber the flight
     is flown again (up to three times) until the subscriber received ~/state in at least 95 of the
     flight's 100 equal parts: discovery can take long enough on a loaded machine to miss the start
     of a 1.5 s flight."""
     for attempt in range(3):
-        run = _run_node_once(duration, domain, subscriber, tmp)
+        run = _run_node_once(duration, domain, subscriber, tmp, wind)
         if subscriber is None or run["covered"] >= 0.95:
             break
         print(f"(the {subscriber} subscriber received ~/state in {round(run['covered'] * 100)} of "
@@ -41,7 +46,7 @@ def run_node(duration: float, domain: int, subscriber: str | None, tmp: Path) ->
     return run
 
 
-def _run_node_once(duration: float, domain: int, subscriber: str | None, tmp: Path) -> dict:
+def _run_node_once(duration: float, domain: int, subscriber: str | None, tmp: Path, wind) -> dict:
     env = ros_env(domain)
     sub = None
     if subscriber:
@@ -56,7 +61,7 @@ def _run_node_once(duration: float, domain: int, subscriber: str | None, tmp: Pa
     proc = subprocess.run(node_command() + [
         "--ros-args", "-p", "real_time_factor:=0.0", "-p", "publish_rate:=50.0",
         "-p", f"duration:={duration}", "-p", f"record_path:={mcap}", "-p", "publish_clock:=true",
-        "-p", f"altitude:={max(1000.0, duration * 9.0 + 500.0)}"],
+        "-p", f"altitude:={max(1000.0, duration * 9.0 + 500.0)}"] + [a for w in wind for a in ("-p", w)],
         env=env, capture_output=True, text=True)
     wall_total = time.monotonic() - t0
     m = SPEED.search(proc.stdout + proc.stderr)
@@ -92,11 +97,16 @@ def main():
         tmp = Path(d)
         floor = run_floor(int(args.duration * 50), base, tmp)
         alone = run_node(args.duration, base + 1, None, tmp)
+        windy = run_node(args.duration, base + 4, None, tmp, WIND)
         with_sub = run_node(args.duration, base + 2, "reliable", tmp)
         with_be = run_node(args.duration, base + 3, "best_effort", tmp)
     rows = [["floor: publish + record, no physics", f"{floor['speed']:.0f}x", "1.00", "", ""],
             ["node, no subscriber", f"{alone['speed']:.0f}x", f"{alone['speed'] / floor['speed']:.2f}",
              ">= 200x, >= 0.70 of floor", f"{alone['mcap_bytes'] / 1e6:.1f} MB"],
+            ["node, moderate turbulence and power-law wind", f"{windy['speed']:.0f}x",
+             f"{windy['speed'] / floor['speed']:.2f}",
+             f">= 0.90 of still air: {windy['speed'] / alone['speed']:.2f}",
+             f"{windy['mcap_bytes'] / 1e6:.1f} MB"],
             ["node, subscriber on every state topic", f"{with_sub['speed']:.0f}x",
              f"{with_sub['speed'] / floor['speed']:.2f}", ">= 100x", ""],
             ["  the same, best-effort subscriber", f"{with_be['speed']:.0f}x",
@@ -117,7 +127,9 @@ def main():
              ["node throughput with a best-effort subscriber (x real time)",
               f"{with_be['speed']:.0f}x", ">= 100x", with_be["speed"] >= 100 and with_be["covered"] >= 0.95],
              ["node speed / floor (rclpy + MCAP, no physics)",
-              f"{alone['speed'] / floor['speed']:.2f}", ">= 0.70", alone["speed"] / floor["speed"] >= 0.7]])
+              f"{alone['speed'] / floor['speed']:.2f}", ">= 0.70", alone["speed"] / floor["speed"] >= 0.7],
+             ["node in moderate turbulence and power-law wind / still air",
+              f"{windy['speed'] / alone['speed']:.2f}", ">= 0.90", windy["speed"] / alone["speed"] >= 0.9]])
 
 
 if __name__ == "__main__":

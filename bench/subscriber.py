@@ -16,7 +16,7 @@ import time
 
 import rclpy
 import rclpy.signals
-from geometry_msgs.msg import PoseStamped, TwistStamped
+from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
@@ -40,7 +40,7 @@ def main():
                      else ReliabilityPolicy.RELIABLE)
     for topic, mtype in (("load/pose", PoseStamped), ("canopy/pose", PoseStamped),
                          ("load/twist", TwistStamped), ("canopy/twist", TwistStamped),
-                         ("state", Float64MultiArray)):
+                         ("state", Float64MultiArray), ("wind", Vector3Stamped)):
         name = f"/{args.node}/{topic}"
         counts[name] = 0
 

@@ -416,8 +416,10 @@ def test_apply_wind_gust_uses_the_wind_gust_parameters_and_is_an_event():
     assert out.states()[-1][W_UP] == 0.0
 
 
-def test_wind_gust_breaks_the_lookahead_and_matches_a_stepped_simulator():
-    v = values(gamma0=0.1)
+@pytest.mark.parametrize("wind", [{}, {"turbulence": "moderate", "wind_profile": "power_law",
+                                          "wind_speed": 4.0}])
+def test_wind_gust_breaks_the_lookahead_and_matches_a_stepped_simulator(wind):
+    v = values(gamma0=0.1, **wind)
     run, out = make_run(**v)
     for _ in range(3):
         run.tick()

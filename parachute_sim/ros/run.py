@@ -164,6 +164,7 @@ class SimulationRun:
         self._diag_params = (None, {})
         self.last_row = None
         self.ahead: Lookahead | None = None
+        self._unsettled = False                 # the air behind the period last taken (_settle)
         self._messages = StateMessages(settings.frame_id)
         self.timeline = list(scenario.events) if scenario is not None else []
         self.on_parameters = on_parameters
@@ -207,6 +208,7 @@ class SimulationRun:
         """Apply every queued request; returns True when the time lock must be re-anchored."""
         if self.requests.empty():
             return False
+        self._settle()
         reanchor = False
         while True:
             try:
@@ -237,6 +239,7 @@ class SimulationRun:
             self.t_ns += period_ns
             row[self._t] = self.t_ns * 1e-9
         else:                                  # the period taken (and checked) here
+            self._settle()
             before = (sim.t, sim.state, sim.ground_contact)
             try:
                 if whole:
@@ -310,6 +313,7 @@ class SimulationRun:
     def _play(self, event) -> None:
         """Play one scenario event now (see the module docstring); a refused one is a refusal
         (counted, logged, an event), as for a request."""
+        self._settle()
         req = Request("scenario")
         v = event.values
         if event.kind == "kick":
@@ -338,6 +342,7 @@ class SimulationRun:
         if (ahead is None or ahead.index >= len(ahead.rows) or ahead.after is not sim.state
                 or ahead.model is not sim.model or ahead.period_ns != period_ns
                 or ahead.step != sim.integration_step):          # the key of the Lookahead
+            self._settle()
             if period_ns != self.settings.publish_period_ns:
                 return None
             computed = sim.run_ahead(period_ns * 1e-9, count, MAX_SPEED, MAX_OMEGA,
@@ -348,9 +353,18 @@ class SimulationRun:
             ahead = self.ahead = Lookahead(sim, period_ns, computed)
         i = ahead.index
         ahead.index = i + 1
-        sim.t = ahead.times[i]                  # the period taken (Simulator fields)
-        sim.state = ahead.after = tuple(ahead.states[i])
+        sim.t = ahead.times[i]                  # the period taken (Simulator fields); the
+        sim._state = ahead.after = tuple(ahead.states[i])    # air follows when settled
+        self._unsettled = True
         return ahead.rows[i]
+
+    def _settle(self) -> None:
+        """Bring the simulator's air (the turbulence's samples) to the period last taken from the
+        look-ahead: Simulator's state setter does it (a few us, so once before anything else uses
+        the simulator, not every tick)."""
+        if self._unsettled:
+            self._unsettled = False
+            self.sim.state = self.sim.state
 
     # -- output ---------------------------------------------------------------------------------
 
@@ -358,6 +372,7 @@ class SimulationRun:
         """Send the state topics and /clock for the current state in one outlet call; ``row`` is
         its output row when already computed (finite)."""
         if row is None:
+            self._settle()
             row = self.sim.model.output_row(self.t_ns * 1e-9, self.sim.state)
             total = sum(row)
             if total - total != 0.0:                    # never publish a non-finite value
