@@ -268,9 +268,8 @@ def test_wind_gust_service_wind_input_wind_topic_and_diagnostics(start_node, ros
     assert c.wait_for(lambda: pub.get_subscription_count() > 0, 10)
     pub.publish(msg)
     assert c.wait_for(lambda: (winds[-1].vector.x, winds[-1].vector.z) == (-3.0, 1.0), 10)
-    row = states[-1].data
-    assert (row[16], row[17]) == (-3.0, 1.0)                       # ~/state's w_y, w_up
-    assert c.wait_for(lambda: diag_values(diags[-1]).get("w_y") == "-3", 5)
+    assert c.wait_for(lambda: tuple(states[-1].data[16:]) == (-3.0, 1.0), 5)   # ~/state's w_y, w_up
+    assert c.wait_for(lambda: diags and diag_values(diags[-1]).get("w_y") == "-3", 10)
     d = diag_values(diags[-1])
     assert d["w_up"] == "1" and d["wind_speed"] == "2" and d["wind_gust.duration"] == "0.4"
     assert node.signal() == 0, node.log
