@@ -18,7 +18,7 @@ from parachute_sim.recording.runs import read_run
 
 STATE_TOPICS = ["/parachute_sim/load/pose", "/parachute_sim/canopy/pose",
                 "/parachute_sim/load/twist", "/parachute_sim/canopy/twist",
-                "/parachute_sim/state", "/clock"]
+                "/parachute_sim/state", "/parachute_sim/wind", "/clock"]
 ALL_TOPICS = set(STATE_TOPICS) | {"/diagnostics", "/parachute_sim/events"}
 
 
