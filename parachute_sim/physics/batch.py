@@ -43,10 +43,13 @@ Bad options raise :class:`~parachute_sim.physics.errors.InputError`.
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from parachute_sim.physics import compiled
 from parachute_sim.physics.aerodynamics import CoefficientTable
 from parachute_sim.physics.air import NO_TURBULENCE, AirState
 from parachute_sim.physics.atmosphere import isa_density
@@ -63,7 +66,14 @@ from parachute_sim.physics.errors import InputError
 from parachute_sim.physics.integrators import AB6, AM6, dopri_step, locate_contact, rk4
 from parachute_sim.physics.model import ParachuteModel, load_coefficients
 from parachute_sim.physics.parameters import RHO0, Parameters
-from parachute_sim.physics.simulator import DEFAULT_STEP, SimulationResult, output_times
+from parachute_sim.physics.scenario import Scenario
+from parachute_sim.physics.simulator import (
+    DEFAULT_STEP,
+    SimulationResult,
+    Simulator,
+    apply_event,
+    output_times,
+)
 
 #: Default fixed step of the batch methods 'abm6' and 'rk4' in s (as the node's stepper).
 DEFAULT_BATCH_STEP = DEFAULT_STEP
@@ -299,7 +309,7 @@ class BatchResult:
 def simulate_batch(params_list, duration: float = 60.0, output_dt: float = 0.1,
                    method: str = "abm6", integration_step: float = DEFAULT_BATCH_STEP,
                    rtol: float = DEFAULT_BATCH_RTOL, atol: float = DEFAULT_BATCH_ATOL,
-                   tables=None, progress=None) -> BatchResult:
+                   tables=None, progress=None, scenarios=None) -> BatchResult:
     """Integrate every case of ``params_list`` from the report's initial state for ``duration`` s.
 
     ``params_list``: sequence of :class:`Parameters` (N >= 1). ``duration`` (s); ``output_dt`` (s):
@@ -329,6 +339,20 @@ def simulate_batch(params_list, duration: float = 60.0, output_dt: float = 0.1,
     if tables is not None and len(tables) != len(params_list):
         raise InputError(f"tables must have one entry per case ({len(params_list)}), "
                          f"got {len(tables)}")
+    scenarios = _scenario_per_case(scenarios, len(params_list))
+    events = [list(sc.events) if sc is not None else [] for sc in scenarios]
+    if any(events):
+        if method != "rk4":
+            raise InputError(f"scenario events in a batch need method 'rk4' (applied at the first "
+                             f"step boundary at or after their t, as simulate does), not {method!r}")
+        per_output = output_dt / integration_step
+        if abs(per_output - round(per_output)) > 1e-9 * per_output:
+            raise InputError(f"output_dt ({output_dt}) must be a multiple of integration_step "
+                             f"({integration_step}) for scenario events")
+        if tables is not None and any(tables[i] is not None and any(e.kind == "set" for e in ev)
+                                      for i, ev in enumerate(events)):
+            raise InputError("a 'set' event takes the coefficient table of the new parameters: "
+                             "not with a table override (tables=)")
     cache: dict = {}
     resolved = []
     for i, p in enumerate(params_list):
@@ -341,6 +365,8 @@ def simulate_batch(params_list, duration: float = 60.0, output_dt: float = 0.1,
         resolved.append(cache[key])
 
     times = output_times(duration, output_dt)
+    if method == "rk4" and (any(events) or _compiled_enabled()):
+        return _fly_batch(params_list, resolved, tables, events, times, integration_step, progress)
     n_cases, n_t = len(params_list), len(times)
     states = np.full((n_cases, n_t, 6), np.nan)
     contact_t = np.full(n_cases, np.nan)
@@ -373,6 +399,123 @@ def simulate_batch(params_list, duration: float = 60.0, output_dt: float = 0.1,
     winds[order, 0, :] = cases.winds(0.0, Y)
     return BatchResult(params_list, times, states, contact_t, contact_y, method, resolved,
                        stepper.steps, stepper.evaluations, winds=winds, contact_winds=stepper.contact_w)
+
+
+def _scenario_per_case(scenarios, n: int) -> list:
+    """``scenarios`` (None, one Scenario, or a sequence of n Scenario-or-None) as a list of n."""
+    if scenarios is None or isinstance(scenarios, Scenario):
+        return [scenarios] * n
+    if isinstance(scenarios, (str, bytes)) or not hasattr(scenarios, "__len__"):
+        raise InputError(f"scenarios must be a Scenario or a list of one per case, got "
+                         f"{type(scenarios).__name__}")
+    if len(scenarios) != n:
+        raise InputError(f"scenarios must have one entry per case ({n}), got {len(scenarios)}")
+    if not all(sc is None or isinstance(sc, Scenario) for sc in scenarios):
+        raise InputError("scenarios must be Scenario objects (or None)")
+    return list(scenarios)
+
+
+def _compiled_enabled() -> bool:
+    """True when the cases run on the compiled kernel (numba installed, PARACHUTE_SIM_COMPILED not 0,
+    as :attr:`ParachuteModel.compiled`)."""
+    return compiled.available() and os.environ.get("PARACHUTE_SIM_COMPILED", "1") != "0"
+
+
+#: Threads flying the cases on the compiled kernel (it releases the GIL): one per core.
+FLY_WORKERS = max(1, min(2, os.cpu_count() or 1))
+
+
+def _fly_batch(params_list, resolved, tables, events, times, h_max, progress) -> BatchResult:
+    """'rk4': every case flown as :func:`~parachute_sim.physics.simulator.simulate` flies it with
+    method='rk4' (:func:`_fly_case`), on the compiled kernel when there is one, the cases shared
+    among :data:`FLY_WORKERS` threads."""
+    n_cases, n_t = len(params_list), len(times)
+    rows = np.full((n_cases, n_t, len(OUTPUT_NAMES)), np.nan)
+    states = np.full((n_cases, n_t, 6), np.nan)
+    contact_rows = [None] * n_cases
+    contact_y = np.full((n_cases, 6), np.nan)
+    steps = np.zeros(n_cases, int)
+
+    def fly(i):
+        sim = Simulator(params_list[i], h_max)
+        if tables is not None and tables[i] is not None:      # the table override
+            sim.model = ParachuteModel(params_list[i], resolved[i])
+            sim.model.air = sim.air
+            sim.state = sim.model.initial_state()
+        steps[i], contact_rows[i] = _fly_case(sim, times, list(events[i]), h_max, rows[i], states[i])
+        if contact_rows[i] is not None:
+            contact_y[i] = sim.state
+
+    done = 0
+    if FLY_WORKERS > 1 and n_cases > 1 and _compiled_enabled():
+        with ThreadPoolExecutor(FLY_WORKERS) as pool:
+            for _ in pool.map(fly, range(n_cases)):
+                done += 1
+                if progress is not None:
+                    progress(done / n_cases)
+    else:
+        for i in range(n_cases):
+            fly(i)
+            if progress is not None:
+                progress((i + 1) / n_cases)
+    results = []
+    contact_t = np.full(n_cases, np.nan)
+    contact_w = np.zeros((n_cases, 2))
+    for i, p in enumerate(params_list):
+        table = rows[i][~np.isnan(rows[i][:, 0])]
+        gc = None
+        if contact_rows[i] is not None:
+            table = np.vstack([table, contact_rows[i]])
+            gc = contact_t[i] = float(contact_rows[i][0])
+            contact_w[i] = contact_rows[i][16:18]
+        results.append(SimulationResult(table, p, gc, "batch-rk4"))
+    return BatchResult(params_list, times, states, contact_t, contact_y, "rk4", resolved,
+                       int(steps.sum()), 4 * int(steps.sum()), winds=rows[:, :, 16:18].copy(),
+                       contact_winds=contact_w, _results=results)
+
+
+def _fly_case(sim: Simulator, times: np.ndarray, events: list, h_max: float, rows: np.ndarray,
+              states: np.ndarray):
+    """Fly ``sim`` as :func:`~parachute_sim.physics.simulator.simulate` does with method='rk4':
+    while scenario events remain, one step of ``h_max`` s at a time, the due ``events`` (popped)
+    applied before a step by :func:`~parachute_sim.physics.simulator.apply_event` (at the first
+    step boundary at or after their t) and a row once the time is within 1e-9 s of an output
+    instant; then each output interval in equal steps (:meth:`Simulator.step` of its length).
+    The compiled kernel (:meth:`~parachute_sim.physics.compiled.CompiledModel.fly`) takes the
+    steps between events and away from the ground; the Simulator itself applies the events and
+    takes the step (or interval) that reaches the ground. Writes the output rows (n_t, 18) and
+    states (n_t, 6) up to contact; returns (the RK4 steps taken, the row at ground contact or
+    None)."""
+    n_t = len(times)
+    rows[0], states[0] = sim.model.output_row(0.0, sim.state), sim.state
+    k, step_mode, taken = 1, bool(events), 0
+    while k < n_t:
+        kernel, status = sim.model.compiled, None
+        if kernel is not None:
+            t, state, k, step_mode, status, n = kernel.fly(
+                sim.t, sim.state, times, k, h_max, step_mode, events[0].t if events else math.inf,
+                sim.air, rows, states)
+            sim.t, sim.state = t, state
+            taken += n
+            if status == compiled.FLY_DONE:
+                break
+        target = float(times[k])
+        if step_mode:
+            if sim.t < target - 1e-9:
+                while events and events[0].t <= sim.t + 1e-9:
+                    apply_event(sim, events.pop(0))
+                if status == compiled.FLY_EVENT:
+                    continue                     # the kernel takes the step
+                taken += sim.step()
+                if sim.ground_contact is None and sim.t < target - 1e-9:
+                    continue
+        else:
+            taken += sim.step(target - sim.t)
+        if sim.ground_contact is not None:
+            return taken, np.array(sim.model.output_row(sim.t, sim.state))
+        rows[k], states[k] = sim.model.output_row(sim.t, sim.state), sim.state
+        k, step_mode = k + 1, bool(events)
+    return taken, None
 
 
 class _Stepper:

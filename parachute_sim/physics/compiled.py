@@ -37,6 +37,11 @@ def available() -> bool:
     return numba is not None
 
 
+#: How :meth:`CompiledModel.fly` ended: every output row written; stopped at a step boundary where
+#: an event is due (or, in step mode, a row is due without a step); or the next step (or output
+#: interval) would reach the ground (not taken).
+FLY_DONE, FLY_EVENT, FLY_GROUND = 0, 1, 2
+
 #: Positions in the constants array of :class:`CompiledModel`.
 (_S, _AREA, _TWO_R, _I2, _G, _M_L, _M_C_PER_RHO, _RHO, _ALTITUDE0, _ISA) = range(10)
 
@@ -135,6 +140,20 @@ if numba is not None:
         return _steps(float(t), (float(y0), float(y1), float(y2), float(y3), float(y4), float(y5)),
                       h, n, c, knots, poly, steady, gusts, turb, k0, out)
 
+    @_inline
+    def _write_row(rows, j, t, y, c, steady, gusts, trb):
+        """rows[j] = the output row (equations.output_row) of the state y at time t, the air
+        velocity at the canopy centre being that of the step's turbulence interval trb."""
+        v_x, v_y, omega, gamma, x, yy = y
+        altitude0, s = c[_ALTITUDE0], c[_S]
+        w_y, w_up, _, _ = _air(t, _height(altitude0, x, s, math.cos(gamma)), steady[0],
+                               steady[1], steady[2], steady[3], steady[4], gusts, trb[0],
+                               trb[1], trb[2], trb[3], trb[4], trb[5])
+        (rows[j, 0], rows[j, 1], rows[j, 2], rows[j, 3], rows[j, 4], rows[j, 5], rows[j, 6],
+         rows[j, 7], rows[j, 8], rows[j, 9], rows[j, 10], rows[j, 11], rows[j, 12], rows[j, 13],
+         rows[j, 14], rows[j, 15], rows[j, 16], rows[j, 17]) = _output_row(
+            t, v_x, v_y, omega, gamma, x, yy, s, w_y, w_up)
+
     @_jit
     def _run_ahead(y0, y1, y2, y3, y4, y5, t, h, n, max_speed, max_omega, c, knots, poly,
                    steady, gusts, turb, k0, times, states, rows, runs):
@@ -144,7 +163,6 @@ if numba is not None:
         reaches the ground or ends outside the limits (equations.within_limits). Returns the
         number of periods computed."""
         altitude0 = c[_ALTITUDE0]
-        s = c[_S]
         out = np.empty((2, 1))
         y = (float(y0), float(y1), float(y2), float(y3), float(y4), float(y5))
         run, zs = turb[1], turb[2]
@@ -160,19 +178,61 @@ if numba is not None:
             times[j] = t
             states[j, 0], states[j, 1], states[j, 2] = v_x, v_y, omega
             states[j, 3], states[j, 4], states[j, 5] = gamma, x, yy
-            w_y, w_up, _, _ = _air(t, _height(altitude0, x, s, math.cos(gamma)), steady[0],
-                                   steady[1], steady[2], steady[3], steady[4], gusts, trb[0],
-                                   trb[1], trb[2], trb[3], trb[4], trb[5])
-            (rows[j, 0], rows[j, 1], rows[j, 2], rows[j, 3], rows[j, 4], rows[j, 5], rows[j, 6],
-             rows[j, 7], rows[j, 8], rows[j, 9], rows[j, 10], rows[j, 11], rows[j, 12], rows[j, 13],
-             rows[j, 14], rows[j, 15], rows[j, 16], rows[j, 17]) = _output_row(
-                t, v_x, v_y, omega, gamma, x, yy, s, w_y, w_up)
+            _write_row(rows, j, t, z, c, steady, gusts, trb)
             for i in range(6):
                 runs[j, i] = run[i]
             for i in range(3):
                 runs[j, 6 + i] = zs[i]
             y = z
         return times.shape[0]
+
+    @_jit
+    def _fly(y0, y1, y2, y3, y4, y5, t, times, k, h_max, step_mode, next_event, c, knots, poly,
+             steady, gusts, turb, k0, rows, states):
+        """The output intervals k, k + 1, ... of simulate(method='rk4') from (t, y): the same
+        steps, times and rows (see CompiledModel.fly). Returns (t, state, k, step_mode, status,
+        steps taken), status FLY_DONE, FLY_EVENT or FLY_GROUND."""
+        altitude0 = c[_ALTITUDE0]
+        out = np.empty((2, 1))
+        y = (float(y0), float(y1), float(y2), float(y3), float(y4), float(y5))
+        on, run, zs = turb[0], turb[1], turb[2]
+        saved = np.empty(9)
+        taken = 0
+        events_left = next_event < math.inf
+        while k < times.shape[0]:
+            target = times[k]
+            if step_mode:
+                if not t < target - 1e-9 or next_event <= t + 1e-9:
+                    return t, y, k, step_mode, FLY_EVENT, taken
+                h, n = h_max, 1
+            else:                                # Simulator._substeps(target - t)
+                duration = target - t
+                n = max(1, math.ceil(duration / h_max - 1e-9))
+                h = duration / n
+            if on != 0.0:
+                for i in range(6):
+                    saved[i] = run[i]
+                for i in range(3):
+                    saved[6 + i] = zs[i]
+            z, _, previous, trb = _steps(t, y, h, n, c, knots, poly, steady, gusts, turb, k0, out)
+            if altitude0 - z[X] <= 0.0 < altitude0 - previous[X]:
+                if on != 0.0:                    # back to the turbulence before the unit
+                    for i in range(6):
+                        run[i] = saved[i]
+                    for i in range(3):
+                        zs[i] = saved[6 + i]
+                return t, y, k, step_mode, FLY_GROUND, taken
+            for _ in range(n):                   # the same additions as Simulator.step
+                t += h
+            taken += n
+            y = z
+            if not step_mode or not t < target - 1e-9:
+                states[k, 0], states[k, 1], states[k, 2] = z[0], z[1], z[2]
+                states[k, 3], states[k, 4], states[k, 5] = z[3], z[4], z[5]
+                _write_row(rows, k, t, z, c, steady, gusts, trb)
+                k += 1
+                step_mode = events_left
+        return t, y, k, step_mode, FLY_DONE, taken
 
 
 class CompiledModel:
@@ -226,6 +286,26 @@ class CompiledModel:
         k = _run_ahead(y0, y1, y2, y3, y4, y5, t, h, n, max_speed, max_omega, self._consts,
                        self._knots, self._poly, steady, gusts, turb, k0, times, states, rows, runs)
         return times[:k].tolist(), states[:k].tolist(), rows[:k].tolist(), runs[:k]
+
+    def fly(self, t: float, state, times: np.ndarray, k: int, h_max: float, step_mode: bool,
+            next_event: float, air, rows: np.ndarray, states: np.ndarray):
+        """simulate(method='rk4')'s output intervals k, k + 1, ... (``times`` (n_t,) in s, time
+        k * output_dt) from (``t``, ``state``) in one call, with the same steps, times and output
+        rows. An interval is either, in ``step_mode``, steps of ``h_max`` s until the time is
+        within 1e-9 s of its end (the mode while scenario events remain), or the interval split
+        into equal steps no longer than ``h_max`` (Simulator.step of its duration); after a row
+        the mode is step mode while ``next_event`` (s, the next event's time; inf: none) is
+        finite. Writes rows[k] (18 values, the air velocity that of ``air`` at the row's time) and
+        states[k] for each interval completed; the turbulence samples are generated into ``air``
+        itself. Stops at a step boundary where an event is due (``next_event`` <= t + 1e-9), or
+        before a step (in step mode) or an interval that would reach the ground, the turbulence
+        then put back as it was before it. Returns (t, state, k, step_mode, status, steps taken),
+        status :data:`FLY_DONE`, :data:`FLY_EVENT` or :data:`FLY_GROUND`."""
+        y0, y1, y2, y3, y4, y5 = state
+        samples = 3 if air is None else math.ceil((times[-1] - t) / air.dt) + 3
+        steady, gusts, turb, k0 = self._air_args(air, samples, copy=False)
+        return _fly(y0, y1, y2, y3, y4, y5, t, times, k, h_max, step_mode, next_event, self._consts,
+                    self._knots, self._poly, steady, gusts, turb, k0, rows, states)
 
 
 #: The turbulence argument of the compiled loops without turbulence (same types as with).
