@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from parachute_sim.physics.aerodynamics import CoefficientTable
-from parachute_sim.physics.batch import METHODS, simulate_batch
+from parachute_sim.physics.batch import METHODS, _compiled_enabled, simulate_batch
 from parachute_sim.physics.errors import InputError
 from parachute_sim.physics.model import OUTPUT_NAMES
 from parachute_sim.physics.parameters import Parameters
@@ -126,3 +126,92 @@ def test_bad_input(kwargs, message):
     args = {"params_list": [Parameters.create()], "duration": 1.0, **kwargs}
     with pytest.raises(InputError, match=message):
         simulate_batch(**args)
+
+
+# -- 'rk4' as simulate(method='rk4') flies it: the same bits, with wind and scenarios ----------------
+
+WINDY = [
+    {"turbulence": "moderate", "turbulence_seed": 3, "wind_speed": 4.0},
+    {"wind_speed": 6.0, "wind_profile": "power_law", "wind_vertical": -0.5, "gamma0": 0.3},
+    {"turbulence": "severe", "turbulence_seed": 7, "altitude": 120.0, "porosity": 0.042},  # ground
+    {"atmosphere": "isa", "altitude": 200.0, "wind_speed": 3.0, "wind_profile": "power_law"},
+]
+
+
+def _scenario(*events):
+    from parachute_sim.physics.scenario import Scenario, ScenarioEvent
+    return Scenario(events=tuple(ScenarioEvent(t, kind, values) for t, kind, values in events))
+
+
+GUSTS = _scenario((1.0, "wind_gust", {"amplitude": 3.0, "duration": 4.0, "direction": "horizontal"}),
+                  (2.51, "wind_gust", {"amplitude": -2.0, "duration": 3.0, "direction": "vertical"}))
+TIMELINE = _scenario((2.0, "kick", {"delta_gamma": 0.2, "delta_omega": 0.05}),
+                     (5.005, "wind_gust", {"amplitude": 3.0, "duration": 4.0, "direction": "horizontal"}),
+                     (9.0, "set", {"load_mass": 120.0, "turbulence": "light"}),
+                     (12.0, "reset", {}))
+
+
+def _assert_same_as_simulate(batch, params, scenarios, duration, output_dt=0.1, step=0.02):
+    for i, (p, res) in enumerate(zip(params, batch.results())):
+        ref = simulate(p, duration, output_dt, method="rk4", integration_step=step,
+                       scenario=scenarios[i])
+        assert res.table.shape == ref.table.shape, i
+        assert (res.table == ref.table).all(), i                       # bit for bit
+        assert res.ground_contact == ref.ground_contact, i
+
+
+@pytest.mark.parametrize("scenario", [None, GUSTS, TIMELINE])
+def test_rk4_is_simulate_rk4_bit_for_bit(scenario):
+    """Turbulence, a power-law wind, gusts and a scenario (one for all): every case == simulate."""
+    if scenario is None and not _compiled_enabled():
+        pytest.skip("without the compiled kernel 'rk4' without events is the numpy path")
+    params = [Parameters.create(c) for c in WINDY]
+    batch = simulate_batch(params, 30.0, 0.1, method="rk4", scenarios=scenario)
+    _assert_same_as_simulate(batch, params, [scenario] * len(params), 30.0)
+    assert np.isfinite(batch.ground_contact[2]) and np.isnan(batch.ground_contact[:2]).all()
+
+
+def test_rk4_scenario_per_case_and_uneven_output_step():
+    """A list of scenarios, one per case (None: no events); output every 0.05 s on steps of 0.01 s."""
+    params = [Parameters.create(c) for c in WINDY[:3]] + [Parameters.create()]
+    scenarios = [TIMELINE, None, GUSTS, _scenario((0.0, "kick", {"delta_gamma": 0.3,
+                                                                  "delta_omega": 0.0}))]
+    batch = simulate_batch(params, 15.0, 0.05, method="rk4", integration_step=0.01,
+                           scenarios=scenarios)
+    _assert_same_as_simulate(batch, params, scenarios, 15.0, 0.05, 0.01)
+    g = batch.column("gamma")
+    assert abs(g[3, 1] - g[3, 0]) > 0.1                   # the kick at t = 0 took effect
+    without = simulate_batch(params, 15.0, 0.05, method="rk4", integration_step=0.01)
+    assert np.max(np.abs(without.column("gamma")[0] - g[0])) > 0.01     # the timeline did
+
+
+def test_rk4_compiled_and_numpy_contract():
+    """The compiled 'rk4' keeps the output contract: t, states, NaN after contact, contact rows."""
+    params = [Parameters.create(c) for c in MIXED]
+    batch = simulate_batch(params, 30.0, 0.1, method="rk4")
+    assert batch.states.shape == (len(MIXED), len(batch.t), 6)
+    for i, res in enumerate(batch.results()):
+        n = len(res.table) - (res.ground_contact is not None)
+        np.testing.assert_array_equal(batch.states[i, :n], res.table[:n][:, [2, 3, 5, 4, 8, 9]])
+        assert np.isnan(batch.states[i, n:]).all()
+        if res.ground_contact is not None:
+            assert batch.ground_contact[i] == res.ground_contact == res["t"][-1]
+            np.testing.assert_array_equal(batch.contact_states[i], res.table[-1][[2, 3, 5, 4, 8, 9]])
+
+
+@pytest.mark.parametrize("scenarios, method, message", [
+    ([None, None], "rk4", "one entry per case"),
+    ("file.yaml", "rk4", "a Scenario or a list"),
+    ([1.0], "rk4", "Scenario objects"),
+    (TIMELINE, "abm6", "need method 'rk4'"),
+    (TIMELINE, "dopri5", "need method 'rk4'"),
+])
+def test_bad_scenarios(scenarios, method, message):
+    with pytest.raises(InputError, match=message):
+        simulate_batch([Parameters.create()], 1.0, method=method, scenarios=scenarios)
+
+
+def test_scenario_events_need_whole_steps_per_output():
+    with pytest.raises(InputError, match="multiple of integration_step"):
+        simulate_batch([Parameters.create()], 1.0, 0.03, method="rk4", integration_step=0.02,
+                       scenarios=GUSTS)
