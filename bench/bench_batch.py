@@ -4,7 +4,10 @@
 A Monte Carlo over the load (60-140 kg), the line length (5-15 m), the porosity (0, 0.042, 0.096)
 and gamma0 (0.05-0.5 rad), every case with 60 s of flight and output every 0.1 s:
 
-* ``batch``: :func:`parachute_sim.physics.batch.simulate_batch`, all cases in one vectorised integration;
+* ``batch``: :func:`parachute_sim.physics.batch.simulate_batch`, 'abm6' all cases in one vectorised
+  integration; 'rk4' each case on the compiled kernel (numba; the cases shared among
+  ``FLY_WORKERS`` threads; ``--rk4-workers`` sets them), bit for bit ``simulate(method='rk4')``,
+  or without numba vectorised as 'abm6';
 * ``loop``: one :func:`parachute_sim.physics.simulator.simulate` call (scipy ``solve_ivp``, DOP853, dense
   output) per case, timed on a subsample (default 50 cases) and scaled to the full count.
 
@@ -23,6 +26,7 @@ import time
 import numpy as np
 from common import machine, print_table, summary
 
+from parachute_sim.physics import batch as batch_module
 from parachute_sim.physics.batch import simulate_batch
 from parachute_sim.physics.parameters import Parameters
 from parachute_sim.physics.simulator import simulate
@@ -44,6 +48,8 @@ def main() -> int:
     ap.add_argument("--cases", type=int, default=1000)
     ap.add_argument("--loop-sample", type=int, default=50, help="cases timed in the loop")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--rk4-workers", type=int, action="append",
+                    help="threads of the compiled rk4 (repeat for several rows; default FLY_WORKERS)")
     args = ap.parse_args()
     params = monte_carlo(args.cases, args.seed)
     sample = np.linspace(0, args.cases - 1, min(args.loop_sample, args.cases)).round().astype(int)
@@ -67,15 +73,23 @@ def main() -> int:
     same = next((t for t in LOOP_TOLERANCES if loops[t][1] <= GOAL), LOOP_TOLERANCES[-1])
     reference_rate = loops[same][0]
 
-    for method, step in (("abm6", 0.025), ("abm6", 0.02), ("rk4", 0.02)):
+    runs = [("abm6", 0.025, None), ("abm6", 0.02, None)]
+    runs += [("rk4", 0.02, w) for w in (args.rk4_workers or [batch_module.FLY_WORKERS])]
+    for method, step, workers in runs:
+        if workers is not None:
+            batch_module.FLY_WORKERS = workers
         t0 = time.perf_counter()
         batch = simulate_batch(params, DURATION, OUTPUT_DT, method=method, integration_step=step)
         wall = time.perf_counter() - t0
+        kernel = ""
+        if method == "rk4":
+            kernel = (f", compiled, {workers} thread{'s' if workers > 1 else ''}"
+                      if batch_module._compiled_enabled() else ", numpy")
         rate = args.cases / wall
         gam = batch.column("gamma")
         err = error([gam[i] for i in sample])
         diff = max(float(np.max(np.abs(gam[i][:len(g)] - g))) for i, g in zip(sample, loops[same][2]))
-        rows.append([f"batch {method}, step {step:g} s ({batch.evaluations} evaluations)",
+        rows.append([f"batch {method}{kernel}, step {step:g} s ({batch.evaluations} evaluations)",
                      str(args.cases), f"{wall:.1f}", f"{rate:.1f}", f"{err:.1e}", f"{diff:.1e}",
                      f"{rate / reference_rate:.1f}x"])
 
@@ -89,7 +103,8 @@ def main() -> int:
               best[-1], ">= 20x", float(best[-1][:-1]) >= 20],
              ["batch sweep cases per second", best[3], "", None]])
     print(f"\nloop figures are measured on {len(sample)} cases and scaled to {args.cases}; the batch "
-          f"runs all {args.cases} at once. Target: >= 20x at gamma within {GOAL:g} rad.")
+          f"runs all {args.cases} at once. Target: >= 20x at gamma within {GOAL:g} rad (the Monte Carlo "
+          "issue asks >= 250x eventually).")
     return 0
 
 

@@ -8,7 +8,7 @@ with numpy arrays of shape (N,). The equations are not written a second time: ev
 (:func:`~parachute_sim.physics.equations.on_arrays`), and the coefficients come from
 :meth:`~parachute_sim.physics.aerodynamics.CoefficientTable.evaluate`, each distinct table on its
 subset of cases. The outputs are those of
-:func:`parachute_sim.physics.simulator.simulate` (the 16 columns of
+:func:`parachute_sim.physics.simulator.simulate` (the 18 columns of
 :data:`~parachute_sim.physics.model.OUTPUT_NAMES`, built by :meth:`ParachuteModel.outputs`).
 
 Methods (one time step shared by all cases):
@@ -17,8 +17,12 @@ Methods (one time step shared by all cases):
   step, each output interval split into equal steps no longer than ``integration_step`` (default
   0.02 s); 2 derivative evaluations per step, started with RK4. About as accurate as RK4 at the same
   step for half the work.
-* ``'rk4'``: classic 4th-order Runge-Kutta at the same fixed steps (4 evaluations per step), the
-  node's method (:func:`~parachute_sim.physics.integrators.rk4`, the same function).
+* ``'rk4'``: classic 4th-order Runge-Kutta (4 evaluations per step), the node's method. With the
+  compiled backend (numba) each case is flown exactly as ``simulate(method='rk4')`` flies it, on
+  the Simulator's compiled kernel (:meth:`~parachute_sim.physics.compiled.CompiledModel.fly`: the
+  same steps, times, turbulence samples and output rows, bit for bit), the cases shared among
+  :data:`FLY_WORKERS` threads; without it the cases are integrated together on numpy arrays
+  (:func:`~parachute_sim.physics.integrators.rk4`, the same function) at the same fixed steps.
 * ``'dopri5'``: the embedded Dormand-Prince 5(4) pair with one adaptive step for the whole batch, the
   error norm being the largest over the active cases (scipy's RMS norm with ``rtol``/``atol``); steps
   end on the output instants.
@@ -33,9 +37,18 @@ Ground contact is detected per case (the load's altitude reaching 0); the contac
 within the step by the Simulator's search (:func:`~parachute_sim.physics.integrators.locate_contact`,
 Illinois on the step length, called per case on the case's RK4 step), the case then leaves the batch
 and its result ends with a row at the contact time, as in
-:func:`~parachute_sim.physics.simulator.simulate`.
+:func:`~parachute_sim.physics.simulator.simulate` (the compiled 'rk4' leaves the step or output
+interval that reaches the ground to the case's Simulator, which locates the contact as ``simulate``
+does).
 With ``atmosphere = 'isa'`` the density of each case follows the load's altitude (ISA) and its
 apparent mass is scaled by rho/rho0, exactly as in :meth:`ParachuteModel.rhs`.
+
+Scenarios (``scenarios=``: one :class:`~parachute_sim.physics.scenario.Scenario` for every case or
+a list of one per case, None entries for none): their events are played as
+:func:`~parachute_sim.physics.simulator.simulate` plays them with method='rk4' (by
+:func:`~parachute_sim.physics.simulator.apply_event`, at the first step boundary at or after their
+t); only 'rk4' takes events ('abm6' and 'dopri5' refuse them). The scenario's ``parameters`` are
+start values for the caller to merge, as for ``simulate``: the cases' Parameters are used as given.
 
 Bad options raise :class:`~parachute_sim.physics.errors.InputError`.
 """
@@ -319,8 +332,11 @@ def simulate_batch(params_list, duration: float = 60.0, output_dt: float = 0.1,
     ``tables``: optional sequence of N :class:`CoefficientTable` (or None entries) overriding each
     case's table (e.g. a modified table built in memory); by default each case's table is its
     ``coefficients_file`` or the shipped table for its porosity. ``progress``: optional callable,
-    called with the fraction of the duration done (0 to 1) after each output instant. Raises
-    :class:`~parachute_sim.physics.errors.InputError` on bad input.
+    called with the fraction of the duration done (0 to 1) after each output instant ('rk4' flown
+    case by case: the fraction of the cases done, after each case). ``scenarios``: None, one
+    :class:`~parachute_sim.physics.scenario.Scenario` for all cases, or a sequence of N (Scenario
+    or None); events need method 'rk4' and, as in ``simulate``, an ``output_dt`` that is a multiple
+    of ``integration_step``. Raises :class:`~parachute_sim.physics.errors.InputError` on bad input.
     """
     params_list = list(params_list)
     if not params_list:
@@ -428,7 +444,8 @@ FLY_WORKERS = max(1, min(2, os.cpu_count() or 1))
 def _fly_batch(params_list, resolved, tables, events, times, h_max, progress) -> BatchResult:
     """'rk4': every case flown as :func:`~parachute_sim.physics.simulator.simulate` flies it with
     method='rk4' (:func:`_fly_case`), on the compiled kernel when there is one, the cases shared
-    among :data:`FLY_WORKERS` threads."""
+    among :data:`FLY_WORKERS` threads. ``steps`` and ``evaluations`` of the result are those of
+    the longest case (as the shared count of the vectorised methods)."""
     n_cases, n_t = len(params_list), len(times)
     rows = np.full((n_cases, n_t, len(OUTPUT_NAMES)), np.nan)
     states = np.full((n_cases, n_t, 6), np.nan)
@@ -470,7 +487,7 @@ def _fly_batch(params_list, resolved, tables, events, times, h_max, progress) ->
             contact_w[i] = contact_rows[i][16:18]
         results.append(SimulationResult(table, p, gc, "batch-rk4"))
     return BatchResult(params_list, times, states, contact_t, contact_y, "rk4", resolved,
-                       int(steps.sum()), 4 * int(steps.sum()), winds=rows[:, :, 16:18].copy(),
+                       int(steps.max()), 4 * int(steps.max()), winds=rows[:, :, 16:18].copy(),
                        contact_winds=contact_w, _results=results)
 
 

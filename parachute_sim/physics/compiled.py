@@ -7,7 +7,8 @@ Python path, compiled as they are: the equations of :mod:`~parachute_sim.physics
 (kinematics, derivative, output row, limits), :func:`~parachute_sim.physics.integrators.rk4`
 and :func:`~parachute_sim.physics.atmosphere.isa_density_scalar`. Only the spline evaluation of the
 coefficient table (on arrays) and the loops are written here; ``test/test_compiled.py`` checks the
-results against the Python path.
+results against the Python path. :meth:`CompiledModel.fly` runs the output intervals of
+``simulate(method='rk4')`` in one call, for the batch (:func:`~parachute_sim.physics.batch.simulate_batch`).
 Without numba everything runs in Python (``make_compiled`` returns None).
 
 This module does not import :mod:`~parachute_sim.physics.model` (the model imports it lazily).
