@@ -368,7 +368,6 @@ def test_turbulence_different_seeds_give_different_uncorrelated_flights():
         assert np.corrcoef(a, np.diff(runs[1][name]))[0, 1] == pytest.approx(1.0, abs=1e-15)
 
 
-@pytest.mark.xfail(strict=True, reason="batch rk4 on the compiled kernel: in progress")
 def test_turbulence_batch_rk4_is_simulate_rk4_bit_for_bit():
     from parachute_sim.physics.batch import simulate_batch
     params = Parameters.create(**TURBULENT)

@@ -494,10 +494,9 @@ def _fly_batch(params_list, resolved, tables, events, times, h_max, progress) ->
 def _fly_case(sim: Simulator, times: np.ndarray, events: list, h_max: float, rows: np.ndarray,
               states: np.ndarray):
     """Fly ``sim`` as :func:`~parachute_sim.physics.simulator.simulate` does with method='rk4':
-    while scenario events remain, one step of ``h_max`` s at a time, the due ``events`` (popped)
-    applied before a step by :func:`~parachute_sim.physics.simulator.apply_event` (at the first
-    step boundary at or after their t) and a row once the time is within 1e-9 s of an output
-    instant; then each output interval in equal steps (:meth:`Simulator.step` of its length).
+    one step of ``h_max`` s at a time, the due ``events`` (popped) applied before a step by
+    :func:`~parachute_sim.physics.simulator.apply_event` (at the first step boundary at or after
+    their t) and a row once the time is within 1e-9 s of an output instant.
     The compiled kernel (:meth:`~parachute_sim.physics.compiled.CompiledModel.fly`) takes the
     steps between events and away from the ground; the Simulator itself applies the events and
     takes the step (or interval) that reaches the ground. Writes the output rows (n_t, 18) and
@@ -505,7 +504,9 @@ def _fly_case(sim: Simulator, times: np.ndarray, events: list, h_max: float, row
     None)."""
     n_t = len(times)
     rows[0], states[0] = sim.model.output_row(0.0, sim.state), sim.state
-    k, step_mode, taken = 1, bool(events), 0
+    # simulate(method='rk4') takes one integration step at a time (as the node at its default
+    # publish rate), so every interval is flown in step mode
+    k, step_mode, taken = 1, True, 0
     while k < n_t:
         kernel, status = sim.model.compiled, None
         if kernel is not None:
@@ -531,7 +532,7 @@ def _fly_case(sim: Simulator, times: np.ndarray, events: list, h_max: float, row
         if sim.ground_contact is not None:
             return taken, np.array(sim.model.output_row(sim.t, sim.state))
         rows[k], states[k] = sim.model.output_row(sim.t, sim.state), sim.state
-        k, step_mode = k + 1, bool(events)
+        k, step_mode = k + 1, True
     return taken, None
 
 

@@ -199,7 +199,6 @@ if numba is not None:
         on, run, zs = turb[0], turb[1], turb[2]
         saved = np.empty(9)
         taken = 0
-        events_left = next_event < math.inf
         while k < times.shape[0]:
             target = times[k]
             if step_mode:
@@ -232,7 +231,7 @@ if numba is not None:
                 states[k, 3], states[k, 4], states[k, 5] = z[3], z[4], z[5]
                 _write_row(rows, k, t, z, c, steady, gusts, trb)
                 k += 1
-                step_mode = events_left
+                step_mode = True            # simulate(method='rk4') steps one at a time
         return t, y, k, step_mode, FLY_DONE, taken
 
 
