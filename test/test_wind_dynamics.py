@@ -196,9 +196,6 @@ def test_gusts_and_a_steady_wind_equal_an_independent_earth_frame_integration():
     assert np.ptp(result["y"]) > 100.0                                       # and the wind carried it
 
 
-@pytest.mark.xfail(strict=True, reason="the power-law profile: the relative state is integrated as if the "
-                   "air the system meets did not change (d w(h_c(t))/dt left out), which moves the "
-                   "earth velocity with no force; see the report")
 def test_a_power_law_wind_equals_an_independent_earth_frame_integration():
     params = Parameters.create(wind_speed=5.0, wind_profile="power_law")
     _, diff = compare_with_earth_frame(params, Air(wind_speed=5.0, power_law=True, gusts=GUSTS), GUSTS)
@@ -256,14 +253,13 @@ def test_steady_uniform_wind_leaves_the_relative_motion_as_in_still_air(method, 
     assert np.ptp(still["gamma"]) > 0.3
 
 
-@pytest.mark.xfail(strict=True, reason="the power-law profile: the relative state is integrated as if the "
-                   "air the system meets did not change; the independent integration shows the shear")
 @pytest.mark.parametrize("method", ["adaptive", "rk4"])
 def test_a_power_law_wind_moves_the_positions_and_the_relative_motion_follows_newton(method):
     still, windy = still_and_windy(method, wind_speed=5.0, wind_profile="power_law")
     assert np.max(np.abs(windy["y"] - still["y"])) > 100.0
-    # a descent through a shear is not the still-air motion relative to the air (the independent
-    # integration: 1.6e-3 rad in gamma over 40 s from 1000 m)
+    # a descent through a shear is not the still-air motion relative to the air (the wind the
+    # canopy descends into changes: 1.6e-3 rad in gamma over 40 s from 1000 m; the comparison
+    # with the independent earth-frame integration is the test above)
     assert np.max(np.abs(windy["gamma"] - still["gamma"])) > 1e-4
 
 

@@ -87,6 +87,7 @@ from parachute_sim.physics.simulator import (
     apply_event,
     output_times,
 )
+from parachute_sim.physics.wind import profile_shear
 
 #: Default fixed step of the batch methods 'abm6' and 'rk4' in s (as the node's stepper).
 DEFAULT_BATCH_STEP = DEFAULT_STEP
@@ -202,10 +203,10 @@ class _Cases:
         if self.wind_kind == "still":
             return np.array(_derivative(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C,
                                         rho, k["m_l"], m_c, s, k["S"], k["two_R"], k["i2"], k["g"]))
-        w_y, w_up, dw_y, dw_up = self.air_velocity(Y, cos_g, t)
+        w_y, w_up, dw_y, dw_up, shear = self.air_velocity(Y, cos_g, t)
         return np.array(_derivative(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho,
                                     k["m_l"], m_c, s, k["S"], k["two_R"], k["i2"], k["g"],
-                                    w_y, w_up, dw_y, dw_up))
+                                    w_y, w_up, dw_y, dw_up, shear))
 
     def prepare_step(self, t: float, h, Y) -> None:
         """Generate each case's turbulence samples for the step from ``t`` over ``h`` s, from its
@@ -220,17 +221,19 @@ class _Cases:
         """(w_y, w_up) of every case at time ``t`` (s) for the states ``Y`` (6, n): (n, 2), m/s."""
         if self.wind_kind == "still":
             return np.zeros((len(self.air), 2))
-        w_y, w_up, _, _ = self.air_velocity(Y, np.cos(Y[3]), t)
+        w_y, w_up = self.air_velocity(Y, np.cos(Y[3]), t)[:2]
         return np.column_stack(np.broadcast_arrays(w_y, w_up))
 
     def air_velocity(self, Y, cos_g, t):
-        """(w_y, w_up, dw_y/dt, dw_up/dt) of every case at time ``t`` (s): arrays (n,) or floats."""
+        """(w_y, w_up, dw_y/dt, dw_up/dt, dw_y/dh) of every case at time ``t`` (s): arrays (n,) or
+        floats (m/s, m/s^2, 1/s; dw_y/dh the steady profile's gradient, :func:`profile_shear`)."""
         if self.wind_kind == "uniform":
-            return self.w_y_k, self.w_up_k, 0.0, 0.0
+            return self.w_y_k, self.w_up_k, 0.0, 0.0, 0.0
         h = np.broadcast_to(canopy_height(self.alt0, Y[X], self.k["s"], cos_g), (len(self.air),))
-        out = np.array([a.at(t, float(h[i]), self.intervals[i] or NO_TURBULENCE)
-                        for i, a in enumerate(self.air)]).reshape(-1, 4)
-        return out[:, 0], out[:, 1], out[:, 2], out[:, 3]
+        out = np.array([(*a.at(t, float(h[i]), self.intervals[i] or NO_TURBULENCE),
+                         profile_shear(float(h[i]), *a.steady))
+                        for i, a in enumerate(self.air)]).reshape(-1, 5)
+        return out[:, 0], out[:, 1], out[:, 2], out[:, 3], out[:, 4]
 
 
 def _rk4_step(cases: _Cases, Y: np.ndarray, h, t: float = 0.0) -> np.ndarray:

@@ -57,6 +57,7 @@ if numba is not None:
     _output_row = _inline(equations.output_row)
     _within_limits = _inline(equations.within_limits)
     _air = wind.air_velocity_scalar                 # compiled (inline) by its module
+    _shear = wind.profile_shear
     _advance_to = turbulence.advance_to_kernel      # compiled by its module
 
     @_jit
@@ -89,12 +90,13 @@ if numba is not None:
         rho = _isa(c[_ALTITUDE0] - x) if c[_ISA] != 0.0 else c[_RHO]
         v_cy, v_c, alpha_c, sin_g, cos_g = _kinematics(v_x, v_y, omega, gamma, s)
         C_D, C_L, C_M_C = _coefficients(alpha_c, knots, poly)
-        w_y, w_up, dw_y, dw_up = _air(t, _height(c[_ALTITUDE0], x, s, cos_g), steady[0], steady[1],
-                                      steady[2], steady[3], steady[4], gusts, trb[0], trb[1], trb[2],
-                                      trb[3], trb[4], trb[5])
+        h = _height(c[_ALTITUDE0], x, s, cos_g)
+        w_y, w_up, dw_y, dw_up = _air(t, h, steady[0], steady[1], steady[2], steady[3], steady[4],
+                                      gusts, trb[0], trb[1], trb[2], trb[3], trb[4], trb[5])
         return _derivative(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho, c[_M_L],
                            c[_M_C_PER_RHO] * rho, s, c[_AREA], c[_TWO_R], c[_I2], c[_G],
-                           w_y, w_up, dw_y, dw_up)
+                           w_y, w_up, dw_y, dw_up,
+                           _shear(h, steady[0], steady[1], steady[2], steady[3], steady[4]))
 
     _rk4 = _inline(rk4(_rhs))
 

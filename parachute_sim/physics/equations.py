@@ -126,24 +126,37 @@ def canopy_kinematics(v_x, v_y, omega, gamma, s):
 
 
 def state_derivative(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho,
-                     m_l, m_c, s, S, two_R, i2, g, w_y=0.0, w_up=0.0, dw_y=0.0, dw_up=0.0):
+                     m_l, m_c, s, S, two_R, i2, g, w_y=0.0, w_up=0.0, dw_y=0.0, dw_up=0.0,
+                     shear=0.0):
     """Time derivative of the state (:data:`STATE_NAMES`), (A.11)-(A.16), from the state, the
     canopy kinematics (:func:`canopy_kinematics`), the coefficients at alpha_c, the density and
     the air velocity w = (w_y, w_up) (m/s) and its time derivative Dw/Dt = (dw_y, dw_up) (m/s^2)
-    (the defaults: still air).
+    (the defaults: still air), and ``shear`` = dw_y/dh (1/s), the vertical gradient of the steady
+    wind profile at the canopy.
+
+    The state is relative to W(t) = w(t, h_c(t)), the air at the canopy centre, so the load's
+    inertia sees dW/dt = Dw/Dt + shear dh_c/dt (the profile's part: the wind the canopy descends
+    into), while the fluid force on the apparent mass, -m_c (a_C - Dw/Dt), leaves -m_c shear dh_c/dt
+    at the canopy centre once a_C is written relative to W: an extra force at C (with its moment
+    about L), zero for a uniform wind.
 
     With cos alpha_c = v_x / v_c and sin alpha_c = -v_cy / v_c the aerodynamic force is
     F_x = -rho/2 S v_c (C_D v_x - C_L v_cy), F_y = -rho/2 S v_c (C_D v_cy + C_L v_x) (no division,
     so v_c = 0 is regular); the moment about L is M_L = -rho/2 S 2R v_c^2 C_M_C - s F_y.
     """
+    dx = v_x * cos_g - v_y * sin_g - w_up                              # (A.15) dx'/dt
+    # the profile's rate along the canopy's path: dh_c/dt = -(dx'/dt + s sin(gamma) omega)
+    dw_y_path = -shear * (dx + s * sin_g * omega)
+    f_shear = m_c * dw_y_path                           # -m_c dw_y_path along y': body components
     half_rho_S_vc = 0.5 * rho * S * v_c
-    F_x = -half_rho_S_vc * (C_D * v_x - C_L * v_cy)                     # (A.8), (A.10)
-    F_y = -half_rho_S_vc * (C_D * v_cy + C_L * v_x)
+    F_x = -half_rho_S_vc * (C_D * v_x - C_L * v_cy) + f_shear * sin_g   # (A.8), (A.10)
+    F_y = -half_rho_S_vc * (C_D * v_cy + C_L * v_x) + f_shear * cos_g
     M_L = -half_rho_S_vc * v_c * two_R * C_M_C - s * F_y                # moment about L
     m = m_l + m_c
-    g_down = g + dw_up                                                  # g_eff = g - Dw/Dt, x' down
-    G_x = g_down * cos_g + dw_y * sin_g                                 # its body components
-    G_y = dw_y * cos_g - g_down * sin_g
+    g_down = g + dw_up                                                  # g_eff = g - dW/dt, x' down
+    dw_y_total = dw_y + dw_y_path
+    G_x = g_down * cos_g + dw_y_total * sin_g                           # its body components
+    G_y = dw_y_total * cos_g - g_down * sin_g
     a_x = (m_l * G_x + F_x - m_c * s * omega * omega) / m               # (A.11)
     b1 = m_l * G_y + F_y                                                # (A.12) right side
     j = m_c * (i2 + s * s)
@@ -151,7 +164,7 @@ def state_derivative(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, 
     a_y = (j * b1 + m_c * s * M_L) / det                                # dv_y/dt + omega v_x
     domega = (m * M_L + m_c * s * b1) / det                             # (A.12) with (A.13)
     return (a_x + omega * v_y, a_y - omega * v_x, domega, omega,        # (A.11)-(A.14)
-            v_x * cos_g - v_y * sin_g - w_up,                           # (A.15)
+            dx,                                                         # (A.15)
             -v_x * sin_g - v_y * cos_g + w_y)                           # (A.16)
 
 

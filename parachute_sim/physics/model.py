@@ -40,7 +40,7 @@ from parachute_sim.physics.equations import (
     within_limits,
 )
 from parachute_sim.physics.parameters import RHO0, ParameterError, Parameters
-from parachute_sim.physics.wind import NO_GUSTS, air_velocity_scalar, steady_wind
+from parachute_sim.physics.wind import NO_GUSTS, air_velocity_scalar, profile_shear, steady_wind
 
 __all__ = ["MAX_OMEGA", "MAX_SPEED", "OUTPUT_NAMES", "OUTPUT_UNITS", "STATE_NAMES", "Model",
            "ParachuteModel", "accelerations", "kick", "load_coefficients"]
@@ -190,8 +190,8 @@ class ParachuteModel(Model):
         table, isa = self.table, self.isa
         rho_const, altitude0 = self.params.air_density, self.altitude0
         m_c_per_rho = self.params.apparent_mass / RHO0
-        kinematics, derivative, height, air_velocity = (canopy_kinematics, state_derivative,
-                                                        canopy_height, air_velocity_scalar)
+        kinematics, derivative, height, air_velocity, shear = (
+            canopy_kinematics, state_derivative, canopy_height, air_velocity_scalar, profile_shear)
         steady0 = self.steady_wind
         no_turbulence = (0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
 
@@ -205,10 +205,11 @@ class ParachuteModel(Model):
             v_cy, v_c, alpha_c, sin_g, cos_g = kinematics(v_x, v_y, omega, gamma, s)
             C_D, C_L, C_M_C = table(alpha_c)
             steady, gusts, turbulence = (steady0, NO_GUSTS, no_turbulence) if args is None else args
-            w_y, w_up, dw_y, dw_up = air_velocity(t, height(altitude0, x, s, cos_g), *steady, gusts,
-                                                  *turbulence)
+            h = height(altitude0, x, s, cos_g)
+            w_y, w_up, dw_y, dw_up = air_velocity(t, h, *steady, gusts, *turbulence)
             return derivative(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho,
-                              m_l, m_c_per_rho * rho, s, S, two_R, i2, g, w_y, w_up, dw_y, dw_up)
+                              m_l, m_c_per_rho * rho, s, S, two_R, i2, g, w_y, w_up, dw_y, dw_up,
+                              shear(h, *steady))
         return rhs
 
     def air_args(self) -> tuple:

@@ -147,6 +147,19 @@ def air_velocity_scalar(t, h, wind_speed, reference_height, exponent, power_law,
     return w_y, w_up, dw_y, dw_up
 
 
+def profile_shear(h, wind_speed, reference_height, exponent, power_law, wind_vertical):
+    """dw_y/dh (1/s) of the steady wind profile at the canopy height ``h`` (m) (floats, numba):
+    exponent w_y / h for the power law above the ground, 0 for the uniform wind and at h <= 0.
+    The arguments are those of :func:`steady_wind` (``wind_vertical`` is uniform: no shear).
+
+    The profile is steady and horizontal, so the air does not accelerate (Dw/Dt = 0), but the wind
+    the descending canopy meets changes at dw_y/dh dh_c/dt: :func:`~parachute_sim.physics.
+    equations.state_derivative` needs it for the motion relative to that air."""
+    if power_law == 0.0 or not h > 0.0:
+        return 0.0
+    return exponent * wind_speed * (h / reference_height) ** exponent / h
+
+
 #: No gusts: the (4, 0) table of :func:`air_velocity_scalar`.
 NO_GUSTS = np.zeros((4, 0))
 
@@ -155,6 +168,7 @@ if numba is not None:
     _jit = numba.njit(cache=True, nogil=True)
     air_velocity_scalar = numba.njit(cache=True, nogil=True, inline="always")(air_velocity_scalar)
     steady_wind = _jit(steady_wind)
+    profile_shear = numba.njit(cache=True, nogil=True, inline="always")(profile_shear)
     one_minus_cosine_gust = _jit(one_minus_cosine_gust)
     gusts = _jit(gusts)
     air_velocity = _jit(air_velocity)
