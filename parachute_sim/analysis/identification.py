@@ -1,0 +1,500 @@
+"""Identification of the parachute from a measured flight: least squares of simulated histories.
+
+The inverse of the simulator: from measured time histories of some of gamma, omega, v_x, v_y, x, y
+(the report's definitions, SI units and radians; each channel with its own, possibly uneven and
+gappy, sample times) estimate the canopy's aerodynamic coefficients, its apparent mass and the
+initial state, with their uncertainty, and a coefficient table the simulator can fly.
+
+Parametric form of the table (the form of the shipped tables' generator,
+``tools/reconstruct_coefficients.py``, written with absolute slopes), in body axes of the canopy::
+
+    axial force         C_T(a)   = C_D0 (1 - t2 sin^2 a)
+    normal force        C_N(a)   = C_N_alpha sin a cos a + C_N_alpha2 sin a |sin a|
+    own moment about C  C_M_C(a) = C_MC_alpha sin a cos a
+    C_D = C_T cos a + C_N sin a,   C_L = C_T sin a - C_N cos a
+
+so that C_N_alpha = dC_N/dalpha_c at alpha_c = 0 (1/rad), C_N_alpha2 its curvature
+(C_N = C_N_alpha a + C_N_alpha2 a |a| + O(a^3), 1/rad^2) and C_MC_alpha = dC_M,C/dalpha_c at 0
+(1/rad); the shipped tables have C_N_alpha = C_D0 n1, C_N_alpha2 = C_D0 n2, C_MC_alpha = C_D0 m1.
+The table is tabulated every 2.5 deg from 0 to 90 deg (:data:`ALPHA_DEG`) and interpolated by the
+simulator's spline; the fitted model *is* that table, so that ``coefficients.csv`` flies the fitted
+model exactly.
+
+Fitted quantities (:data:`FIT_NAMES`; :data:`DEFAULT_FIT` by default): the form's C_D0, C_N_alpha,
+C_N_alpha2, C_MC_alpha (and t2 on request), the apparent mass m_c (kg, at sea-level density, as the
+parameter ``apparent_mass``; ``inertia_radius_sq`` on request), and the initial state at the first
+sample time t0: gamma0 (rad), omega0 (rad/s), the load's earth velocity xdot0 = dx'/dt, ydot0 = dy'/dt
+(m/s) and its position x0, y0 (m; x0 and y0 only when x, y are measured).
+
+Method (:func:`identify`): scipy's ``least_squares`` (trust region, 2-point Jacobian) of the simulated
+against the measured histories, residual r = (simulated - measured) / sigma_c, the simulated history
+linearly interpolated at each sample time. The model flown is the node's fixed-step RK4 (compiled
+when numba is there) at ``step`` (0.02 s). sigma_c, the noise of channel c, starts from
+:data:`START_SIGMA` and is re-estimated as the channel's residual RMS after each fit; the fit is
+repeated until the noise estimates change by less than 2 % (at most 5 fits). The start is the
+parametric form fitted to the start table (the shipped table of the nearest porosity).
+
+Uncertainty: the covariance (J^T J)^-1 s^2 of the weighted Jacobian J at the optimum (s^2 the
+reduced chi-square), standard errors, 95 % intervals (value +- 1.96 se) and the correlation matrix.
+A quantity is **not identifiable** when its |correlation| with another fitted quantity exceeds 0.95
+(:data:`MAX_CORRELATION`), when J^T J is singular in its direction, or, for the parachute's properties
+(not the initial state, whose true values are often 0), when its 95 % interval is wider than its
+value. Those are reported as not identifiable, without numbers.
+
+Not modelled: events after t0 (kicks, gusts, resets, parameter changes) and turbulence; the air is
+the parameters' steady wind.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from parachute_sim.analysis.linearize import analytic_jacobian, modes
+from parachute_sim.analysis.oscillations import oscillations
+from parachute_sim.physics.aerodynamics import CoefficientTable
+from parachute_sim.physics.equations import COL, MAX_OMEGA, MAX_SPEED
+from parachute_sim.physics.errors import ParachuteSimError
+from parachute_sim.physics.integrators import rk4
+from parachute_sim.physics.model import ParachuteModel
+from parachute_sim.physics.parameters import Parameters, shipped_porosities
+
+#: Measured channels the fit can use (output columns of the simulator).
+CHANNELS = ("gamma", "omega", "v_x", "v_y", "x", "y")
+CHANNEL_UNITS = {"gamma": "rad", "omega": "rad/s", "v_x": "m/s", "v_y": "m/s", "x": "m", "y": "m"}
+#: First noise estimate of each channel (its unit), before the residuals give it.
+START_SIGMA = {"gamma": 0.01, "omega": 0.01, "v_x": 0.1, "v_y": 0.1, "x": 0.2, "y": 0.2}
+
+#: The parametric form's quantities and the model parameters.
+FORM_NAMES = ("C_D0", "C_N_alpha", "C_N_alpha2", "C_MC_alpha", "t2")
+MASS_NAMES = ("apparent_mass", "inertia_radius_sq")
+INITIAL_NAMES = ("gamma0", "omega0", "xdot0", "ydot0", "x0", "y0")
+FIT_NAMES = FORM_NAMES + MASS_NAMES + INITIAL_NAMES
+DEFAULT_FIT = ("C_D0", "C_N_alpha", "C_N_alpha2", "C_MC_alpha", "apparent_mass") + INITIAL_NAMES
+UNITS = {"C_D0": "1", "C_N_alpha": "1/rad", "C_N_alpha2": "1/rad^2", "C_MC_alpha": "1/rad",
+         "t2": "1", "apparent_mass": "kg", "inertia_radius_sq": "m^2", "gamma0": "rad",
+         "omega0": "rad/s", "xdot0": "m/s", "ydot0": "m/s", "x0": "m", "y0": "m"}
+#: Scale of each quantity: the optimiser's unit step (and the finite differences' reference).
+SCALES = {"C_D0": 0.1, "C_N_alpha": 0.1, "C_N_alpha2": 0.1, "C_MC_alpha": 0.01, "t2": 0.1,
+          "apparent_mass": 10.0, "inertia_radius_sq": 0.05, "gamma0": 0.01, "omega0": 0.01,
+          "xdot0": 0.1, "ydot0": 0.1, "x0": 1.0, "y0": 1.0}
+
+#: |correlation| above which two fitted quantities are not separated by the flight.
+MAX_CORRELATION = 0.95
+#: Two-sided 95 % quantile of the normal distribution.
+Z95 = 1.959963984540054
+#: Angles of attack of the identified table (deg), as the shipped tables.
+ALPHA_DEG = np.arange(0.0, 90.0 + 1e-9, 2.5)
+
+
+class IdentificationError(ParachuteSimError, ValueError):
+    """A flight that cannot be identified (no usable channel, too short for one oscillation,
+    non-finite values) or a bad choice of fitted quantities; the message says which."""
+
+
+# -- the parametric form ----------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class ParametricForm:
+    """The table's parametric form (see the module docstring): C_D0 (1), C_N_alpha (1/rad),
+    C_N_alpha2 (1/rad^2), C_MC_alpha (1/rad), t2 (1)."""
+
+    C_D0: float
+    C_N_alpha: float
+    C_N_alpha2: float
+    C_MC_alpha: float
+    t2: float
+
+    def coefficients(self, alpha):
+        """(C_D, C_L, C_M_C) at ``alpha`` (rad, array)."""
+        a = np.asarray(alpha, float)
+        sa, ca = np.sin(a), np.cos(a)
+        C_T = self.C_D0 * (1.0 - self.t2 * sa ** 2)
+        C_N = self.C_N_alpha * sa * ca + self.C_N_alpha2 * sa * np.abs(sa)
+        return C_T * ca + C_N * sa, C_T * sa - C_N * ca, self.C_MC_alpha * sa * ca
+
+    def rows(self) -> np.ndarray:
+        """(alpha_deg, C_D, C_L, C_M_C) rows every 2.5 deg from 0 to 90 deg (C_L = C_M_C = 0 at 0)."""
+        C_D, C_L, C_M_C = self.coefficients(np.radians(ALPHA_DEG))
+        C_L[0] = C_M_C[0] = 0.0
+        return np.column_stack([ALPHA_DEG, C_D, C_L, C_M_C])
+
+    def table(self, metadata: dict | None = None) -> CoefficientTable:
+        """The coefficient table of this form (what ``coefficients.csv`` holds)."""
+        r = self.rows()
+        return CoefficientTable(alpha=np.radians(r[:, 0]), C_D=r[:, 1], C_L=r[:, 2], C_M_C=r[:, 3],
+                                source="identified", metadata=dict(metadata or {}))
+
+    def csv_text(self, comments=()) -> str:
+        """The table as a coefficient file (``config/coefficients/README.md``; CoefficientTable.load
+        reads it), with ``comments`` (lines, '# ' added) first."""
+        lines = [f"# {c}" for c in comments]
+        lines.append("alpha_deg,C_D,C_L,C_M_C")
+        lines += [f"{a:g},{d:.12g},{lift:.12g},{m:.12g}" for a, d, lift, m in self.rows()]
+        return "\n".join(lines) + "\n"
+
+    @classmethod
+    def of_table(cls, table: CoefficientTable) -> ParametricForm:
+        """The form closest (least squares on the rows up to 90 deg) to ``table``: the start of a fit.
+        For the shipped tables it gives their generator's numbers back."""
+        keep = table.alpha <= math.radians(90.0) + 1e-9
+        a = table.alpha[keep]
+        C_D, C_L, C_M_C = table.C_D[keep], table.C_L[keep], table.C_M_C[keep]
+        sa, ca = np.sin(a), np.cos(a)
+        C_T = C_D * ca + C_L * sa
+        C_N = C_D * sa - C_L * ca
+        (A, B), *_ = np.linalg.lstsq(np.column_stack([np.ones_like(a), sa ** 2]), C_T, rcond=None)
+        (n1, n2), *_ = np.linalg.lstsq(np.column_stack([sa * ca, sa * np.abs(sa)]), C_N, rcond=None)
+        m = float(np.dot(sa * ca, C_M_C) / max(np.dot(sa * ca, sa * ca), 1e-300))
+        return cls(float(A), float(n1), float(n2), m, float(-B / A))
+
+
+def nearest_porosity(porosity: float) -> float:
+    """The shipped porosity nearest to ``porosity``."""
+    return min(shipped_porosities(), key=lambda eta: abs(eta - porosity))
+
+
+# -- the flight -------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Flight:
+    """Measured histories: ``channels`` name -> (times s (n,), values (n,)), each sorted in time."""
+
+    channels: dict
+
+    @property
+    def t0(self) -> float:
+        return min(float(t[0]) for t, _ in self.channels.values())
+
+    @property
+    def t_end(self) -> float:
+        return max(float(t[-1]) for t, _ in self.channels.values())
+
+    @property
+    def samples(self) -> int:
+        return sum(len(t) for t, _ in self.channels.values())
+
+
+def make_flight(channels: dict) -> Flight:
+    """A :class:`Flight` from ``channels`` name -> (times, values) (any of :data:`CHANNELS`), checked:
+    raises :class:`IdentificationError` for an unknown channel, non-finite values, no usable channel
+    (none with at least 4 samples)."""
+    out = {}
+    for name, (t, y) in channels.items():
+        if name not in CHANNELS:
+            raise IdentificationError(f"unknown channel {name!r}; channels: {', '.join(CHANNELS)}")
+        t, y = np.asarray(t, float).ravel(), np.asarray(y, float).ravel()
+        if t.shape != y.shape:
+            raise IdentificationError(f"channel {name}: {len(t)} times but {len(y)} values")
+        bad = ~(np.isfinite(t) & np.isfinite(y))
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise IdentificationError(f"channel {name}: non-finite value at sample {k} "
+                                      f"(t = {t[k]}, {name} = {y[k]})")
+        if len(t) >= 4:
+            order = np.argsort(t, kind="stable")
+            out[name] = (t[order], y[order])
+    if not out:
+        raise IdentificationError("no usable channel: the flight needs at least 4 samples of one of "
+                                  + ", ".join(CHANNELS))
+    return Flight(out)
+
+
+# -- the model flown --------------------------------------------------------------------------------
+
+def initial_state(model: ParachuteModel, gamma0, omega0, xdot0, ydot0, x0, y0) -> tuple:
+    """The state (v_x, v_y, omega, gamma, x, y) with the load's earth velocity (xdot0, ydot0) (m/s),
+    gamma0 (rad), omega0 (rad/s) at (x0, y0) (m): (A.15), (A.16) solved for the velocities relative
+    to the air (the parameters' steady wind)."""
+    w_y, w_up = model.wind(0.0, (0.0, 0.0, 0.0, gamma0, x0, y0))[:2]
+    a, b = xdot0 + w_up, ydot0 - w_y
+    c, s = math.cos(gamma0), math.sin(gamma0)
+    return (a * c - b * s, -a * s - b * c, omega0, gamma0, x0, y0)
+
+
+def fly(model: ParachuteModel, state0, t0: float, duration: float, step: float) -> np.ndarray:
+    """Output rows (m, 18) at t0, t0 + step, ... over ``duration`` s (RK4 at ``step``; compiled when
+    available). Stops early when the motion leaves the model's limits or reaches the ground."""
+    count = max(1, int(math.ceil(duration / step - 1e-9)))
+    first = np.array(model.output_row(t0, state0), float)
+    compiled = model.compiled
+    if compiled is not None:
+        _, _, rows, _ = compiled.run_ahead(t0, state0, step, 1, count, MAX_SPEED, MAX_OMEGA)
+        return np.vstack([first, np.array(rows, float).reshape(-1, len(first))])
+    rk4_step, rows, y, t = rk4(model.rhs), [first], tuple(state0), t0
+    for _ in range(count):
+        y = rk4_step(y, step, None, t)
+        t += step
+        if model.domain_problem(y) is not None or model.altitude0 - y[model.depth_index] <= 0.0:
+            break
+        rows.append(np.array(model.output_row(t, y), float))
+    return np.array(rows)
+
+
+# -- the fit ----------------------------------------------------------------------------------------
+
+@dataclass
+class Identification:
+    """The result of :func:`identify` (see :meth:`as_dict` for the JSON)."""
+
+    params: Parameters
+    fit: tuple
+    values: dict                 # name -> value of every quantity (fitted or held)
+    standard_errors: dict        # fitted name -> se (inf: singular)
+    correlation: np.ndarray      # (p, p) in the order of ``fit``
+    identifiable: dict           # fitted name -> (bool, reason)
+    sigma: dict                  # channel -> noise estimate (its unit)
+    rms: dict                    # channel -> residual RMS (its unit)
+    form: ParametricForm
+    start_porosity: float
+    fitted: dict                 # channel -> (times, fitted values at the sample times)
+    model_rows: np.ndarray       # the fitted model's output rows from t0 (step)
+    flight: Flight
+    step: float
+    fits: int
+    evaluations: int
+    swing: dict = field(default_factory=dict)
+
+    @property
+    def model(self) -> ParachuteModel:
+        """The identified model (its parameters and table)."""
+        return ParachuteModel(self.params, self.form.table())
+
+    def as_dict(self) -> dict:
+        """identified.json: values, standard errors, 95 % intervals, correlations, residual RMS, the
+        swing period and damping of the identified model next to the measured ones."""
+        quantities = {}
+        for i, name in enumerate(self.fit):
+            ok, reason = self.identifiable[name]
+            se = self.standard_errors[name]
+            entry = {"unit": UNITS[name], "identifiable": ok}
+            if ok:
+                v = self.values[name]
+                entry.update({"value": v, "standard_error": se,
+                              "interval_95": [v - Z95 * se, v + Z95 * se]})
+            else:
+                entry.update({"value": None, "reason": reason})
+            quantities[name] = entry
+        held = {n: self.values[n] for n in FIT_NAMES if n not in self.fit}
+        corr = {a: {b: float(self.correlation[i, j]) for j, b in enumerate(self.fit) if j != i}
+                for i, a in enumerate(self.fit)}
+        return {
+            "fitted": quantities,
+            "held": held,
+            "correlation": corr,
+            "parametric_form": "C_T = C_D0 (1 - t2 sin^2 a); C_N = C_N_alpha sin a cos a + "
+                               "C_N_alpha2 sin a |sin a|; C_M_C = C_MC_alpha sin a cos a; "
+                               "C_D = C_T cos a + C_N sin a; C_L = C_T sin a - C_N cos a",
+            "start_table_porosity": self.start_porosity,
+            "channels": {c: {"unit": CHANNEL_UNITS[c], "samples": int(len(self.flight.channels[c][0])),
+                             "noise_sigma": self.sigma[c], "residual_rms": self.rms[c]}
+                         for c in self.flight.channels},
+            "swing": self.swing,
+            "t0_s": self.flight.t0, "duration_s": self.flight.t_end - self.flight.t0,
+            "integration_step_s": self.step, "fits": self.fits, "model_evaluations": self.evaluations,
+            "known_parameters": {n: getattr(self.params, n) for n in (
+                "load_mass", "line_length", "canopy_radius", "air_density", "atmosphere", "gravity",
+                "inertia_radius_sq", "apparent_mass")},
+        }
+
+
+def _start_values(flight: Flight, params: Parameters, form: ParametricForm) -> dict:
+    """Start of the fit: the form's numbers, the parameters' masses, the initial state from the
+    first samples (gamma, omega, x, y when measured; else the steady descent)."""
+    model = ParachuteModel(params, form.table())
+    ch = flight.channels
+    values = {n: getattr(form, n) for n in FORM_NAMES}
+    values.update(apparent_mass=params.apparent_mass, inertia_radius_sq=params.inertia_radius_sq)
+
+    def first(name, default):
+        return float(ch[name][1][0]) if name in ch else default
+    values.update(gamma0=first("gamma", params.gamma0), omega0=first("omega", params.omega0),
+                  xdot0=model.steady_descent_velocity(), ydot0=0.0, x0=first("x", 0.0), y0=first("y", 0.0))
+    return values
+
+
+def model_of(params: Parameters, values: dict) -> tuple[ParachuteModel, ParametricForm]:
+    """The model (and form) of ``values`` (every name of :data:`FIT_NAMES`) with ``params``."""
+    form = ParametricForm(*(values[n] for n in FORM_NAMES))
+    p = params.replace(apparent_mass=max(values["apparent_mass"], 1e-3),
+                       inertia_radius_sq=max(values["inertia_radius_sq"], 1e-6))
+    return ParachuteModel(p, form.table()), form
+
+
+def simulated_channels(params: Parameters, values: dict, flight: Flight, step: float):
+    """(channel -> simulated values at the sample times, model rows) of ``values``."""
+    model, _ = model_of(params, values)
+    state0 = initial_state(model, *(values[n] for n in INITIAL_NAMES))
+    t0 = flight.t0
+    rows = fly(model, state0, t0, flight.t_end - t0, step)
+    return {c: np.interp(t, rows[:, 0], rows[:, COL[c]]) for c, (t, _) in flight.channels.items()}, rows
+
+
+def identify(flight: Flight, params: Parameters, fit=DEFAULT_FIT, start_table: CoefficientTable | None = None,
+             step: float = 0.02, start_values: dict | None = None) -> Identification:
+    """Fit the quantities ``fit`` (names of :data:`FIT_NAMES`) to ``flight`` for the known
+    parameters ``params`` (load mass, line length, canopy radius, density, ...); see the module
+    docstring. ``start_table``: default the shipped table of the porosity nearest params.porosity.
+    ``start_values`` override start values by name. Raises :class:`IdentificationError`."""
+    fit = tuple(dict.fromkeys(fit))
+    unknown = [n for n in fit if n not in FIT_NAMES]
+    if unknown or not fit:
+        raise IdentificationError(f"cannot fit {', '.join(unknown) or 'nothing'}; fitted quantities "
+                                  f"are chosen from {', '.join(FIT_NAMES)}")
+    ch = flight.channels
+    fit = tuple(n for n in fit if not (n == "x0" and "x" not in ch) and not (n == "y0" and "y" not in ch))
+    porosity = nearest_porosity(params.porosity)
+    if start_table is None:
+        start_table = CoefficientTable.shipped(porosity)
+    params = params.replace(porosity=porosity, coefficients_file="", turbulence="none")
+    form0 = ParametricForm.of_table(start_table)
+    values0 = _start_values(flight, params, form0)
+    values0.update(start_values or {})
+    period = swing_period(ParachuteModel(params, form0.table())) or formula_period(params, form0.C_D0)
+    duration = flight.t_end - flight.t0
+    if duration < period:
+        raise IdentificationError(f"the flight is too short to hold one oscillation: {duration:.3g} s "
+                                  f"of samples, the swing period is about {period:.3g} s")
+    scale = np.array([SCALES[n] for n in fit])
+    base = np.array([values0[n] for n in fit])
+    counter = [0]
+
+    def values_of(z):
+        v = dict(values0)
+        v.update(zip(fit, base + scale * z))
+        return v
+
+    def residuals(z, sigma):
+        counter[0] += 1
+        sim, _ = simulated_channels(params, values_of(z), flight, step)
+        return np.concatenate([(sim[c] - ch[c][1]) / sigma[c] for c in ch])
+
+    sigma = {c: START_SIGMA[c] for c in ch}
+    z = np.zeros(len(fit))
+    n_total = flight.samples
+    fits = 0
+    for fits in range(1, 6):
+        result = least_squares(residuals, z, args=(sigma,), method="trf", x_scale=1.0,
+                               xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=200 * len(fit))
+        z = result.x
+        sim, _ = simulated_channels(params, values_of(z), flight, step)
+        dof = max(1.0, 1.0 - len(fit) / n_total)
+        new = {c: max(float(np.sqrt(np.mean((sim[c] - ch[c][1]) ** 2) / dof)), 1e-12) for c in ch}
+        change = max(abs(new[c] / sigma[c] - 1.0) for c in ch)
+        sigma = new
+        if change < 0.02:
+            break
+    result = least_squares(residuals, z, args=(sigma,), method="trf", x_scale=1.0,
+                           xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=50 * len(fit))
+    z = result.x
+    values = values_of(z)
+    cov, singular = _covariance(result.jac, result.fun, len(fit))
+    cov = cov * np.outer(scale, scale)
+    se = np.sqrt(np.abs(np.diag(cov)))
+    se[singular] = math.inf
+    with np.errstate(divide="ignore", invalid="ignore"):
+        corr = cov / np.outer(se, se)
+    corr[~np.isfinite(corr)] = 0.0
+    np.fill_diagonal(corr, 1.0)
+    identifiable = {}
+    for i, name in enumerate(fit):
+        partners = [fit[j] for j in range(len(fit)) if j != i and abs(corr[i, j]) > MAX_CORRELATION]
+        if singular[i]:
+            identifiable[name] = (False, "the flight does not determine it (singular Jacobian)")
+        elif partners:
+            identifiable[name] = (False, "not separated from " + ", ".join(
+                f"{p} (correlation {corr[i, fit.index(p)]:+.3f})" for p in partners))
+        elif name not in INITIAL_NAMES and 2.0 * Z95 * se[i] > abs(values[name]):
+            identifiable[name] = (False, f"95 % interval ({2 * Z95 * se[i]:.3g} {UNITS[name]} wide) "
+                                         f"wider than the value")
+        else:
+            identifiable[name] = (True, "")
+    sim, rows = simulated_channels(params, values, flight, step)
+    rms = {c: float(np.sqrt(np.mean((sim[c] - ch[c][1]) ** 2))) for c in ch}
+    model, form = model_of(params, values)
+    ident = Identification(
+        params=model.params, fit=fit, values={n: float(values[n]) for n in FIT_NAMES},
+        standard_errors={n: float(se[i]) for i, n in enumerate(fit)}, correlation=corr,
+        identifiable=identifiable, sigma=sigma, rms=rms, form=form, start_porosity=porosity,
+        fitted={c: (ch[c][0], sim[c]) for c in ch}, model_rows=rows, flight=flight, step=step,
+        fits=fits + 1, evaluations=counter[0])
+    ident.swing = swing_comparison(ident)
+    return ident
+
+
+def _covariance(jac: np.ndarray, fun: np.ndarray, p: int) -> tuple[np.ndarray, np.ndarray]:
+    """(covariance of the scaled quantities, singular mask): (J^T J)^-1 times the reduced chi-square,
+    by SVD; a quantity with a share in a direction of singular value below 1e-9 of the largest is
+    singular."""
+    _, s, vt = np.linalg.svd(jac, full_matrices=False)
+    keep = s > 1e-9 * s[0]
+    inv = np.where(keep, 1.0 / np.where(keep, s, 1.0) ** 2, 0.0)
+    cov = (vt.T * inv) @ vt
+    chi2 = float(fun @ fun) / max(1, len(fun) - p)
+    singular = np.zeros(p, bool)
+    for k in np.flatnonzero(~keep):
+        singular |= np.abs(vt[k]) > 1e-3
+    return cov * chi2, singular
+
+
+# -- period and damping -----------------------------------------------------------------------------
+
+def formula_period(params: Parameters, C_D0: float) -> float:
+    """The report's T = C_D0 2 pi sqrt(s/g) in s."""
+    return C_D0 * 2.0 * math.pi * math.sqrt(params.line_length / params.gravity)
+
+
+def swing_mode(model: ParachuteModel):
+    """The linearised model's swing mode (:class:`~parachute_sim.analysis.linearize.Mode`) or None
+    (statically unstable: no oscillation about the steady descent)."""
+    return next((m for m in modes(analytic_jacobian(model), model.steady_descent_velocity())
+                 if m.name == "swing"), None)
+
+
+def swing_period(model: ParachuteModel) -> float | None:
+    """Period (s) of the linearised swing, or None."""
+    m = swing_mode(model)
+    return m.period if m is not None else None
+
+
+def first_oscillation(t, gamma) -> tuple[float, float]:
+    """(T s, k 1/s) of the first oscillation of gamma(t) (between its first two maxima), NaN when
+    there are fewer than two maxima."""
+    osc = oscillations(t, gamma)
+    if len(osc) == 0:
+        return math.nan, math.nan
+    return float(osc.period[0]), float(osc.damping[0])
+
+
+def smoothed(t, y, window: float) -> tuple[np.ndarray, np.ndarray]:
+    """``y(t)`` resampled at its median step and smoothed (Savitzky-Golay, cubic, over ``window`` s)."""
+    from scipy.signal import savgol_filter
+    dt = float(np.median(np.diff(t)))
+    grid = np.arange(t[0], t[-1] + 0.5 * dt, dt)
+    yy = np.interp(grid, t, y)
+    n = max(5, int(round(window / dt)) | 1)
+    if n >= len(grid):
+        return grid, yy
+    return grid, savgol_filter(yy, n, 3)
+
+
+def swing_comparison(ident: Identification) -> dict:
+    """The identified model's linear swing (period s, damping 1/s) and its first oscillation
+    (simulated from the fitted initial state), next to the first oscillation of the measured
+    gamma (smoothed over a fifth of the period: the noise would make false maxima)."""
+    mode = swing_mode(ident.model)
+    rows = ident.model_rows
+    T_fit, k_fit = first_oscillation(rows[:, 0], rows[:, COL["gamma"]])
+    out = {"linear_period_s": mode.period if mode else None,
+           "linear_damping_per_s": mode.damping if mode else None,
+           "model_first_period_s": T_fit, "model_first_damping_per_s": k_fit,
+           "measured_first_period_s": None, "measured_first_damping_per_s": None}
+    if "gamma" in ident.flight.channels:
+        t, g = ident.flight.channels["gamma"]
+        window = 0.2 * (T_fit if math.isfinite(T_fit) else formula_period(ident.params, ident.form.C_D0))
+        T, k = first_oscillation(*smoothed(t, g, window))
+        out.update(measured_first_period_s=T, measured_first_damping_per_s=k)
+    return out

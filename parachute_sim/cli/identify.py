@@ -1,0 +1,204 @@
+"""``parachute-sim identify FLIGHT [--fit NAMES] [--out DIR] [--channels NAMES] [-p NAME=VALUE ...]``:
+the parachute identified from a measured or recorded flight (:mod:`parachute_sim.analysis.identification`).
+
+FLIGHT is an MCAP recording (the node's or ``simulate --mcap``; read by
+:func:`parachute_sim.recording.runs.read_run`, the known parameters from its start event) or a CSV
+with a ``t`` column (s) and any of gamma, omega, v_x, v_y, x, y (SI units, radians, the report's
+definitions); an empty cell is a gap (that channel has no sample at that time). ``-p`` sets or
+overrides known parameters (load_mass, line_length, canopy_radius, air_density, porosity: the start
+table is the shipped table of the nearest porosity). Writes into ``--out`` (default
+``out/identify``): ``identified.json``, ``coefficients.csv`` (fly it with
+``-p coefficients_file=DIR/coefficients.csv``) and the figures ``histories.png`` (measured against
+fitted) and ``residuals.png``. Bad input exits with status 2 and one line.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from parachute_sim.analysis.identification import (
+    CHANNEL_UNITS,
+    CHANNELS,
+    DEFAULT_FIT,
+    FIT_NAMES,
+    IdentificationError,
+    identify,
+    make_flight,
+    nearest_porosity,
+)
+from parachute_sim.cli.options import add_parameter_option
+from parachute_sim.cli.output import strict_json, user_path
+from parachute_sim.physics.equations import COL
+from parachute_sim.physics.parameters import Parameters, parameter_specs, parse_assignments
+
+MCAP_MAGIC = b"\x89MCAP"
+
+
+def add_arguments(parser) -> None:
+    """Options of ``parachute-sim identify``."""
+    parser.add_argument("flight", help="MCAP recording or CSV (t and any of " + ", ".join(CHANNELS) + ")")
+    parser.add_argument("--fit", metavar="NAMES", default=",".join(DEFAULT_FIT),
+                        help="comma-separated quantities to fit (default %(default)s; also "
+                             + ", ".join(n for n in FIT_NAMES if n not in DEFAULT_FIT) + ")")
+    parser.add_argument("--channels", metavar="NAMES", default=None,
+                        help="comma-separated measured channels to use (default: all in the flight)")
+    parser.add_argument("--out", metavar="DIR", default="out/identify",
+                        help="output directory (default out/identify)")
+    add_parameter_option(parser, "a known parameter (load_mass, line_length, canopy_radius, "
+                                 "air_density, porosity, ...), repeatable; wins over the recording's")
+
+
+def read_csv_flight(path) -> dict:
+    """channel -> (times, values) from a CSV flight; gaps (empty cells) left out. Raises
+    :class:`IdentificationError` for a file without ``t`` or with a value that is not a number."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise IdentificationError(f"{path}: cannot read the flight ({exc})") from None
+    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    rows = list(csv.reader(lines))
+    if not rows or "t" not in [h.strip() for h in rows[0]]:
+        raise IdentificationError(f"{path}: not a flight: expected a CSV header with a 't' column and "
+                                  f"any of {', '.join(CHANNELS)}")
+    header = [h.strip() for h in rows[0]]
+    it = header.index("t")
+    cols = {c: header.index(c) for c in CHANNELS if c in header}
+    data = {c: ([], []) for c in cols}
+    for lineno, row in enumerate(rows[1:], start=2):
+        def number(k, name):
+            try:
+                return float(row[k])
+            except (ValueError, IndexError):
+                raise IdentificationError(f"{path}: row {lineno}: {name} = "
+                                          f"{row[k] if k < len(row) else ''!r} is not a number") from None
+        if it >= len(row) or not row[it].strip():
+            continue
+        t = number(it, "t")
+        for c, k in cols.items():
+            if k < len(row) and row[k].strip():
+                data[c][0].append(t)
+                data[c][1].append(number(k, c))
+    return data
+
+
+def read_flight(path) -> tuple[dict, dict]:
+    """(channels, known parameter values) of FLIGHT (MCAP or CSV)."""
+    try:
+        with open(path, "rb") as f:
+            magic = f.read(len(MCAP_MAGIC))
+    except OSError as exc:
+        raise IdentificationError(f"{path}: cannot read the flight ({exc.strerror})") from None
+    if magic != MCAP_MAGIC:
+        return read_csv_flight(path), {}
+    from parachute_sim.recording.runs import read_run
+    recorded = read_run(path)
+    table = recorded.table
+    channels = {c: (table[:, 0], table[:, COL[c]]) for c in CHANNELS}
+    start = next((e["values"] for e in recorded.events if e["kind"] == "start"), {})
+    physics = {n for n, s in parameter_specs().items() if s.group == "physics"}
+    return channels, {n: v for n, v in start.items() if n in physics}
+
+
+def known_parameters(recorded: dict, assignments: dict) -> Parameters:
+    """The known parameters: the recording's, then ``-p``; the porosity taken to the nearest shipped
+    one and coefficients_file dropped (the start table is shipped)."""
+    values = {**recorded, **assignments}
+    values.pop("coefficients_file", None)
+    if "porosity" in values:
+        try:
+            values["porosity"] = nearest_porosity(float(values["porosity"]))
+        except ValueError:
+            pass                                 # Parameters.create names the bad value
+    return Parameters.create(values)
+
+
+def run(args) -> int:
+    """``parachute-sim identify``: fit, write identified.json, coefficients.csv and the figures,
+    print a summary; exit status."""
+    channels, recorded = read_flight(args.flight)
+    if args.channels:
+        wanted = [c.strip() for c in args.channels.split(",") if c.strip()]
+        for c in wanted:
+            if c not in CHANNELS:
+                raise IdentificationError(f"--channels: unknown channel {c!r}; channels: {', '.join(CHANNELS)}")
+        channels = {c: v for c, v in channels.items() if c in wanted}
+    params = known_parameters(recorded, parse_assignments(args.param))
+    flight = make_flight(channels)
+    fit = tuple(n.strip() for n in args.fit.split(",") if n.strip())
+    result = identify(flight, params, fit)
+    out = Path(args.out)
+    summary = result.as_dict()
+    summary["source"] = str(args.flight)
+    with user_path("--out", out):
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "identified.json").write_text(json.dumps(strict_json(summary), indent=2) + "\n",
+                                             encoding="utf-8")
+        comments = [f"Identified from {args.flight} by parachute-sim identify (see identified.json).",
+                    "Model: C_T = C_D0 (1 - t2 sin^2 a); C_N = C_N_alpha sin a cos a + C_N_alpha2 sin a |sin a|;",
+                    "       C_D = C_T cos a + C_N sin a; C_L = C_T sin a - C_N cos a; "
+                    "C_M_C = C_MC_alpha sin a cos a,",
+                    "with " + ", ".join(f"{n} = {getattr(result.form, n):.6g}" for n in
+                                        ("C_D0", "C_N_alpha", "C_N_alpha2", "C_MC_alpha", "t2")) + ".",
+                    f"Fly it with apparent_mass = {result.params.apparent_mass:.6g} kg and "
+                    f"inertia_radius_sq = {result.params.inertia_radius_sq:.6g} m^2.",
+                    f"porosity: {result.start_porosity}"]
+        (out / "coefficients.csv").write_text(result.form.csv_text(comments), encoding="utf-8")
+        figures = write_figures(result, out)
+    print(f"identified {', '.join(result.fit)} from {flight.samples} samples of "
+          f"{', '.join(flight.channels)} over {flight.t_end - flight.t0:.2f} s "
+          f"({result.fits} fits, {result.evaluations} simulations)")
+    for name, entry in summary["fitted"].items():
+        if entry["identifiable"]:
+            lo, hi = entry["interval_95"]
+            print(f"  {name:18s} {entry['value']:12.6g} {entry['unit']:8s} 95 %: [{lo:.6g}, {hi:.6g}]")
+        else:
+            print(f"  {name:18s} not identifiable: {entry['reason']}")
+    for c, e in summary["channels"].items():
+        print(f"  residual RMS {c}: {e['residual_rms']:.4g} {e['unit']}")
+    s = summary["swing"]
+
+    def fmt(v, unit):
+        return "-" if v is None or not math.isfinite(v) else f"{v:.4g} {unit}"
+    print(f"  swing: linear T = {fmt(s['linear_period_s'], 's')}, k = {fmt(s['linear_damping_per_s'], '1/s')}; "
+          f"first oscillation model T = {fmt(s['model_first_period_s'], 's')}, "
+          f"k = {fmt(s['model_first_damping_per_s'], '1/s')}; measured T = "
+          f"{fmt(s['measured_first_period_s'], 's')}, k = {fmt(s['measured_first_damping_per_s'], '1/s')}")
+    for p in ["identified.json", "coefficients.csv"] + [f.name for f in figures]:
+        print(f"wrote {out / p}")
+    return 0
+
+
+def write_figures(result, out: Path) -> list[Path]:
+    """histories.png (measured and fitted, per channel) and residuals.png."""
+    from parachute_sim.analysis.plots import pyplot, save_figure
+    plt = pyplot()
+    names = list(result.flight.channels)
+    scale = {c: (180.0 / np.pi if c in ("gamma", "omega") else 1.0) for c in names}
+    unit = {c: {"rad": "deg", "rad/s": "deg/s"}.get(CHANNEL_UNITS[c], CHANNEL_UNITS[c]) for c in names}
+    paths = []
+    for kind in ("histories", "residuals"):
+        fig, axes = plt.subplots(len(names), 1, figsize=(9, 2.4 * len(names) + 0.6), sharex=True,
+                                 squeeze=False)
+        for ax, c in zip(axes[:, 0], names):
+            t, y = result.flight.channels[c]
+            fitted = result.fitted[c][1]
+            if kind == "histories":
+                ax.plot(t, y * scale[c], ".", ms=2, color="0.5", label="measured")
+                rows = result.model_rows
+                ax.plot(rows[:, 0], rows[:, COL[c]] * scale[c], "-", lw=1, label="fitted")
+                ax.legend(loc="best", fontsize=8)
+            else:
+                ax.plot(t, (y - fitted) * scale[c], ".", ms=2)
+                ax.axhline(0.0, color="k", lw=0.5)
+            ax.set_ylabel(f"{c} [{unit[c]}]")
+            ax.grid(True, alpha=0.3)
+        axes[-1, 0].set_xlabel("t [s]")
+        axes[0, 0].set_title("measured and fitted histories" if kind == "histories"
+                             else "residuals (measured - fitted)")
+        paths.append(save_figure(fig, out / f"{kind}.png"))
+    return paths

@@ -1,0 +1,139 @@
+"""Identification of the parachute from a flight (issue 16): flights simulated from known tables
+that are not the shipped ones (the parametric form perturbed), with noise (sigma_gamma = 0.5 deg,
+sigma position = 0.2 m), identified again."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from parachute_sim.analysis.identification import (
+    IdentificationError,
+    ParametricForm,
+    first_oscillation,
+    identify,
+    make_flight,
+)
+from parachute_sim.cli import main
+from parachute_sim.physics.aerodynamics import CoefficientTable
+from parachute_sim.physics.parameters import Parameters
+from parachute_sim.physics.simulator import simulate
+
+SIGMA = {"gamma": math.radians(0.5), "x": 0.2, "y": 0.2}
+MODEL_QUANTITIES = ("C_D0", "C_N_alpha", "C_N_alpha2", "C_MC_alpha", "apparent_mass")
+
+
+def true_form(porosity):
+    """A table that is not the shipped one: the shipped generator's numbers perturbed."""
+    s = ParametricForm.of_table(CoefficientTable.shipped(porosity))
+    return ParametricForm(s.C_D0 * 1.05, s.C_N_alpha * 0.85 + 0.02, s.C_N_alpha2 * 1.1, -0.04, s.t2)
+
+
+def measured_flight(tmp_path, porosity, gamma0=0.4, output_dt=0.05, seed=1, apparent_mass=110.0):
+    """(truth parameters, truth form, channel -> (t, noisy values), noise-free run)."""
+    form = true_form(porosity)
+    path = tmp_path / f"truth_{porosity}.csv"
+    path.write_text(form.csv_text(), encoding="utf-8")
+    truth = Parameters.create(porosity=porosity, coefficients_file=str(path), gamma0=gamma0,
+                              apparent_mass=apparent_mass)
+    run = simulate(truth, 60.0, output_dt)
+    rng = np.random.default_rng(seed)
+    channels = {c: (run["t"], run[c] + rng.normal(0.0, s, len(run["t"]))) for c, s in SIGMA.items()}
+    return truth, form, channels, run
+
+
+@pytest.mark.parametrize("porosity", [0.0, 0.042, 0.096])
+def test_identifies_the_coefficients_of_each_porosity(tmp_path, porosity):
+    truth, form, channels, run = measured_flight(tmp_path, porosity)
+    known = Parameters.create(porosity=porosity, apparent_mass=truth.apparent_mass)
+    fit = ("C_D0", "C_N_alpha", "C_N_alpha2", "C_MC_alpha", "gamma0", "omega0", "xdot0", "ydot0",
+           "x0", "y0")
+    result = identify(make_flight(channels), known, fit)
+    true_values = {n: getattr(form, n) for n in ("C_D0", "C_N_alpha", "C_N_alpha2", "C_MC_alpha")}
+    v0 = run["v"][0]
+    true_values.update(gamma0=truth.gamma0, omega0=0.0, xdot0=v0, ydot0=0.0, x0=0.0, y0=0.0)
+    identified = [n for n in fit if result.identifiable[n][0]]
+    assert {"C_D0", "C_N_alpha", "C_N_alpha2", "C_MC_alpha", "gamma0"} <= set(identified)
+    for name in identified:
+        value, se = result.values[name], result.standard_errors[name]
+        assert abs(value - true_values[name]) <= 1.959963984540054 * se, name
+        if name in MODEL_QUANTITIES or name in ("gamma0", "xdot0"):
+            assert value == pytest.approx(true_values[name], rel=0.05), name
+    # the identified model's first period and damping (from the true initial state) within 2 %
+    flown = simulate(result.params.replace(gamma0=truth.gamma0, coefficients_file=str(tmp_path / "id.csv")),
+                     60.0, 0.02) if (tmp_path / "id.csv").write_text(result.form.csv_text()) else None
+    T_fit, k_fit = first_oscillation(flown["t"], flown["gamma"])
+    T_true, k_true = first_oscillation(*(simulate(truth, 60.0, 0.02)[c] for c in ("t", "gamma")))
+    assert T_fit == pytest.approx(T_true, rel=0.02)
+    assert k_fit == pytest.approx(k_true, rel=0.02)
+    assert result.rms["gamma"] == pytest.approx(SIGMA["gamma"], rel=0.1)
+    assert result.rms["x"] == pytest.approx(SIGMA["x"], rel=0.1)
+
+
+def test_a_flight_that_cannot_separate_two_quantities_says_so(tmp_path):
+    truth, form, channels, _ = measured_flight(tmp_path, 0.096, gamma0=0.3, output_dt=0.1)
+    result = identify(make_flight(channels), Parameters.create(porosity=0.096))
+    out = result.as_dict()["fitted"]
+    for name, other in (("C_N_alpha2", "apparent_mass"), ("apparent_mass", "C_N_alpha2")):
+        assert out[name]["identifiable"] is False
+        assert out[name]["value"] is None and "interval_95" not in out[name]
+        assert f"not separated from {other}" in out[name]["reason"]
+    assert out["C_D0"]["identifiable"] is True
+    assert out["C_D0"]["value"] == pytest.approx(form.C_D0, rel=0.05)
+
+
+def write_csv(path, channels, gaps=()):
+    t = channels["gamma"][0]
+    lines = ["t,gamma,x,y"]
+    for i, ti in enumerate(t):
+        cells = [repr(float(channels[c][1][i])) for c in ("gamma", "x", "y")]
+        if i in gaps:
+            cells[0] = ""
+        lines.append(",".join([repr(float(ti))] + cells))
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def test_identify_then_simulate_reproduces_the_flight(tmp_path, capsys):
+    truth, _, channels, _ = measured_flight(tmp_path, 0.042, output_dt=0.1, seed=2)
+    flight = tmp_path / "flight.csv"
+    write_csv(flight, channels, gaps=set(range(0, len(channels["gamma"][0]), 7)))
+    out = tmp_path / "out"
+    assert main(["identify", str(flight), "--out", str(out), "-p", "porosity=0.042",
+                 "--fit", "C_D0,C_N_alpha,C_N_alpha2,C_MC_alpha,gamma0,omega0,xdot0,ydot0,x0,y0",
+                 "-p", "apparent_mass=110"]) == 0
+    report = json.loads((out / "identified.json").read_text())
+    assert set(report["channels"]) == {"gamma", "x", "y"}
+    assert report["channels"]["gamma"]["samples"] < len(channels["gamma"][0])      # the gaps
+    for name in ("histories.png", "residuals.png"):
+        assert (out / name).stat().st_size > 0
+    CoefficientTable.load(out / "coefficients.csv")
+    g0 = report["fitted"]["gamma0"]["value"]
+    w0 = report["fitted"]["omega0"]["value"]
+    csv_out = tmp_path / "flown.csv"
+    assert main(["simulate", "--duration", "60", "--output-dt", "0.1", "--csv", str(csv_out),
+                 "-p", f"coefficients_file={out / 'coefficients.csv'}", "-p", "apparent_mass=110",
+                 "-p", f"gamma0={g0!r}", "-p", f"omega0={w0!r}"]) == 0
+    flown = np.genfromtxt(csv_out, delimiter=",", names=True)
+    for c, sigma in SIGMA.items():
+        rms = float(np.sqrt(np.mean((flown[c] - channels[c][1]) ** 2)))
+        assert rms < 1.15 * sigma, c
+
+
+@pytest.mark.parametrize("content, problem", [
+    ("t,v\n0,1\n1,2\n2,3\n3,4\n4,5\n", "no usable channel"),
+    ("t,gamma\n" + "".join(f"{0.1 * i},{0.1 * math.cos(i)}\n" for i in range(20)), "too short"),
+    ("t,gamma\n0,0.1\n0.1,nan\n0.2,0.1\n0.3,0.1\n", "non-finite"),
+    ("t,gamma\n0,0.1\n0.1,abc\n", "not a number"),
+])
+def test_bad_flights_exit_2_with_one_line(tmp_path, capsys, content, problem):
+    flight = tmp_path / "bad.csv"
+    flight.write_text(content, encoding="utf-8")
+    assert main(["identify", str(flight), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and problem in err
+
+
+def test_make_flight_refuses_non_finite_values():
+    with pytest.raises(IdentificationError, match="non-finite"):
+        make_flight({"gamma": ([0.0, 1.0, 2.0, 3.0], [0.1, math.inf, 0.1, 0.1])})
