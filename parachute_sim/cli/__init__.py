@@ -39,7 +39,7 @@ MODULE_COMMANDS = {
     "linearize": ("parachute_sim.cli.linearize",
                   "linearised equations at steady descent against the non-linear ones"),
     "replay": ("parachute_sim.cli.replay", "play a recording (MCAP) on ROS 2 topics, as ros2 bag play"),
-    "identify": ("parachute_sim.cli.identify", "identify the parachute (coefficients, apparent mass) from a flight"),
+    "identify": ("parachute_sim.cli.identify", "identify the parachute from a measured flight"),
 }
 
 

@@ -125,7 +125,8 @@ def run(args) -> int:
         wanted = [c.strip() for c in args.channels.split(",") if c.strip()]
         for c in wanted:
             if c not in CHANNELS:
-                raise IdentificationError(f"--channels: unknown channel {c!r}; channels: {', '.join(CHANNELS)}")
+                raise IdentificationError(f"--channels: unknown channel {c!r}; channels: "
+                                          f"{', '.join(CHANNELS)}")
         channels = {c: v for c, v in channels.items() if c in wanted}
     params = known_parameters(recorded, parse_assignments(args.param))
     flight = make_flight(channels)
@@ -139,7 +140,8 @@ def run(args) -> int:
         (out / "identified.json").write_text(json.dumps(strict_json(summary), indent=2) + "\n",
                                              encoding="utf-8")
         comments = [f"Identified from {args.flight} by parachute-sim identify (see identified.json).",
-                    "Model: C_T = C_D0 (1 - t2 sin^2 a); C_N = C_N_alpha sin a cos a + C_N_alpha2 sin a |sin a|;",
+                    "Model: C_T = C_D0 (1 - t2 sin^2 a); "
+                    "C_N = C_N_alpha sin a cos a + C_N_alpha2 sin a |sin a|;",
                     "       C_D = C_T cos a + C_N sin a; C_L = C_T sin a - C_N cos a; "
                     "C_M_C = C_MC_alpha sin a cos a,",
                     "with " + ", ".join(f"{n} = {getattr(result.form, n):.6g}" for n in
@@ -164,7 +166,8 @@ def run(args) -> int:
 
     def fmt(v, unit):
         return "-" if v is None or not math.isfinite(v) else f"{v:.4g} {unit}"
-    print(f"  swing: linear T = {fmt(s['linear_period_s'], 's')}, k = {fmt(s['linear_damping_per_s'], '1/s')}; "
+    print(f"  swing: linear T = {fmt(s['linear_period_s'], 's')}, "
+          f"k = {fmt(s['linear_damping_per_s'], '1/s')}; "
           f"first oscillation model T = {fmt(s['model_first_period_s'], 's')}, "
           f"k = {fmt(s['model_first_damping_per_s'], '1/s')}; measured T = "
           f"{fmt(s['measured_first_period_s'], 's')}, k = {fmt(s['measured_first_damping_per_s'], '1/s')}")
