@@ -54,7 +54,9 @@ class Simulator:
 
     params: Parameters
     integration_step: float = DEFAULT_STEP
-    model: ParachuteModel = field(init=False)
+    #: The model of ``params``, or None to build it (pass one already loaded and compiled, as the
+    #: node does, to build a simulator without loading the coefficient table again).
+    model: ParachuteModel | None = None
     t: float = field(init=False, default=0.0)
     _state: tuple = field(init=False, repr=False)
     ground_contact: float | None = field(init=False, default=None)
@@ -66,7 +68,8 @@ class Simulator:
         if not (self.integration_step > 0.0 and math.isfinite(self.integration_step)):
             raise InputError(f"integration_step must be a positive number of seconds, "
                              f"got {self.integration_step}")
-        self.model = ParachuteModel(self.params)
+        if self.model is None:
+            self.model = ParachuteModel(self.params)
         self.air = AirState(self.params, self.integration_step, self.model.altitude0, self.model.s)
         self.model.air = self.air
         self._state = self.model.initial_state()
@@ -103,13 +106,38 @@ class Simulator:
         self.air.forget_gusts_before(t)
         self.air.restart_turbulence_if_before(t, self.model.altitude0 - self.model.s)
 
-    def set_params(self, params: Parameters) -> None:
+    def set_params(self, params: Parameters, model: ParachuteModel | None = None) -> None:
         """Change the parameters, keeping the current state (applies from the next step); the
-        steady wind and turbulence follow the new values."""
-        self.model = ParachuteModel(params)
+        steady wind and turbulence follow the new values. ``model``: the model of ``params``
+        when it is already loaded (else it is built)."""
+        self.model = ParachuteModel(params) if model is None else model
         self.params = params
         self.air.set_params(params, self.t, self.model.altitude0, self.model.s)
         self.model.air = self.air
+        self._ahead = None
+
+    def set_integration_step(self, integration_step: float) -> None:
+        """The longest RK4 step from now on (s, > 0)."""
+        if not (integration_step > 0.0 and math.isfinite(integration_step)):
+            raise InputError(f"integration_step must be a positive number of seconds, "
+                             f"got {integration_step}")
+        self.integration_step = integration_step
+        self._ahead = None
+
+    def take(self, t: float, state) -> None:
+        """Take a period that :meth:`run_ahead` computed: time ``t`` (s) and ``state`` (its
+        values); the turbulence follows that period. (The same as setting ``t`` then ``state``.)"""
+        self.t = t
+        self.state = state
+
+    def snapshot(self) -> tuple:
+        """(t, state, ground_contact): what :meth:`restore` puts back (e.g. the last good state
+        after a step that left the model's domain)."""
+        return self.t, self.state, self.ground_contact
+
+    def restore(self, snapshot: tuple) -> None:
+        """Put back a :meth:`snapshot` (time, state, ground contact; the air's gusts are kept)."""
+        self.t, self._state, self.ground_contact = snapshot
         self._ahead = None
 
     def apply_gust(self, delta_gamma: float, delta_omega: float = 0.0) -> None:
