@@ -12,6 +12,7 @@ from parachute_sim.analysis.identification import (
     IdentificationError,
     ParametricForm,
     first_oscillation,
+    fitted_first_oscillation,
     identify,
     make_flight,
 )
@@ -139,3 +140,20 @@ def test_bad_flights_exit_2_with_one_line(tmp_path, capsys, content, problem):
 def test_make_flight_refuses_non_finite_values():
     with pytest.raises(IdentificationError, match="non-finite"):
         make_flight({"gamma": ([0.0, 1.0, 2.0, 3.0], [0.1, math.inf, 0.1, 0.1])})
+
+
+@pytest.mark.parametrize("porosity, output_dt", [(0.0, 0.02), (0.042, 0.02), (0.096, 0.1)])
+def test_measured_first_oscillation_has_no_smoothing_bias(tmp_path, porosity, output_dt):
+    """The measured period and damping (local fits to the noisy samples) over 20 noise draws: their
+    mean within 3 standard errors of the mean of the true first oscillation's (and within 0.2 %,
+    4 %), each draw's period within 1.5 %; porosity 0 has the lowest damping (k ~ 0.008 1/s)."""
+    _, _, _, run = measured_flight(tmp_path, porosity, output_dt=output_dt)
+    T_true, k_true = first_oscillation(run["t"], run["gamma"])
+    draws = np.array([fitted_first_oscillation(
+        run["t"], run["gamma"] + np.random.default_rng(seed).normal(0.0, SIGMA["gamma"], len(run["t"])),
+        1.03 * T_true) for seed in range(20)])
+    for j, truth in enumerate((T_true, k_true)):
+        mean, sem = draws[:, j].mean(), draws[:, j].std(ddof=1) / math.sqrt(len(draws))
+        assert abs(mean - truth) <= 3.0 * sem
+        assert mean == pytest.approx(truth, rel=(0.002, 0.04)[j])
+    assert np.all(np.abs(draws[:, 0] / T_true - 1.0) < 0.015)

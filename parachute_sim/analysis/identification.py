@@ -54,7 +54,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from parachute_sim.analysis.linearize import analytic_jacobian, modes
-from parachute_sim.analysis.oscillations import oscillations
+from parachute_sim.analysis.oscillations import local_maxima, oscillations
 from parachute_sim.physics.aerodynamics import CoefficientTable
 from parachute_sim.physics.equations import COL, MAX_OMEGA, MAX_SPEED
 from parachute_sim.physics.errors import ParachuteSimError
@@ -481,20 +481,86 @@ def smoothed(t, y, window: float) -> tuple[np.ndarray, np.ndarray]:
     return grid, savgol_filter(yy, n, 3)
 
 
+#: Half-width of the local fit of :func:`fitted_maxima`, as a fraction of the swing period.
+PEAK_HALF_WIDTH = 0.2
+
+
+def fitted_maxima(t, y, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """Times (s) and values of the maxima (above 0) of the samples ``y(t)`` (noisy, uneven, gappy),
+    each from a least-squares quartic in t fitted to the raw samples within +- h = PEAK_HALF_WIDTH
+    ``period`` s of it, recentred on its maximum until it moves by less than 1e-4 h.
+
+    The samples are smoothed (over 1.5 h) only to find the candidates (the highest of those within
+    half a period of each other). A maximum is kept when its whole window lies inside the samples'
+    span (a maximum at the first or last sample, as gamma0 with omega0 = 0, has none) and holds at
+    least 8 samples. The quartic's value at its maximum is, for a swing, a near-unbiased estimate: the
+    fit is linear in the samples, and its model error on a sinusoid over +- 0.4 pi is below 1e-4 of
+    the amplitude, the same at every maximum (so the damping's ratio of maxima cancels it)."""
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    h = PEAK_HALF_WIDTH * period
+    grid, ys = smoothed(t, y, 1.5 * h)
+    ct, cv = local_maxima(grid, ys)
+    chosen: list[float] = []
+    for i in np.argsort(-cv, kind="stable"):
+        if all(abs(ct[i] - c) > 0.5 * period for c in chosen):
+            chosen.append(float(ct[i]))
+    times, values = [], []
+    poly = np.polynomial.polynomial
+    for tc in sorted(chosen):
+        peak = None
+        for _ in range(8):
+            if tc - h < t[0] or tc + h > t[-1]:
+                peak = None
+                break
+            sel = np.abs(t - tc) <= h
+            if np.count_nonzero(sel) < 8:
+                peak = None
+                break
+            c = poly.polyfit((t[sel] - tc) / h, y[sel], 4)
+            roots = poly.polyroots(poly.polyder(c))
+            roots = roots[(np.abs(roots.imag) < 1e-12) & (np.abs(roots.real) <= 1.0)].real
+            roots = roots[poly.polyval(roots, poly.polyder(c, 2)) < 0.0]
+            if len(roots) == 0:
+                peak = None
+                break
+            x = float(roots[np.argmax(poly.polyval(roots, c))])
+            peak = (tc + x * h, float(poly.polyval(x, c)))
+            tc = peak[0]
+            if abs(x) < 1e-4:
+                break
+        if peak is not None and peak[1] > 0.0:
+            times.append(peak[0])
+            values.append(peak[1])
+    return np.array(times), np.array(values)
+
+
+def fitted_first_oscillation(t, y, period: float) -> tuple[float, float]:
+    """(T s, k 1/s) of the first oscillation of samples gamma(t) (the report's definitions, between
+    the first two of :func:`fitted_maxima`), NaN when there are fewer than two."""
+    pt, pv = fitted_maxima(t, y, period)
+    if len(pt) < 2 or pv[1] <= 0.0:
+        return math.nan, math.nan
+    T = float(pt[1] - pt[0])
+    return T, float(math.log(pv[0] / pv[1]) / T)
+
+
 def swing_comparison(ident: Identification) -> dict:
     """The identified model's linear swing (period s, damping 1/s) and its first oscillation
     (simulated from the fitted initial state), next to the first oscillation of the measured
-    gamma (smoothed over a fifth of the period: the noise would make false maxima)."""
+    gamma; both first oscillations by :func:`fitted_first_oscillation` (local least-squares fits to
+    the samples, no smoothing of the values) with the model's first period, so they refer to the
+    same two maxima."""
     mode = swing_mode(ident.model)
     rows = ident.model_rows
-    T_fit, k_fit = first_oscillation(rows[:, 0], rows[:, COL["gamma"]])
+    T_guess, _ = first_oscillation(rows[:, 0], rows[:, COL["gamma"]])
+    if not math.isfinite(T_guess):
+        T_guess = formula_period(ident.params, ident.form.C_D0)
+    T_fit, k_fit = fitted_first_oscillation(rows[:, 0], rows[:, COL["gamma"]], T_guess)
     out = {"linear_period_s": mode.period if mode else None,
            "linear_damping_per_s": mode.damping if mode else None,
            "model_first_period_s": T_fit, "model_first_damping_per_s": k_fit,
            "measured_first_period_s": None, "measured_first_damping_per_s": None}
     if "gamma" in ident.flight.channels:
-        t, g = ident.flight.channels["gamma"]
-        window = 0.2 * (T_fit if math.isfinite(T_fit) else formula_period(ident.params, ident.form.C_D0))
-        T, k = first_oscillation(*smoothed(t, g, window))
+        T, k = fitted_first_oscillation(*ident.flight.channels["gamma"], T_guess)
         out.update(measured_first_period_s=T, measured_first_damping_per_s=k)
     return out
