@@ -157,3 +157,42 @@ def test_measured_first_oscillation_has_no_smoothing_bias(tmp_path, porosity, ou
         assert abs(mean - truth) <= 3.0 * sem
         assert mean == pytest.approx(truth, rel=(0.002, 0.04)[j])
     assert np.all(np.abs(draws[:, 0] / T_true - 1.0) < 0.015)
+
+
+def test_identify_a_simulated_mcap_recording_then_fly_its_table(tmp_path, capsys):
+    """``simulate --mcap`` of a table that is not a shipped one (noise-free, 50 Hz, all six channels)
+    -> ``identify FLIGHT.mcap`` (the known parameters from the recording; the apparent mass started
+    10 % off) -> every quantity reported identifiable within 5 % of the truth, and coefficients.csv
+    flies the recorded flight within the issue's noise (sigma_gamma = 0.5 deg, 0.2 m)."""
+    form = true_form(0.042)
+    table = tmp_path / "truth.csv"
+    table.write_text(form.csv_text(), encoding="utf-8")
+    mcap, recorded_csv = tmp_path / "flight.mcap", tmp_path / "flight.csv"
+    assert main(["simulate", "--duration", "60", "--output-dt", "0.02", "--mcap", str(mcap),
+                 "--csv", str(recorded_csv), "-p", "porosity=0.042", "-p", f"coefficients_file={table}",
+                 "-p", "gamma0=0.4", "-p", "apparent_mass=110"]) == 0
+    recorded = np.genfromtxt(recorded_csv, delimiter=",", names=True)
+    out = tmp_path / "out"
+    assert main(["identify", str(mcap), "--out", str(out), "-p", "apparent_mass=100"]) == 0
+    report = json.loads((out / "identified.json").read_text())
+    assert set(report["channels"]) == {"gamma", "omega", "v_x", "v_y", "x", "y"}
+    assert report["known_parameters"]["line_length"] == Parameters.create().line_length
+    truth = {n: getattr(form, n) for n in ("C_D0", "C_N_alpha", "C_N_alpha2", "C_MC_alpha")}
+    truth.update(apparent_mass=110.0, gamma0=0.4, xdot0=float(recorded["v"][0]))
+    fitted = report["fitted"]
+    identified = {n for n, e in fitted.items() if e["identifiable"]}
+    assert {"C_D0", "C_N_alpha", "C_MC_alpha", "gamma0", "xdot0"} <= identified
+    for name in identified & set(truth):
+        assert fitted[name]["value"] == pytest.approx(truth[name], rel=0.05), name
+    swing = report["swing"]
+    assert swing["measured_first_period_s"] == pytest.approx(swing["model_first_period_s"], rel=1e-3)
+    flown_csv = tmp_path / "flown.csv"
+    mass = report["known_parameters"]["apparent_mass"]         # the one the fitted model flies
+    assert main(["simulate", "--duration", "60", "--output-dt", "0.02", "--csv", str(flown_csv),
+                 "-p", "porosity=0.042", "-p", f"coefficients_file={out / 'coefficients.csv'}",
+                 "-p", f"apparent_mass={mass!r}", "-p", f"gamma0={fitted['gamma0']['value']!r}",
+                 "-p", f"omega0={fitted['omega0']['value']!r}"]) == 0
+    flown = np.genfromtxt(flown_csv, delimiter=",", names=True)
+    for c, sigma in SIGMA.items():
+        rms = float(np.sqrt(np.mean((flown[c] - recorded[c]) ** 2)))
+        assert rms < sigma, c
