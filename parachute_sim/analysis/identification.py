@@ -41,6 +41,34 @@ A quantity is **not identifiable** when its |correlation| with another fitted qu
 (not the initial state, whose true values are often 0), when its 95 % interval is wider than its
 value. Those are reported as not identifiable, without numbers.
 
+Period and damping (:func:`swing_comparison`): the identified model's linear swing, and the first
+oscillation (report's definitions: T between the first two maxima of gamma, k = ln(ratio) / T) of the
+fitted model and of the measured gamma, both by :func:`fitted_first_oscillation`: each maximum from a
+least-squares quartic fitted to the raw samples within +- 0.2 T of it (no smoothing of the values,
+whose noise maxima bias the peaks and make false ones). Over 40 noise draws (sigma_gamma = 0.5 deg)
+of 60 s flights at 50 and 10 Hz, gamma0 = 0.4 rad, the mean measured T and k lie within 3 standard
+errors of the truth, also at porosity 0 (k ~ 0.008 1/s); one draw's k scatters by about 12 % there
+(50 Hz), 5 % at porosity 0.042: one oscillation holds that little information on a low damping.
+
+What one flight can separate (Jacobian at the truth, noise-free flights of 60 s of tables that are
+not shipped ones, apparent mass 110 kg, channels weighted by sigma_gamma = sigma_omega = 0.5 deg(/s),
+sigma_v = 0.1 m/s, sigma_position = 0.2 m; default fit). The apparent mass m_c and C_N_alpha2 are
+correlated +0.97 to +1.00 in every design tried: the three porosities, gamma0 = 0.2, 0.4, 0.8 rad,
+a start with omega0 = 0.8 rad/s, and the channels (gamma, x, y), (gamma, omega), (v_x, v_y) or all six
+of an MCAP recording. The velocities do not separate them (all six: +0.978 to +0.997; v_x, v_y alone:
++0.975 to +0.997); presumably the swing fixes the ratio of the restoring moment to the inertia, and both the
+added mass and the normal force's curvature at the swing's amplitudes change that ratio alike. A
+larger amplitude narrows the intervals (se of m_c 3-4 % at gamma0 = 0.4 rad, 0.8-0.9 % at 0.8 rad, all
+six channels) but leaves the correlation above :data:`MAX_CORRELATION`, so they are reported not
+identifiable; fit one of them with the other known (e.g. ``-p apparent_mass=...`` and ``--fit``
+without it). At porosity 0 the three slopes (C_N_alpha, C_N_alpha2, C_MC_alpha) are correlated
+above 0.95 in all but two designs (with gamma, x, y: 0.93 at gamma0 = 0.8 rad, 0.946 after
+omega0 = 0.8 rad/s); at porosity 0.096 they separate at gamma0 >= 0.4 rad when a position or a
+velocity is measured (largest |correlation| 0.46-0.86; gamma and omega alone: 0.88-0.99).
+``identify`` on a noise-free recording weights its channels by residuals of rounding size, so its
+correlations differ from these (0.955 for m_c, C_N_alpha2 in
+``test_identify_a_simulated_mcap_recording_then_fly_its_table``).
+
 Not modelled: events after t0 (kicks, gusts, resets, parameter changes) and turbulence; the air is
 the parameters' steady wind.
 """
