@@ -1,10 +1,11 @@
 """A subscriber process for test_replay.py: takes the serialized bytes of topics (raw=True) and
 writes them, with the arrival times, to a pickle file.
 
-    python replay_subscriber.py OUT.pickle --expect N [--timeout S] TOPIC=TYPE[:latched] ...
+    python replay_subscriber.py OUT.pickle --expect N [--timeout S] [--ready-topics T ...] \
+        TOPIC=TYPE[:latched] ...
 
-Prints ``ready`` once every topic has a publisher, ends once N messages have arrived (or after
-``--timeout`` s, or on SIGINT/SIGTERM) and writes ``[(arrival monotonic ns, topic, bytes), ...]``.
+Prints ``ready`` once every topic (or every one of ``--ready-topics``) has a publisher, ends once N
+messages have arrived (or after ``--timeout`` s, or on SIGINT/SIGTERM) and writes ``[(arrival monotonic ns, topic, bytes), ...]``.
 Subscriptions are reliable keep-last 10000; ``:latched`` ones transient local.
 """
 
@@ -22,6 +23,8 @@ def main() -> int:
     parser.add_argument("out")
     parser.add_argument("--expect", type=int, required=True)
     parser.add_argument("--timeout", type=float, default=60.0)
+    parser.add_argument("--ready-topics", nargs="+", default=None,
+                        help="the topics whose publishers make it ready (default: all)")
     parser.add_argument("topics", nargs="+")
     args = parser.parse_args()
     stopped = []
@@ -50,7 +53,7 @@ def main() -> int:
     end = time.monotonic() + args.timeout
     while not stopped and time.monotonic() < end and len(received) < args.expect:
         rclpy.spin_once(node, timeout_sec=0.02)
-        if not ready and all(node.count_publishers(t) > 0 for t in names):
+        if not ready and all(node.count_publishers(t) > 0 for t in args.ready_topics or names):
             ready = True
             print("ready", flush=True)
     with open(args.out, "wb") as f:

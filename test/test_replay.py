@@ -94,9 +94,10 @@ class Player:
 class Subscriber:
     """test/replay_subscriber.py: ``topics`` maps topic -> type (":latched" for transient local)."""
 
-    def __init__(self, out, topics, expect, timeout=60):
+    def __init__(self, out, topics, expect, timeout=60, ready_topics=None):
         cmd = [sys.executable, str(SUBSCRIBER), str(out), "--expect", str(expect), "--timeout",
-               str(timeout), *(f"{t}={ty}" for t, ty in topics.items())]
+               str(timeout), *(["--ready-topics", *ready_topics] if ready_topics else []),
+               *(f"{t}={ty}" for t, ty in topics.items())]
         self.out = out
         self.proc = subprocess.Popen(cmd, cwd=REPO, env={**os.environ, **ROS_ENV},
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -277,15 +278,10 @@ def test_start_offset_duration_topic_selection_and_remap(recording, tmp_path, pr
     procs.append(player)
     sub = Subscriber(tmp_path / "sub.pickle", {"/replayed/state": "std_msgs/msg/Float64MultiArray",
                                                STATE: "std_msgs/msg/Float64MultiArray"},
-                     len(expected), timeout=30)   # a message on the old name would be counted
+                     len(expected), timeout=30,   # a message on the old name would be counted
+                     ready_topics=["/replayed/state"])   # the only one with a publisher
     procs.append(sub)
-    end = time.monotonic() + 30
-    while time.monotonic() < end:          # only /replayed/state has a publisher: wait for it
-        if ros_client.node.count_publishers("/replayed/state") and ros_client.node.count_subscribers(
-                "/replayed/state"):
-            break
-        time.sleep(0.05)
-    time.sleep(1.0)
+    sub.wait_ready()                       # the subscriber itself has seen the player's publisher
     assert ros_client.call(Trigger, f"{NODE}/resume").success
     rc, err = player.wait()
     assert rc == 0, err
