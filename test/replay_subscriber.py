@@ -1,11 +1,12 @@
 """A subscriber process for test_replay.py: takes the serialized bytes of topics (raw=True) and
 writes them, with the arrival times, to a pickle file.
 
-    python replay_subscriber.py OUT.pickle --expect N [--timeout S] [--ready-topics T ...] \
+    python replay_subscriber.py OUT.pickle --expect N [--timeout S] [--ready-topic T ...] \
         TOPIC=TYPE[:latched] ...
 
-Prints ``ready`` once every topic (or every one of ``--ready-topics``) has a publisher, ends once N
-messages have arrived (or after ``--timeout`` s, or on SIGINT/SIGTERM) and writes ``[(arrival monotonic ns, topic, bytes), ...]``.
+Prints ``ready`` once every topic (or every ``--ready-topic``) has a publisher, ends once N
+messages have arrived (or after ``--timeout`` s, or on SIGINT/SIGTERM) and writes
+``[(arrival monotonic ns, topic, bytes), ...]``.
 Subscriptions are reliable keep-last 10000; ``:latched`` ones transient local.
 """
 
@@ -23,8 +24,8 @@ def main() -> int:
     parser.add_argument("out")
     parser.add_argument("--expect", type=int, required=True)
     parser.add_argument("--timeout", type=float, default=60.0)
-    parser.add_argument("--ready-topics", nargs="+", default=None,
-                        help="the topics whose publishers make it ready (default: all)")
+    parser.add_argument("--ready-topic", action="append", dest="ready_topics", default=None,
+                        help="a topic whose publisher makes it ready (repeatable; default: all)")
     parser.add_argument("topics", nargs="+")
     args = parser.parse_args()
     stopped = []

@@ -96,7 +96,7 @@ class Subscriber:
 
     def __init__(self, out, topics, expect, timeout=60, ready_topics=None):
         cmd = [sys.executable, str(SUBSCRIBER), str(out), "--expect", str(expect), "--timeout",
-               str(timeout), *(["--ready-topics", *ready_topics] if ready_topics else []),
+               str(timeout), *(a for t in ready_topics or () for a in ("--ready-topic", t)),
                *(f"{t}={ty}" for t, ty in topics.items())]
         self.out = out
         self.proc = subprocess.Popen(cmd, cwd=REPO, env={**os.environ, **ROS_ENV},
