@@ -24,6 +24,8 @@ REPO = Path(__file__).resolve().parents[1]
 PACKAGE = REPO / "parachute_sim"
 #: The layers from the bottom; a module of layer k may import parachute_sim modules of layers <= k.
 LAYERS = ("physics", "analysis", "recording", "ros", "cli")
+#: Modules at the package's top level that belong to a layer (public entry points), by layer.
+TOP_LEVEL_MODULES = {"parachute_sim.montecarlo": "analysis"}
 #: Layers that must import (and name) no ROS package.
 ROS_FREE = ("physics", "analysis", "recording")
 #: rclpy and the ROS message packages (and every rosidl_* package).
@@ -44,8 +46,10 @@ def module_name(path: Path) -> str:
 
 
 def modules_under(*layers: str) -> list[str]:
-    """Every module (and package) of these layers, by walking their folders."""
-    return sorted(module_name(p) for layer in layers for p in (PACKAGE / layer).rglob("*.py"))
+    """Every module (and package) of these layers, by walking their folders, and the top-level
+    modules of :data:`TOP_LEVEL_MODULES` in them."""
+    return sorted([module_name(p) for layer in layers for p in (PACKAGE / layer).rglob("*.py")]
+                  + [m for m, layer in TOP_LEVEL_MODULES.items() if layer in layers])
 
 
 def layer_of(name: str) -> int | None:
@@ -56,6 +60,8 @@ def layer_of(name: str) -> int | None:
         return None
     if len(parts) == 1:
         return -1
+    if name in TOP_LEVEL_MODULES:
+        return LAYERS.index(TOP_LEVEL_MODULES[name])
     return LAYERS.index(parts[1]) if parts[1] in LAYERS else -1
 
 
@@ -129,7 +135,7 @@ def test_module_imports_its_layer_and_below_only(path):
 def test_every_module_belongs_to_a_layer():
     for path in ALL_FILES:
         name = module_name(path)
-        assert name == "parachute_sim" or name.split(".")[1] in LAYERS, name
+        assert name == "parachute_sim" or name in TOP_LEVEL_MODULES or name.split(".")[1] in LAYERS, name
 
 
 @pytest.mark.parametrize("module, source, expected", [

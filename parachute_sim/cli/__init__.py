@@ -40,6 +40,7 @@ MODULE_COMMANDS = {
                   "linearised equations at steady descent against the non-linear ones"),
     "replay": ("parachute_sim.cli.replay", "play a recording (MCAP) on ROS 2 topics, as ros2 bag play"),
     "identify": ("parachute_sim.cli.identify", "identify the parachute from a measured flight"),
+    "montecarlo": ("parachute_sim.cli.montecarlo", "Monte Carlo drops: landing dispersion and oscillations"),
 }
 
 

@@ -1,0 +1,692 @@
+"""Monte Carlo drops: many flights with scattered inputs, their landing dispersion and oscillations.
+
+A SPEC (a YAML mapping, :func:`parse_spec`) gives distributions of model parameters, of the wind
+(plus ``wind_direction``) and of scenario event values, and the flight's ``duration`` and
+``output_dt``::
+
+    cases: 1000
+    seed: 1
+    duration: 300.0             # s; a case ends at touchdown
+    output_dt: 0.1              # s
+    parameters:
+      load_mass: {normal: {mean: 100, std: 10}}
+      gamma0: {uniform: {low: 0.0, high: 0.4}}
+      porosity: {choice: [0.042, 0.096]}
+      wind_speed: {truncnormal: {mean: 5, std: 2, low: 0}}
+      wind_direction: {uniform: {low: 0, high: 360}}
+      turbulence: moderate      # a plain value is a constant
+    events:
+      - wind_gust: {t: {uniform: {low: 5, high: 30}}, amplitude: {normal: {mean: 3, std: 1}},
+                    duration: 4.0, direction: horizontal}
+
+Distributions: ``normal: {mean, std}``, ``truncnormal: {mean, std, low, high}`` (either bound may be
+left out), ``uniform: {low, high}``, ``choice: [v, ...]``, ``constant: v`` (or the plain value v).
+Every sampled value must lie in its parameter's range (``config/parameters.yaml``; event fields that
+of ``gust.*`` and ``wind_gust.*``); all cases are drawn and checked before any is flown. A refused SPEC
+raises :class:`SpecError`, one line naming the key and the problem.
+
+Sampling: case i draws from ``numpy.random.default_rng(SeedSequence(seed).spawn(n)[i])`` (that child
+is ``SeedSequence(seed, spawn_key=(i,))`` whatever n), first the parameters in the SPEC's order, then
+the events' values in order (``t`` first), then its turbulence seed (an integer in [0, 2^32), used
+unless the SPEC gives ``turbulence_seed``). A normal draws ``rng.normal``, a uniform ``rng.uniform``,
+a choice ``rng.integers``, a truncated normal one ``rng.random()`` mapped through the inverse normal
+CDF; constants draw nothing. A case's inputs therefore depend on (seed, i, SPEC) only: the results
+are identical bit for bit whatever the scheduler, the number of workers and the chunk size.
+A case's events are played in the order of their drawn times.
+
+Flight: every case is flown by :func:`~parachute_sim.physics.batch.simulate_batch` with method
+'rk4' (bit for bit ``simulate(method='rk4')``), a chunk of cases per call (:func:`run_chunk`).
+The planar flight lies in the vertical plane of ``wind_direction`` psi (degrees clockwise from north,
+the direction the wind blows toward; default 0): the ground point of y' is east = y' sin psi,
+north = y' cos psi.
+
+Per case (:data:`OUTPUT_COLUMNS`): ``touchdown_t_s`` (s), ``touchdown_east_m``, ``touchdown_north_m``
+(m; NaN without touchdown), ``max_abs_gamma_rad`` and ``rms_gamma_rad`` (over the output rows of the
+flight), ``T1_s`` and ``k1_per_s`` (period and damping of the first oscillation,
+:func:`~parachute_sim.analysis.oscillations.oscillations`; NaN with fewer than two maxima),
+``max_abs_alpha_c_rad``, ``max_lateral_speed_mps`` (largest |dy'/dt| = |-v_x sin gamma - v_y cos
+gamma + w_y| (A.16) over the rows, m/s), ``drift_mps`` (y' drift velocity over whole oscillations, as
+:func:`~parachute_sim.analysis.oscillations.summarize`), ``status``: ``ok`` (reached the ground),
+``no_touchdown`` (still flying at ``duration``) or ``diverged`` (a state non-finite, beyond
+:data:`~parachute_sim.physics.equations.MAX_SPEED` / ``MAX_OMEGA`` or with |gamma| >= pi/2, or the
+case refused by the simulator, e.g. a kick past pi/2: its outputs are NaN). A diverged case is
+flagged, never fatal.
+
+Running (:func:`run_cases`): ``client=None`` flies the chunks in this process (``simulate_batch``'s
+threads); a :class:`concurrent.futures.Executor` or a ``dask.distributed.Client`` gets one task per
+chunk (on a cluster each worker flies its chunk on one thread: the worker is the unit of
+parallelism). A worker lost mid-run has its chunks recomputed elsewhere by Dask; each chunk's rows are
+taken once, as it completes. With ``out`` the rows are written per chunk (``chunks/`` of parquet
+files, each written whole then renamed) so that an interrupted run can be completed (``resume``)
+without recomputing or duplicating a case. :func:`write_outputs` writes ``cases.parquet``,
+``summary.json`` (:func:`summary`) and the figures.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from parachute_sim.analysis.oscillations import summarize
+from parachute_sim.physics import batch as batch_module
+from parachute_sim.physics.batch import simulate_batch
+from parachute_sim.physics.equations import COL, MAX_OMEGA, MAX_SPEED, OUTPUT_NAMES
+from parachute_sim.physics.errors import ParachuteSimError
+from parachute_sim.physics.parameters import ParameterError, Parameters, parameter_specs
+from parachute_sim.physics.scenario import EVENT_FIELDS, Scenario, ScenarioEvent
+
+DISTRIBUTIONS = ("normal", "truncnormal", "uniform", "choice", "constant")
+#: The fields of each distribution: (required, optional).
+DISTRIBUTION_FIELDS = {"normal": (("mean", "std"), ()), "truncnormal": (("mean", "std"), ("low", "high")),
+                       "uniform": (("low", "high"), ())}
+TOP_LEVEL_KEYS = ("cases", "seed", "duration", "output_dt", "parameters", "events")
+DEFAULTS = {"cases": 1000, "seed": 0, "duration": 300.0, "output_dt": 0.1}
+#: Range of wind_direction in degrees (clockwise from north, toward where the wind blows).
+WIND_DIRECTION_RANGE = (-360.0, 360.0)
+#: The integration step of every case (s): the node's, as simulate(method='rk4').
+INTEGRATION_STEP = batch_module.DEFAULT_BATCH_STEP
+#: The per-case outputs, after the inputs.
+OUTPUT_COLUMNS = ("touchdown_t_s", "touchdown_east_m", "touchdown_north_m", "max_abs_gamma_rad",
+                  "rms_gamma_rad", "T1_s", "k1_per_s", "max_abs_alpha_c_rad", "max_lateral_speed_mps",
+                  "drift_mps")
+STATUSES = ("ok", "diverged", "no_touchdown")
+DEFAULT_CHUNK_SIZE = 100
+CHUNKS_DIR = "chunks"
+RUN_FILE = "run.json"
+
+
+class SpecError(ParachuteSimError, ValueError):
+    """A Monte Carlo SPEC that is refused: one line naming the key and the problem."""
+
+
+# -- the SPEC ----------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Distribution:
+    """One input: ``kind`` (one of :data:`DISTRIBUTIONS`) and its ``args`` (a dict; for 'choice'
+    {'values': [...]}, for 'constant' {'value': v})."""
+
+    kind: str
+    args: dict
+
+    def draw(self, rng: np.random.Generator):
+        """One value from ``rng`` (constants draw nothing)."""
+        a = self.args
+        if self.kind == "constant":
+            return a["value"]
+        if self.kind == "normal":
+            return float(rng.normal(a["mean"], a["std"]))
+        if self.kind == "uniform":
+            return float(rng.uniform(a["low"], a["high"]))
+        if self.kind == "choice":
+            return a["values"][int(rng.integers(len(a["values"])))]
+        from scipy.special import ndtr, ndtri
+        lo = ndtr((a.get("low", -math.inf) - a["mean"]) / a["std"])
+        hi = ndtr((a.get("high", math.inf) - a["mean"]) / a["std"])
+        x = float(a["mean"] + a["std"] * ndtri(lo + rng.random() * (hi - lo)))
+        return min(max(x, a.get("low", -math.inf)), a.get("high", math.inf))
+
+
+@dataclass(frozen=True)
+class EventSpec:
+    """One scenario event of the SPEC: its ``kind`` and the distribution of ``t`` and of each value."""
+
+    kind: str
+    fields: dict           # name -> Distribution, 't' first
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A parsed SPEC: the run's ``cases``, ``seed``, ``duration`` (s), ``output_dt`` (s), the
+    ``parameters`` (name -> :class:`Distribution`, in the SPEC's order; ``wind_direction`` among
+    them) and ``events`` (:class:`EventSpec`)."""
+
+    cases: int
+    seed: int
+    duration: float
+    output_dt: float
+    parameters: dict
+    events: tuple
+
+    def input_columns(self) -> list[str]:
+        """The input columns of the table: the parameters, turbulence_seed, the event values."""
+        cols = list(self.parameters)
+        if "turbulence_seed" not in cols:
+            cols.append("turbulence_seed")
+        for i, e in enumerate(self.events):
+            cols += [f"event{i}.{e.kind}.{k}" for k in e.fields]
+        return cols
+
+    def fingerprint(self) -> str:
+        """A digest of everything that determines the cases' inputs and flights."""
+        text = repr((self.seed, self.duration, self.output_dt, sorted(self.parameters.items(), key=str),
+                     self.events))
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _fail(key: str, problem: str):
+    raise SpecError(f"SPEC {key}: {problem}")
+
+
+def _number(key: str, value, what: str = "a finite number") -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        _fail(key, f"{value!r} is not {what}")
+    return float(value)
+
+
+def _distribution(key: str, node) -> Distribution:
+    """The distribution of one input (a plain value is a constant)."""
+    if not isinstance(node, Mapping):
+        if isinstance(node, list):
+            _fail(key, f"a list {node!r}; expected a value or one of {{{', '.join(DISTRIBUTIONS)}: ...}}")
+        return Distribution("constant", {"value": node})
+    if len(node) != 1 or next(iter(node)) not in DISTRIBUTIONS:
+        _fail(key, f"unknown distribution {', '.join(map(str, node)) or '{}'}; expected exactly one of "
+              + ", ".join(DISTRIBUTIONS))
+    kind, body = next(iter(node.items()))
+    if kind == "constant":
+        return Distribution(kind, {"value": body})
+    if kind == "choice":
+        if not isinstance(body, list) or not body:
+            _fail(f"{key}.choice", f"{body!r}; expected a non-empty list of values")
+        return Distribution(kind, {"values": list(body)})
+    required, optional = DISTRIBUTION_FIELDS[kind]
+    if not isinstance(body, Mapping):
+        _fail(f"{key}.{kind}", f"{body!r}; expected {{{', '.join(required + optional)}}}")
+    for name in body:
+        if name not in required + optional:
+            _fail(f"{key}.{kind}.{name}", f"unknown field; expected {', '.join(required + optional)}")
+    for name in required:
+        if name not in body:
+            _fail(f"{key}.{kind}", f"missing '{name}'; a {kind} needs {', '.join(required)}")
+    args = {n: _number(f"{key}.{kind}.{n}", v) for n, v in body.items()}
+    if "std" in args and not args["std"] > 0:
+        _fail(f"{key}.{kind}.std", f"{args['std']:g}; expected a standard deviation > 0")
+    low, high = args.get("low", -math.inf), args.get("high", math.inf)
+    if not low < high:
+        _fail(f"{key}.{kind}", f"low = {low:g} is not below high = {high:g}")
+    return Distribution(kind, args)
+
+
+def _field_checker(kind: str, name: str):
+    """The check of one event field's value: the parameter whose range it takes, or None."""
+    if name == "t":
+        return None
+    pname = (EVENT_FIELDS.get(kind) or {}).get(name, name)
+    return parameter_specs().get(pname)
+
+
+def _event(index: int, node) -> EventSpec:
+    key = f"events[{index}]"
+    if not isinstance(node, Mapping):
+        _fail(key, f"{node!r}; expected {{KIND: {{t: ..., ...}}}} with KIND one of {', '.join(EVENT_FIELDS)}")
+    body_t = {k: v for k, v in node.items() if k == "t"}
+    kinds = [k for k in node if k != "t"]
+    if len(kinds) != 1 or kinds[0] not in EVENT_FIELDS:
+        _fail(key, f"event kinds {kinds}; expected exactly one of {', '.join(EVENT_FIELDS)}")
+    kind = kinds[0]
+    body = node[kind] if node[kind] is not None else {}
+    if not isinstance(body, Mapping):
+        _fail(f"{key}.{kind}", f"{body!r}; expected a mapping of t and the event's fields")
+    body = {**body_t, **body}
+    if "t" not in body:
+        _fail(f"{key}.{kind}", "no time 't'")
+    allowed = EVENT_FIELDS[kind]
+    specs = parameter_specs()
+    for name in body:
+        if name == "t":
+            continue
+        if allowed is None:                              # 'set': live parameters
+            if name not in specs or specs[name].read_only or specs[name].group != "physics":
+                _fail(f"{key}.set.{name}", "not a live physics parameter")
+        elif name not in allowed:
+            _fail(f"{key}.{kind}.{name}", f"unknown field; expected {', '.join(['t', *allowed]) }")
+    for name in allowed or {}:
+        if name not in body:
+            _fail(f"{key}.{kind}", f"missing '{name}'; a {kind} needs t, {', '.join(allowed)}")
+    fields = {"t": _distribution(f"{key}.{kind}.t", body["t"])}
+    fields.update({n: _distribution(f"{key}.{kind}.{n}", v) for n, v in body.items() if n != "t"})
+    return EventSpec(kind, fields)
+
+
+def parse_spec(data: Mapping, cases: int | None = None, seed: int | None = None) -> Spec:
+    """A :class:`Spec` from a SPEC mapping (``cases``, ``seed``: the caller's, they win).
+
+    Checks the keys, the distributions and one draw of every case; raises :class:`SpecError`."""
+    if not isinstance(data, Mapping):
+        _fail("(top level)", f"{type(data).__name__}; expected a mapping of {', '.join(TOP_LEVEL_KEYS)}")
+    for key in data:
+        if key not in TOP_LEVEL_KEYS:
+            _fail(str(key), f"unknown key; expected {', '.join(TOP_LEVEL_KEYS)}")
+    values = {**DEFAULTS, **{k: data[k] for k in DEFAULTS if k in data}}
+    if cases is not None:
+        values["cases"] = cases
+    if seed is not None:
+        values["seed"] = seed
+    for key in ("cases", "seed"):
+        v = values[key]
+        if isinstance(v, bool) or not isinstance(v, int) or v < (1 if key == "cases" else 0):
+            _fail(key, f"{v!r}; expected an integer >= {1 if key == 'cases' else 0}")
+    for key in ("duration", "output_dt"):
+        if not _number(key, values[key]) > 0:
+            _fail(key, f"{values[key]!r}; expected a positive number of seconds")
+    per_output = values["output_dt"] / INTEGRATION_STEP
+    if abs(per_output - round(per_output)) > 1e-9 * per_output:
+        _fail("output_dt", f"{values['output_dt']!r}; expected a multiple of the integration step "
+              f"{INTEGRATION_STEP:g} s")
+    params = data.get("parameters") or {}
+    if not isinstance(params, Mapping):
+        _fail("parameters", f"{params!r}; expected a mapping NAME: DISTRIBUTION")
+    specs = parameter_specs()
+    for name in params:
+        if name != "wind_direction" and (name not in specs or specs[name].group != "physics"):
+            _fail(f"parameters.{name}", "unknown parameter; known parameters: wind_direction, "
+                  + ", ".join(n for n, s in specs.items() if s.group == "physics"))
+    events = data.get("events") or []
+    if not isinstance(events, list):
+        _fail("events", f"{events!r}; expected a list of events")
+    spec = Spec(int(values["cases"]), int(values["seed"]), float(values["duration"]),
+                float(values["output_dt"]),
+                {n: _distribution(f"parameters.{n}", v) for n, v in params.items()},
+                tuple(_event(i, e) for i, e in enumerate(events)))
+    for i in range(spec.cases):                          # every case's inputs, checked
+        case_inputs(spec, i, check=True)
+    return spec
+
+
+def load_spec(path, cases: int | None = None, seed: int | None = None) -> Spec:
+    """:func:`parse_spec` of a YAML file (a file that cannot be read or parsed: :class:`SpecError`)."""
+    import yaml
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = yaml.safe_load(f)
+    except (OSError, yaml.YAMLError) as exc:
+        raise SpecError(f"SPEC {path}: {' '.join(str(exc).split())}") from None
+    return parse_spec(data if data is not None else {}, cases, seed)
+
+
+# -- the cases ---------------------------------------------------------------------------------
+
+def case_rng(seed: int, i: int) -> np.random.Generator:
+    """Case i's generator: ``SeedSequence(seed).spawn(n)[i]`` (for any n > i)."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i,)))
+
+
+def _checked(key: str, pname: str, value, case: int):
+    spec = parameter_specs().get(pname)
+    if pname == "wind_direction":
+        lo, hi = WIND_DIRECTION_RANGE
+        ok = not isinstance(value, bool) and isinstance(value, (int, float)) and lo <= value <= hi
+        if not ok:
+            _fail(key, f"case {case}: {value!r} is out of range; expected a number in [{lo:g}, {hi:g}] deg")
+        return float(value)
+    if spec is None:                                     # an event time
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value < math.inf:
+            _fail(key, f"case {case}: t = {value!r}; expected a finite time >= 0 in s")
+        return float(value)
+    try:
+        return spec.coerce(value)
+    except ParameterError as exc:
+        _fail(key, f"case {case}: {exc}")
+
+
+def case_inputs(spec: Spec, i: int, check: bool = False) -> dict:
+    """Case i's inputs by column name (:meth:`Spec.input_columns`), drawn as the module says, each
+    checked in its range (:class:`SpecError`); ``check``: the physics parameters also together."""
+    rng = case_rng(spec.seed, i)
+    out = {}
+    for name, dist in spec.parameters.items():
+        value = dist.draw(rng)
+        out[name] = _checked(f"parameters.{name}", name, value, i)
+    for k, e in enumerate(spec.events):
+        for name, dist in e.fields.items():
+            col = f"event{k}.{e.kind}.{name}"
+            checker = _field_checker(e.kind, name)
+            out[col] = _checked(col, checker.name if checker is not None else "t", dist.draw(rng), i)
+    turbulence_seed = int(rng.integers(0, 2 ** 32))
+    out.setdefault("turbulence_seed", turbulence_seed)
+    if check:
+        try:
+            case_parameters(out)
+        except ParameterError as exc:
+            _fail(f"parameters.{exc.name}", f"case {i}: {exc}")
+    return out
+
+
+def case_parameters(inputs: Mapping) -> Parameters:
+    """The model parameters of a case from its inputs."""
+    fields = Parameters.__dataclass_fields__
+    return Parameters.create({n: v for n, v in inputs.items() if n in fields})
+
+
+def case_scenario(spec: Spec, inputs: Mapping) -> Scenario | None:
+    """The scenario of a case from its inputs: its events in the order of their times."""
+    events = []
+    for k, e in enumerate(spec.events):
+        prefix = f"event{k}.{e.kind}."
+        values = {n: inputs[prefix + n] for n in e.fields if n != "t"}
+        events.append(ScenarioEvent(float(inputs[prefix + "t"]), e.kind, values))
+    events.sort(key=lambda ev: ev.t)
+    return Scenario(events=tuple(events)) if events else None
+
+
+# -- one chunk ---------------------------------------------------------------------------------
+
+def case_outputs(result, wind_direction_deg: float) -> dict:
+    """The per-case outputs (:data:`OUTPUT_COLUMNS` and ``status``) of one flight (a
+    :class:`~parachute_sim.physics.simulator.SimulationResult`)."""
+    table = result.table
+    out = dict.fromkeys(OUTPUT_COLUMNS, math.nan)
+    g, vx, vy, om = (table[:, COL[n]] for n in ("gamma", "v_x", "v_y", "omega"))
+    finite = bool(np.all(np.isfinite(table)))
+    if (not finite or np.any(np.abs(vx) > MAX_SPEED) or np.any(np.abs(vy) > MAX_SPEED)
+            or np.any(np.abs(om) > MAX_OMEGA) or np.any(np.abs(g) >= 0.5 * math.pi)):
+        out["status"] = "diverged"
+        return out
+    out["max_abs_gamma_rad"] = float(np.max(np.abs(g)))
+    out["rms_gamma_rad"] = float(np.sqrt(np.mean(g * g)))
+    out["max_abs_alpha_c_rad"] = float(np.max(np.abs(table[:, COL["alpha_c"]])))
+    lateral = -vx * np.sin(g) - vy * np.cos(g) + table[:, COL["w_y"]]          # (A.16)
+    out["max_lateral_speed_mps"] = float(np.max(np.abs(lateral)))
+    figures = summarize(table, OUTPUT_NAMES)
+    if figures["oscillations"]:
+        out["T1_s"] = figures["oscillations"][0]["period_s"]
+        out["k1_per_s"] = figures["oscillations"][0]["damping_per_s"]
+    out["drift_mps"] = figures["drift_velocity_mps"]
+    if result.ground_contact is None:
+        out["status"] = "no_touchdown"
+        return out
+    psi = math.radians(wind_direction_deg)
+    y = float(table[-1, COL["y"]])
+    out.update(touchdown_t_s=float(result.ground_contact), touchdown_east_m=y * math.sin(psi),
+               touchdown_north_m=y * math.cos(psi), status="ok")
+    return out
+
+
+@contextlib.contextmanager
+def _fly_threads(threads: int | None):
+    """Within the block, simulate_batch flies its cases on ``threads`` threads (None: its default)."""
+    previous = batch_module.FLY_WORKERS
+    if threads is not None:
+        batch_module.FLY_WORKERS = threads
+    try:
+        yield
+    finally:
+        batch_module.FLY_WORKERS = previous
+
+
+def _flights(spec: Spec, params: list, scenarios: list) -> list:
+    """The flights of a chunk: one simulate_batch call; if it refuses a case (e.g. a kick past
+    pi/2), the cases one by one, a refused one being None."""
+    try:
+        return simulate_batch(params, spec.duration, spec.output_dt, method="rk4",
+                              integration_step=INTEGRATION_STEP, scenarios=scenarios).results()
+    except (ParachuteSimError, ArithmeticError):
+        if len(params) == 1:
+            return [None]
+        return [f for p, s in zip(params, scenarios) for f in _flights(spec, [p], [s])]
+
+
+def run_chunk(spec: Spec, cases: list[int], threads: int | None = None) -> list[dict]:
+    """The rows (inputs, outputs, status) of ``cases``, flown in one simulate_batch call on
+    ``threads`` threads (None: simulate_batch's default)."""
+    inputs = [case_inputs(spec, i) for i in cases]
+    params = [case_parameters(x) for x in inputs]
+    scenarios = [case_scenario(spec, x) for x in inputs]
+    with _fly_threads(threads):
+        flights = _flights(spec, params, scenarios)
+    rows = []
+    for i, x, flight in zip(cases, inputs, flights):
+        out = (case_outputs(flight, float(x.get("wind_direction", 0.0))) if flight is not None
+               else {**dict.fromkeys(OUTPUT_COLUMNS, math.nan), "status": "diverged"})
+        rows.append({"case": i, **x, **out})
+    return rows
+
+
+def _frame(spec: Spec, rows: list[dict]):
+    import pandas as pd
+    columns = ["case", *spec.input_columns(), *OUTPUT_COLUMNS, "status"]
+    frame = pd.DataFrame(rows, columns=columns)
+    frame["case"] = frame["case"].astype("int64")
+    frame["turbulence_seed"] = frame["turbulence_seed"].astype("int64")
+    return frame
+
+
+# -- running the chunks ------------------------------------------------------------------------
+
+def chunks_of(cases: list[int], size: int) -> list[list[int]]:
+    """``cases`` in chunks of ``size`` (the last one shorter)."""
+    return [cases[k:k + size] for k in range(0, len(cases), size)]
+
+
+def _chunk_path(directory: Path, cases: list[int]) -> Path:
+    return directory / CHUNKS_DIR / f"cases-{cases[0]:08d}-{cases[-1]:08d}.parquet"
+
+
+def _write_chunk(directory: Path, spec: Spec, rows: list[dict]) -> None:
+    """One chunk's rows as a parquet file, written whole then renamed (never seen half written)."""
+    path = _chunk_path(directory, [r["case"] for r in rows])
+    tmp = path.with_suffix(".tmp")
+    _frame(spec, rows).to_parquet(tmp, engine="pyarrow", index=False)
+    os.replace(tmp, path)
+
+
+def _read_chunks(directory: Path):
+    """Every chunk file written so far, as one DataFrame (None if there is none)."""
+    import pandas as pd
+    files = sorted((directory / CHUNKS_DIR).glob("*.parquet"))
+    if not files:
+        return None
+    return pd.concat([pd.read_parquet(f, engine="pyarrow") for f in files], ignore_index=True)
+
+
+def _prepare_directory(directory: Path, spec: Spec, resume: bool) -> set:
+    """Make ``directory`` ready: its run file and chunks; returns the cases already done
+    (``resume``; a run of another SPEC, seed or case count is refused)."""
+    run = {"fingerprint": spec.fingerprint(), "cases": spec.cases, "seed": spec.seed}
+    chunks = directory / CHUNKS_DIR
+    run_file = directory / RUN_FILE
+    if resume and run_file.is_file():
+        previous = json.loads(run_file.read_text())
+        if previous != run:
+            raise SpecError(f"--resume: {directory} holds another run (cases {previous.get('cases')}, "
+                            f"seed {previous.get('seed')}, another SPEC or the same); expected cases "
+                            f"{spec.cases}, seed {spec.seed} and the same SPEC")
+        for tmp in chunks.glob("*.tmp"):
+            tmp.unlink()
+        done = _read_chunks(directory)
+        return set() if done is None else set(int(c) for c in done["case"])
+    chunks.mkdir(parents=True, exist_ok=True)
+    for old in list(chunks.glob("*.parquet")) + list(chunks.glob("*.tmp")):
+        old.unlink()
+    run_file.write_text(json.dumps(run))
+    return set()
+
+
+def _is_dask_client(client) -> bool:
+    return type(client).__module__.startswith("distributed")
+
+
+def run_cases(spec: Spec, client=None, chunk_size: int = DEFAULT_CHUNK_SIZE, out=None,
+              resume: bool = False, progress=None):
+    """Fly every case of ``spec`` and return the table (a pandas DataFrame sorted by ``case``).
+
+    ``client``: None (in this process), a :class:`concurrent.futures.Executor` or a
+    ``dask.distributed.Client``; ``chunk_size``: cases per simulate_batch call; ``out``: a folder
+    where the rows are written per chunk (``resume``: the cases already there are not flown again);
+    ``progress``: a callable given the number of cases of each chunk done (and, first, with
+    ``initial=`` the number already done)."""
+    directory = Path(out) if out is not None else None
+    done = _prepare_directory(directory, spec, resume) if directory is not None else set()
+    todo = [i for i in range(spec.cases) if i not in done]
+    if progress is not None:
+        progress(0, initial=len(done))
+    rows: list[dict] = []
+
+    def take(chunk_rows):
+        if directory is not None:
+            _write_chunk(directory, spec, chunk_rows)
+        else:
+            rows.extend(chunk_rows)
+        if progress is not None:
+            progress(len(chunk_rows))
+
+    chunks = chunks_of(todo, chunk_size)
+    if client is None:
+        for chunk in chunks:
+            take(run_chunk(spec, chunk))
+    elif _is_dask_client(client):
+        from distributed import as_completed
+        futures = [client.submit(run_chunk, spec, chunk, 1, key=f"montecarlo-{spec.fingerprint()}-"
+                                 f"{chunk[0]}-{chunk[-1]}") for chunk in chunks]
+        try:
+            for future in as_completed(futures):
+                take(future.result())
+        finally:
+            client.cancel(futures)
+    else:
+        from concurrent.futures import as_completed
+        futures = [client.submit(run_chunk, spec, chunk, 1) for chunk in chunks]
+        try:
+            for future in as_completed(futures):
+                take(future.result())
+        finally:
+            for future in futures:
+                future.cancel()
+    if directory is not None:
+        frame = _read_chunks(directory)
+        if frame is None:
+            frame = _frame(spec, [])
+    else:
+        frame = _frame(spec, rows)
+    frame = frame.sort_values("case", kind="stable").reset_index(drop=True)
+    if len(frame) != spec.cases or not np.array_equal(frame["case"].to_numpy(), np.arange(spec.cases)):
+        raise RuntimeError(f"the run's table holds {len(frame)} rows for {spec.cases} cases")
+    return frame
+
+
+def run(spec, cases: int | None = None, seed: int | None = None, client=None,
+        chunk_size: int = DEFAULT_CHUNK_SIZE):
+    """The Monte Carlo drops of ``spec`` (a SPEC mapping, a :class:`Spec` or a YAML file's path)
+    with ``cases`` and ``seed`` (None: the SPEC's), as a pandas DataFrame, one row per case.
+    With a Dask ``Client`` (or an Executor) the chunks run on it; otherwise in this process."""
+    if isinstance(spec, Spec):
+        if cases is not None or seed is not None:
+            spec = Spec(cases if cases is not None else spec.cases, seed if seed is not None else spec.seed,
+                        spec.duration, spec.output_dt, spec.parameters, spec.events)
+    elif isinstance(spec, Mapping):
+        spec = parse_spec(spec, cases, seed)
+    else:
+        spec = load_spec(spec, cases, seed)
+    return run_cases(spec, client=client, chunk_size=chunk_size)
+
+
+# -- summary and figures -----------------------------------------------------------------------
+
+def _statistics(values: np.ndarray) -> dict:
+    v = values[np.isfinite(values)]
+    if not len(v):
+        return {"count": 0}
+    q = np.percentile(v, [5, 50, 95])
+    return {"count": int(len(v)), "mean": float(np.mean(v)), "std": float(np.std(v, ddof=1)) if len(v) > 1
+            else 0.0, "min": float(np.min(v)), "p5": float(q[0]), "median": float(q[1]),
+            "p95": float(q[2]), "max": float(np.max(v))}
+
+
+def sigma_ellipses(east: np.ndarray, north: np.ndarray) -> dict:
+    """The 1-, 2- and 3-sigma ellipses of the landing points about their mean: semi-axes (m, k
+    times the square roots of the covariance's eigenvalues) and the major axis' direction (degrees
+    clockwise from north)."""
+    cov = np.cov(np.vstack([east, north])) if len(east) > 1 else np.zeros((2, 2))
+    lam, vec = np.linalg.eigh(cov)                      # ascending
+    major = vec[:, 1]
+    direction = math.degrees(math.atan2(major[0], major[1])) % 180.0
+    a, b = (math.sqrt(max(x, 0.0)) for x in (lam[1], lam[0]))
+    return {f"{k}sigma": {"semi_major_m": k * a, "semi_minor_m": k * b, "major_axis_deg": direction}
+            for k in (1, 2, 3)}
+
+
+def summary(frame) -> dict:
+    """``summary.json``: ``landing`` (of the 'ok' cases: mean and standard deviation of east and
+    north (m), cep50_m/cep95_m/cep99_m: radii about the mean point holding 50/95/99 % of the points,
+    the sigma ellipses), ``outputs`` (count, mean, std, min, p5, median, p95, max of every output)
+    and ``status`` (cases by status)."""
+    ok = frame[frame["status"] == "ok"]
+    east, north = ok["touchdown_east_m"].to_numpy(float), ok["touchdown_north_m"].to_numpy(float)
+    landing: dict[str, Any] = {"cases": int(len(ok))}
+    if len(ok):
+        me, mn = float(np.mean(east)), float(np.mean(north))
+        r = np.hypot(east - me, north - mn)
+        cep = np.percentile(r, [50, 95, 99])
+        landing.update(mean_east_m=me, mean_north_m=mn,
+                       std_east_m=float(np.std(east, ddof=1)) if len(ok) > 1 else 0.0,
+                       std_north_m=float(np.std(north, ddof=1)) if len(ok) > 1 else 0.0,
+                       cep50_m=float(cep[0]), cep95_m=float(cep[1]), cep99_m=float(cep[2]),
+                       ellipses=sigma_ellipses(east, north))
+    return {"cases": int(len(frame)), "landing": landing,
+            "outputs": {c: _statistics(frame[c].to_numpy(float)) for c in OUTPUT_COLUMNS},
+            "status": {s: int((frame["status"] == s).sum()) for s in STATUSES}}
+
+
+def figures(frame, directory) -> list[Path]:
+    """landing.png (the touchdown points, their mean and sigma ellipses), max_abs_gamma.png and
+    k1.png (histograms of max |gamma| in degrees and of the first oscillation's k in 1/s)."""
+    from parachute_sim.analysis.plots import pyplot, save_figure
+    plt = pyplot()
+    directory = Path(directory)
+    ok = frame[frame["status"] == "ok"]
+    east, north = ok["touchdown_east_m"].to_numpy(float), ok["touchdown_north_m"].to_numpy(float)
+    fig, ax = plt.subplots(figsize=(7, 7))
+    ax.scatter(east, north, s=4, alpha=0.4, label=f"touchdown ({len(ok)} cases)")
+    if len(ok) > 1:
+        me, mn = np.mean(east), np.mean(north)
+        ax.plot(me, mn, "k+", ms=12, label="mean point")
+        ell = sigma_ellipses(east, north)
+        u = np.linspace(0, 2 * np.pi, 200)
+        for k, style in ((1, "-"), (2, "--"), (3, ":")):
+            e = ell[f"{k}sigma"]
+            d = math.radians(e["major_axis_deg"])
+            a, b = e["semi_major_m"], e["semi_minor_m"]
+            x, y = a * np.cos(u), b * np.sin(u)               # along the major / minor axis
+            ax.plot(me + x * math.sin(d) + y * math.cos(d), mn + x * math.cos(d) - y * math.sin(d),
+                    "r" + style, label=f"{k} sigma ellipse")
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel("north [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title("Landing dispersion")
+    paths = [save_figure(fig, directory / "landing.png")]
+    for column, name, scale, label in (("max_abs_gamma_rad", "max_abs_gamma.png", 180 / math.pi,
+                                        "max |gamma| [deg]"),
+                                       ("k1_per_s", "k1.png", 1.0, "first oscillation's damping k [1/s]")):
+        v = frame[column].to_numpy(float) * scale
+        v = v[np.isfinite(v)]
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+        ax.hist(v, bins=min(50, max(5, len(v) // 10)) if len(v) else 5)
+        ax.set_xlabel(label)
+        ax.set_ylabel("cases")
+        ax.grid(True, alpha=0.3)
+        paths.append(save_figure(fig, directory / name))
+    return paths
+
+
+def write_outputs(frame, directory, with_figures: bool = True) -> list[Path]:
+    """cases.parquet, summary.json and (``with_figures``) the figures into ``directory``."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    paths = [directory / "cases.parquet", directory / "summary.json"]
+    frame.to_parquet(paths[0], engine="pyarrow", index=False)
+    paths[1].write_text(json.dumps(summary(frame), indent=2, allow_nan=False) + "\n")
+    if with_figures:
+        paths += figures(frame, directory)
+    return paths

@@ -1,0 +1,139 @@
+"""``parachute-sim montecarlo SPEC.yaml [--cases N] [--seed S] [--out DIR] [--scheduler WHERE]
+[--chunk-size K] [--resume]``: Monte Carlo drops (:mod:`parachute_sim.analysis.montecarlo`).
+
+``--scheduler``: ``none`` (default: in this process, each chunk one vectorised simulate_batch call),
+``processes`` (a local pool of ``--workers`` processes), ``local`` (a ``dask.distributed.LocalCluster``
+of ``--workers`` worker processes, started and stopped here) or ``tcp://HOST:PORT`` (an existing Dask
+cluster: ``dask scheduler`` on one machine, ``dask worker tcp://HOST:8786`` on each). The rows are
+written per chunk into DIR/chunks as they complete (a progress bar on stderr counts the cases per
+second); at the end DIR holds cases.parquet, summary.json and the figures. ``--resume`` completes an
+interrupted run in DIR without flying a case again. Ctrl-C stops the run, the chunks written so far
+staying readable and resumable (exit status 130).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import time
+from pathlib import Path
+
+from parachute_sim.cli.options import UsageError, positive
+from parachute_sim.cli.output import user_path
+
+SCHEDULERS = ("none", "processes", "local")
+
+
+def scheduler(text: str) -> str:
+    """--scheduler: none, processes, local or tcp://HOST:PORT."""
+    if text in SCHEDULERS or text.startswith("tcp://"):
+        return text
+    raise argparse.ArgumentTypeError(f"{text!r}; expected none, processes, local or tcp://HOST:PORT")
+
+
+def whole(minimum: int):
+    """An integer option >= ``minimum``."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < minimum:
+            raise argparse.ArgumentTypeError(f"{text!r}; expected an integer >= {minimum}")
+        return value
+    return parse
+
+
+def add_arguments(parser) -> None:
+    """Options of ``parachute-sim montecarlo``."""
+    parser.add_argument("spec", metavar="SPEC.yaml", help="the distributions of the inputs (YAML)")
+    parser.add_argument("--cases", type=whole(1), default=None, help="number of cases (wins over SPEC's)")
+    parser.add_argument("--seed", type=whole(0), default=None, help="seed (wins over SPEC's)")
+    parser.add_argument("--out", default="out/montecarlo", help="output directory (default out/montecarlo)")
+    parser.add_argument("--scheduler", type=scheduler, default="none",
+                        help="none (default, in this process), processes, local (a Dask LocalCluster) "
+                             "or tcp://HOST:PORT (an existing Dask cluster)")
+    parser.add_argument("--workers", type=whole(1), default=None,
+                        help="worker processes of 'processes' and 'local' (default: one per core)")
+    parser.add_argument("--chunk-size", type=whole(1), default=None,
+                        help="cases per vectorised batch call (default 100)")
+    parser.add_argument("--resume", action="store_true",
+                        help="complete the interrupted run in --out (the cases done are kept)")
+    parser.add_argument("--no-figures", action="store_true", help="no figures")
+    parser.add_argument("--dpi", type=positive(600.0), default=None, help="resolution of the figures")
+
+
+@contextlib.contextmanager
+def _client(where: str, workers: int | None):
+    """The executor of the chunks: None, a process pool or a Dask client (closed at the end)."""
+    n = workers or os.cpu_count() or 1
+    if where == "none":
+        yield None
+    elif where == "processes":
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+        pool = ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn"))
+        try:
+            yield pool
+        finally:
+            pool.shutdown(wait=False, cancel_futures=True)
+    elif where == "local":
+        from distributed import Client, LocalCluster
+        with LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                          dashboard_address=None) as cluster, Client(cluster) as client:
+            yield client
+    else:
+        from distributed import Client
+        try:
+            client = Client(where, timeout=10)
+        except OSError as exc:
+            raise UsageError(f"--scheduler: cannot reach {where}: {exc}") from None
+        try:
+            yield client
+        finally:
+            client.close()
+
+
+class _Bar:
+    """The tqdm bar of the run (cases, cases per second) on stderr."""
+
+    def __init__(self, total: int):
+        self.total, self.bar = total, None
+
+    def __call__(self, n: int, initial: int | None = None):
+        if initial is not None:
+            from tqdm import tqdm
+            self.bar = tqdm(total=self.total, initial=initial, unit="case", desc="montecarlo",
+                            smoothing=0.1, dynamic_ncols=True)
+            return
+        self.bar.update(n)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
+def run(args) -> int:
+    """``parachute-sim montecarlo``: fly the cases, write the outputs; exit status."""
+    from parachute_sim.analysis.montecarlo import DEFAULT_CHUNK_SIZE, load_spec, run_cases, write_outputs
+    from parachute_sim.analysis.plots import resolution
+    spec = load_spec(args.spec, args.cases, args.seed)
+    out = Path(args.out)
+    with user_path("--out", out, "create"):
+        out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    bar = _Bar(spec.cases)
+    try:
+        with _client(args.scheduler, args.workers) as client:
+            frame = run_cases(spec, client=client, chunk_size=args.chunk_size or DEFAULT_CHUNK_SIZE,
+                              out=out, resume=args.resume, progress=bar)
+    finally:
+        bar.close()
+    wall = time.perf_counter() - t0
+    with user_path("--out", out), resolution(args.dpi):
+        paths = write_outputs(frame, out, with_figures=not args.no_figures)
+    counts = frame["status"].value_counts().to_dict()
+    print(f"montecarlo: {spec.cases} cases ({', '.join(f'{k} {v}' for k, v in sorted(counts.items()))}) "
+          f"in {wall:.2f} s on scheduler {args.scheduler}; wrote {len(paths)} files to {out}")
+    return 0
