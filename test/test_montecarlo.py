@@ -21,10 +21,10 @@ from parachute_sim.analysis.montecarlo import (
     OUTPUT_COLUMNS,
     SpecError,
     case_inputs,
+    case_outputs,
     case_parameters,
     case_rng,
     case_scenario,
-    case_outputs,
     parse_spec,
     run_cases,
 )
@@ -88,7 +88,8 @@ def test_each_case_equals_simulate_with_its_inputs(reference):
                           scenario=case_scenario(spec, inputs))
         expected = case_outputs(result, inputs["wind_direction"])
         for name in OUTPUT_COLUMNS:
-            assert (row[name] == expected[name]) or (math.isnan(row[name]) and math.isnan(expected[name])), name
+            both_nan = math.isnan(row[name]) and math.isnan(expected[name])
+            assert row[name] == expected[name] or both_nan, name
         assert row["status"] == expected["status"]
         assert row["touchdown_t_s"] == result.ground_contact
 
@@ -104,8 +105,8 @@ def test_case_streams_are_the_spawned_children_whatever_the_count():
 
 
 def test_results_do_not_depend_on_the_chunk_size_or_a_process_pool(reference):
-    from concurrent.futures import ProcessPoolExecutor
     import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
     frames_equal(montecarlo.run(SPEC, cases=10, seed=1, chunk_size=10), reference)
     with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
         frames_equal(montecarlo.run(SPEC, cases=10, seed=1, client=pool, chunk_size=3), reference)
@@ -114,7 +115,8 @@ def test_results_do_not_depend_on_the_chunk_size_or_a_process_pool(reference):
 @pytest.mark.parametrize("change, expected", [
     ({"colour": 1}, "SPEC colour: unknown key"),
     ({"parameters": {"load_mas": 100}}, "SPEC parameters.load_mas: unknown parameter"),
-    ({"parameters": {"load_mass": {"gauss": {"mean": 1}}}}, "SPEC parameters.load_mass: unknown distribution"),
+    ({"parameters": {"load_mass": {"gauss": {"mean": 1}}}},
+     "SPEC parameters.load_mass: unknown distribution"),
     ({"parameters": {"load_mass": {"normal": {"mean": 100}}}}, "missing 'std'"),
     ({"parameters": {"gamma0": {"uniform": {"low": 0, "high": 3}}}}, "parameters.gamma0: case"),
     ({"parameters": {"wind_direction": 400}}, "parameters.wind_direction: case 0: 400"),

@@ -27,7 +27,8 @@ raises :class:`SpecError`, one line naming the key and the problem.
 
 Sampling: case i draws from ``numpy.random.default_rng(SeedSequence(seed).spawn(n)[i])`` (that child
 is ``SeedSequence(seed, spawn_key=(i,))`` whatever n), first the parameters in the SPEC's order, then
-the events' values in order (``t`` first), then its turbulence seed (an integer in [0, 2^32), used
+the events' values in order (``t`` first), each set of names in sorted order (the order
+of the SPEC's keys does not matter), then its turbulence seed (an integer in [0, 2^32), used
 unless the SPEC gives ``turbulence_seed``). A normal draws ``rng.normal``, a uniform ``rng.uniform``,
 a choice ``rng.integers``, a truncated normal one ``rng.random()`` mapped through the inverse normal
 CDF; constants draw nothing. A case's inputs therefore depend on (seed, i, SPEC) only: the results
@@ -138,7 +139,8 @@ class Distribution:
 
 @dataclass(frozen=True)
 class EventSpec:
-    """One scenario event of the SPEC: its ``kind`` and the distribution of ``t`` and of each value."""
+    """One scenario event of the SPEC: its ``kind`` and the distribution of ``t`` and of each value
+    (``t`` first, then by name)."""
 
     kind: str
     fields: dict           # name -> Distribution, 't' first
@@ -147,7 +149,7 @@ class EventSpec:
 @dataclass(frozen=True)
 class Spec:
     """A parsed SPEC: the run's ``cases``, ``seed``, ``duration`` (s), ``output_dt`` (s), the
-    ``parameters`` (name -> :class:`Distribution`, in the SPEC's order; ``wind_direction`` among
+    ``parameters`` (name -> :class:`Distribution`, sorted by name; ``wind_direction`` among
     them) and ``events`` (:class:`EventSpec`)."""
 
     cases: int
@@ -254,7 +256,7 @@ def _event(index: int, node) -> EventSpec:
         if name not in body:
             _fail(f"{key}.{kind}", f"missing '{name}'; a {kind} needs t, {', '.join(allowed)}")
     fields = {"t": _distribution(f"{key}.{kind}.t", body["t"])}
-    fields.update({n: _distribution(f"{key}.{kind}.{n}", v) for n, v in body.items() if n != "t"})
+    fields.update({n: _distribution(f"{key}.{kind}.{n}", body[n]) for n in sorted(body) if n != "t"})
     return EventSpec(kind, fields)
 
 
@@ -296,7 +298,7 @@ def parse_spec(data: Mapping, cases: int | None = None, seed: int | None = None)
         _fail("events", f"{events!r}; expected a list of events")
     spec = Spec(int(values["cases"]), int(values["seed"]), float(values["duration"]),
                 float(values["output_dt"]),
-                {n: _distribution(f"parameters.{n}", v) for n, v in params.items()},
+                {n: _distribution(f"parameters.{n}", params[n]) for n in sorted(params)},
                 tuple(_event(i, e) for i, e in enumerate(events)))
     for i in range(spec.cases):                          # every case's inputs, checked
         case_inputs(spec, i, check=True)
