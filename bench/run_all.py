@@ -23,6 +23,7 @@ def main():
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
     runs = [["bench_accuracy.py"], ["bench_recorder.py"], ["bench_batch.py"], ["bench_identify.py"],
+            ["bench_montecarlo.py"],
             ["bench_throughput.py"] + (["--duration", "120"] if args.quick else []),
             ["bench_realtime.py"] + (["--duration", "15", "--gusts", "50"] if args.quick else [])]
     rows = []
