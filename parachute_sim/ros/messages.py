@@ -72,6 +72,11 @@ def _text(v) -> str:
     return f"{v:.12g}" if isinstance(v, float) else str(v)
 
 
+def _exact_text(v) -> str:
+    """``v`` as text that reads back exactly: 12 significant digits when they are exact, else repr."""
+    return repr(v) if isinstance(v, float) and float(_text(v)) != v else _text(v)
+
+
 def diagnostics_message(t_ns: int, name: str, level: str, message: str, values: dict) -> bytes:
     """Serialized DiagnosticArray with one status; floats with 12 significant digits."""
     sec, nanosec = divmod(t_ns, 1_000_000_000)
@@ -82,6 +87,7 @@ def diagnostics_message(t_ns: int, name: str, level: str, message: str, values: 
 def event_message(t_ns: int, kind: str, message: str, level: str = "OK",
                   values: dict | None = None) -> bytes:
     """Serialized ``~/events`` message: diagnostic_msgs/DiagnosticStatus with name = the event kind,
-    message = what happened, values = [t (s of simulation time), then details]."""
-    pairs = [("t", f"{t_ns * 1e-9:.9f}")] + [(k, _text(v)) for k, v in (values or {}).items()]
+    message = what happened, values = [t (s of simulation time), then details; floats that 12
+    significant digits do not give exactly with repr precision, so they read back exactly]."""
+    pairs = [("t", f"{t_ns * 1e-9:.9f}")] + [(k, _exact_text(v)) for k, v in (values or {}).items()]
     return cdr.diagnostic_status(LEVELS[level], kind, message, "parachute_sim", pairs)

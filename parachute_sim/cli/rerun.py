@@ -1,0 +1,140 @@
+"""``parachute-sim rerun RUN.mcap [-p NAME=VALUE ...] [--mcap OUT] [--csv OUT] [--plots DIR]
+[--node NAME]``: fly a recorded run again.
+
+The recording's start parameters (under ``-p``: they win; the recorded live changes still happen at
+their times) and the events that changed its flight are flown as the node flies them, with the
+recorded ``integration_step``, ``publish_rate`` and turbulence seed
+(:func:`parachute_sim.recording.flight.resimulate`); a publish period that is not a whole number of
+integration steps is split into equal shorter steps, as the node splits it. ``--csv`` writes the
+``simulate`` CSV contract (the columns of OUTPUT_NAMES) at the re-simulated samples (the recorded
+sample times: every publish period, after each kick and reset), ``--mcap`` a recording as the node
+records one (:func:`parachute_sim.ros.export.write_result_mcap`).
+
+Without ``-p`` it checks the recorded ``~/state`` at every recorded sample (to 1e-9 in every column)
+and prints that it is reproduced (exit status 0) or the first sample and column that differ (exit
+status 1). With ``-p`` it prints a table of the differences (first T, first k, peak |gamma|,
+touchdown) and ``--plots DIR`` overlays the recorded and re-simulated runs: gamma(t), the trajectory,
+T and k per oscillation. A cut recording (SIGKILL) is flown up to where it ends, with a warning. Bad
+input: exit status 2 and one line.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from parachute_sim.cli.options import add_parameter_option
+from parachute_sim.cli.output import user_path, write_csv
+from parachute_sim.cli.scenario import add_recording_arguments, read_flight, warn
+from parachute_sim.physics.model import OUTPUT_NAMES
+from parachute_sim.physics.parameters import parse_assignments
+from parachute_sim.recording.flight import Resimulation, compare, resimulate
+
+
+def add_arguments(parser) -> None:
+    """Options of ``parachute-sim rerun``."""
+    add_recording_arguments(parser)
+    add_parameter_option(parser, "fly with this start value of a parameter (repeatable; any "
+                         "parameter of config/parameters.yaml)")
+    parser.add_argument("--csv", metavar="OUT", help="write the re-simulated run as CSV ('-' = "
+                        "standard output)")
+    parser.add_argument("--mcap", metavar="OUT", help="write the re-simulated run as the node "
+                        "records one (MCAP)")
+    parser.add_argument("--plots", metavar="DIR", help="write PNG figures overlaying the recorded "
+                        "and re-simulated runs into DIR")
+
+
+def flight_figures(table: np.ndarray, contact: float | None) -> dict:
+    """First period T (s) and damping k (1/s) of gamma, peak |gamma| (rad) and the touchdown
+    (t in s, y in m; None without ground contact) of a run's output table."""
+    from parachute_sim.analysis.oscillations import oscillations
+    gamma, t = table[:, OUTPUT_NAMES.index("gamma")], table[:, 0]
+    osc = oscillations(t, gamma)
+    touchdown = None
+    if contact is not None:
+        k = min(int(np.searchsorted(t, contact - 1e-9)), len(t) - 1)
+        touchdown = (float(t[k]), float(table[k, OUTPUT_NAMES.index("y")]))
+    return {"first T [s]": float(osc.period[0]) if len(osc) else math.nan,
+            "first k [1/s]": float(osc.damping[0]) if len(osc) else math.nan,
+            "peak |gamma| [rad]": float(np.max(np.abs(gamma))),
+            "touchdown t [s]": touchdown[0] if touchdown else math.nan,
+            "touchdown y [m]": touchdown[1] if touchdown else math.nan}
+
+
+def print_differences(recorded: dict, resimulated: dict) -> None:
+    """The table of the differences: quantity, recorded, re-simulated, difference."""
+    print(f"{'':20s} {'recorded':>14s} {'re-simulated':>14s} {'difference':>14s}")
+    for name, a in recorded.items():
+        b = resimulated[name]
+        print(f"{name:20s} {a:14.6g} {b:14.6g} {b - a:14.6g}")
+
+
+def write_plots(out_dir, recorded: dict, resimulated: dict) -> list[Path]:
+    """gamma(t), the trajectories and T and k per oscillation of both runs (columns by name)."""
+    from parachute_sim.analysis.oscillations import oscillations
+    from parachute_sim.analysis.plots import period_and_damping, pyplot, save_figure, trajectories
+    out_dir = Path(out_dir)
+    runs = {"recorded": recorded, "re-simulated": resimulated}
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    for label, run in runs.items():
+        ax.plot(run["t"], np.degrees(run["gamma"]), lw=1, label=label)
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("gamma [deg]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("gamma(t): recorded and re-simulated")
+    fig.tight_layout()
+    return [save_figure(fig, out_dir / "gamma.png"),
+            trajectories(runs, out_dir / "trajectory.png"),
+            period_and_damping({label: oscillations(run["t"], run["gamma"]) for label, run in runs.items()},
+                               out_dir / "period_damping.png")]
+
+
+def _columns(table: np.ndarray) -> dict:
+    return {n: table[:, i] for i, n in enumerate(OUTPUT_NAMES)}
+
+
+def _write_mcap(path, result: Resimulation) -> None:
+    from parachute_sim.physics.simulator import SimulationResult
+    from parachute_sim.ros.export import write_result_mcap
+    contact = result.ground_contact
+    ended_at_contact = contact is not None and abs(result.table[-1, 0] - contact) < 1e-9
+    with user_path("--mcap", path):
+        write_result_mcap(path, SimulationResult(result.table, result.params,
+                                                 contact if ended_at_contact else None, "rk4"))
+
+
+def run(args) -> int:
+    """``parachute-sim rerun``: exit status 0 (reproduced, or with -p), 1 (it differs)."""
+    changes = parse_assignments(args.param)
+    flight = read_flight(args)
+    result = resimulate(flight, changes)
+    for line in result.warnings:
+        warn(line)
+    if args.csv:
+        write_csv(args.csv, OUTPUT_NAMES, result.table)
+    if args.mcap:
+        _write_mcap(args.mcap, result)
+    out = sys.stderr if args.csv == "-" else sys.stdout
+    status = 0
+    if changes:
+        contact = next((e["t_s"] for e in flight.run.events if e["kind"] == "ground_contact"), None)
+        print(f"re-simulated with {', '.join(f'{k} = {v}' for k, v in changes.items())}: "
+              f"{len(result.table)} samples to t = {result.table[-1, 0]:.3f} s", file=out)
+        if out is sys.stdout:
+            print_differences(flight_figures(flight.run.table, contact),
+                              flight_figures(result.table, result.ground_contact))
+    else:
+        comparison = compare(flight.run, result)
+        print(comparison.describe(), file=out)
+        status = 0 if comparison.reproduced else 1
+    if args.plots:
+        with user_path("--plots", args.plots):
+            paths = write_plots(args.plots, flight.run.columns(), _columns(result.table))
+        for p in paths:
+            print(f"wrote {p}", file=out)
+    return status
