@@ -31,7 +31,7 @@ from parachute_sim.cli.output import user_path, write_csv
 from parachute_sim.cli.scenario import add_recording_arguments, read_flight, warn
 from parachute_sim.physics.model import OUTPUT_NAMES
 from parachute_sim.physics.parameters import parse_assignments
-from parachute_sim.recording.flight import Resimulation, compare, resimulate
+from parachute_sim.recording.flight import Resimulation, compare, resimulate, typed_changes
 
 
 def add_arguments(parser) -> None:
@@ -111,6 +111,7 @@ def _write_mcap(path, result: Resimulation) -> None:
 def run(args) -> int:
     """``parachute-sim rerun``: exit status 0 (reproduced, or with -p), 1 (it differs)."""
     changes = parse_assignments(args.param)
+    typed_changes(changes)                         # bad -p: refused before anything else
     flight = read_flight(args)
     result = resimulate(flight, changes)
     for line in result.warnings:

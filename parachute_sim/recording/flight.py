@@ -121,7 +121,11 @@ def recorded_flight(path, node_name: str | None = None) -> RecordedFlight:
     for name, text in start["values"].items():
         if name in specs:
             values[name] = _typed(name, text, f"{path}: the start event")
-    if missing:
+    if missing and all(specs[n].group != "physics" for n in missing):
+        warnings.append("the start event carries no node parameters (a simulate --mcap recording?): "
+                        f"their defaults are used (publish_rate = {values['publish_rate']:g} Hz, "
+                        f"integration_step = {values['integration_step']:g} s)")
+    elif missing:
         warnings.append(f"the start event carries no {', '.join(missing)}: the defaults are used")
     cut = [n for n, text in start["values"].items()
            if n in specs and specs[n].kind is float and _recorded_float(text)]
@@ -176,6 +180,19 @@ def _substeps(period: float, step: float) -> tuple[float, int]:
     return period / n, n
 
 
+def typed_changes(changes: dict | None) -> dict:
+    """``changes`` (by name; strings or values) as values of their parameters; an unknown name,
+    ``scenario_file`` or a bad value raises ParameterError."""
+    specs = parameter_specs()
+    out = {}
+    for name, value in (changes or {}).items():
+        if name not in specs or name == SCENARIO_PARAMETER:
+            raise ParameterError(name, "unknown parameter; known: " + ", ".join(
+                n for n in specs if n != SCENARIO_PARAMETER))
+        out[name] = specs[name].coerce(value)
+    return out
+
+
 def resimulate(flight: RecordedFlight, changes: dict | None = None) -> Resimulation:
     """Fly ``flight`` again as the node does (see the module docstring) with the start parameters
     under ``changes`` (by name; strings or values; they win over the recorded start values, the
@@ -183,13 +200,7 @@ def resimulate(flight: RecordedFlight, changes: dict | None = None) -> Resimulat
     recording's last sample; with changes, when the recording ended at ground contact, at the
     re-simulated ground contact (or the recorded duration, or :data:`LONGEST_FLIGHT`). Bad
     changes raise ParameterError."""
-    specs = parameter_specs()
-    values = dict(flight.values)
-    for name, value in (changes or {}).items():
-        if name not in specs or name == SCENARIO_PARAMETER:
-            raise ParameterError(name, "unknown parameter; known: " + ", ".join(
-                n for n in specs if n != SCENARIO_PARAMETER))
-        values[name] = specs[name].coerce(value)
+    values = {**flight.values, **typed_changes(changes)}
     sim = Simulator(_physics(values), values["integration_step"])
     params0 = sim.params
     end_ns = flight.end_ns
