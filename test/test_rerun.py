@@ -187,7 +187,7 @@ def test_rerun_names_the_first_sample_and_column_that_differ(cli, tmp_path):
 ])
 def test_bad_input_exits_2_with_one_line(cli, tmp_path, args, says):
     (tmp_path / "not.mcap").write_text("parameters: {}\n")
-    assert cli("simulate", "--duration", 1, "--method", "rk4", "--mcap", tmp_path / "run.mcap").returncode == 0
+    _batch(tmp_path, cli, "run.mcap")
     r = cli(*[a.format(tmp=tmp_path) for a in args])
     assert r.returncode == 2, r.stdout + r.stderr
     # one error line (after the warnings a simulate --mcap recording gets: no node parameters)
@@ -211,7 +211,9 @@ def test_events_at_one_time_keep_their_order_in_the_scenario(tmp_path, cli):
     assert math.isclose(scenario.events[2].t, 1.0, abs_tol=1e-15)
 
 
-def _batch(tmp_path, cli):
-    rec = tmp_path / "batch.mcap"
-    assert cli("simulate", "--duration", 2, "--method", "rk4", "--output-dt", 0.02, "--mcap", rec).returncode == 0
+def _batch(tmp_path, cli, name="batch.mcap"):
+    """A simulate --mcap recording of 2 s at the node's fixed step."""
+    rec = tmp_path / name
+    r = cli("simulate", "--duration", 2, "--method", "rk4", "--output-dt", 0.02, "--mcap", rec)
+    assert r.returncode == 0, r.stderr
     return rec
