@@ -196,15 +196,15 @@ def typed_changes(changes: dict | None) -> dict:
 def resimulate(flight: RecordedFlight, changes: dict | None = None) -> Resimulation:
     """Fly ``flight`` again as the node does (see the module docstring) with the start parameters
     under ``changes`` (by name; strings or values; they win over the recorded start values, the
-    recorded live changes still happen at their times). Without changes it ends at the
-    recording's last sample; with changes, when the recording ended at ground contact, at the
-    re-simulated ground contact (or the recorded duration, or :data:`LONGEST_FLIGHT`). Bad
-    changes raise ParameterError."""
+    recorded live changes still happen at their times). It ends at the recording's last sample;
+    with changes, when the recording ended at ground contact (and ``auto_reset`` is off), at the
+    re-simulated ground contact instead (or the recorded duration, or :data:`LONGEST_FLIGHT`).
+    Bad changes raise ParameterError."""
     values = {**flight.values, **typed_changes(changes)}
     sim = Simulator(_physics(values), values["integration_step"])
     params0 = sim.params
     end_ns = flight.end_ns
-    if changes and flight.ended_by == "ground_contact":
+    if changes and flight.ended_by == "ground_contact" and not values["auto_reset"]:
         end_ns = int(round((values["duration"] or LONGEST_FLIGHT) * 1e9))
     warnings, times, rows = [], [0], [sim.model.output_row(0.0, sim.state)]
     timeline = list(flight.events)
