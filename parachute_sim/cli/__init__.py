@@ -40,12 +40,9 @@ MODULE_COMMANDS = {
                   "linearised equations at steady descent against the non-linear ones"),
     "replay": ("parachute_sim.cli.replay", "play a recording (MCAP) on ROS 2 topics, as ros2 bag play"),
     "identify": ("parachute_sim.cli.identify", "identify the parachute from a measured flight"),
-<<<<<<< HEAD
     "montecarlo": ("parachute_sim.cli.montecarlo", "Monte Carlo drops: landing dispersion and oscillations"),
-=======
     "scenario": ("parachute_sim.cli.scenario", "write a recorded run (MCAP) as a scenario file"),
     "rerun": ("parachute_sim.cli.rerun", "re-simulate a recorded run (MCAP), with changed parameters too"),
->>>>>>> rerun
 }
 
 
