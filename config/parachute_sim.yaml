@@ -30,6 +30,10 @@
     auto_reset: false
     publish_clock: true
     frame_id: "world"
+    visualization_rate: 10.0  # [Hz]
+    trail_length: 60.0  # [s]
+    load_frame: "load"
+    canopy_frame: "canopy"
     diagnostics_rate: 1.0  # [Hz]
     gust.delta_gamma: 0.25  # [rad]
     gust.delta_omega: 0.0  # [rad/s]

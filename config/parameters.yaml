@@ -189,6 +189,32 @@ node:
     default: world
     unit: ""
     description: "frame_id of the published poses and twists (REP 103, ENU; motion in the x-z plane)."
+  visualization_rate:
+    default: 10.0
+    unit: Hz
+    min: 0.0
+    max: 1000.0
+    description: >-
+      Rate of ~/markers, ~/trajectory, ~/canopy/trajectory, ~/load/transform, ~/canopy/transform
+      and /tf in Hz of simulation time; 0 = off.
+  trail_length:
+    default: 60.0
+    unit: s
+    min: 0.0
+    max: 3600.0
+    description: "Simulation time covered by the trails ~/trajectory (load) and ~/canopy/trajectory."
+  load_frame:
+    default: load
+    unit: ""
+    description: >-
+      Child frame of ~/load/transform and /tf (the load pose), prefixed with the node's namespace
+      when it has one (/drop1: drop1/load).
+  canopy_frame:
+    default: canopy
+    unit: ""
+    description: >-
+      Child frame of ~/canopy/transform and /tf (the canopy pose), prefixed with the node's
+      namespace when it has one.
   diagnostics_rate:
     default: 1.0
     unit: Hz

@@ -168,6 +168,13 @@ def state_derivative(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, 
             -v_x * sin_g - v_y * cos_g + w_y)                           # (A.16)
 
 
+def aerodynamic_force(v_x, v_cy, v_c, C_D, C_L, rho, S):
+    """The aerodynamic force on the canopy (drag and lift, N) in body axes (F_x, F_y) (A.8), (A.10):
+    the part of :func:`state_derivative`'s F_x, F_y that the coefficients give."""
+    half_rho_S_vc = 0.5 * rho * S * v_c
+    return (-half_rho_S_vc * (C_D * v_x - C_L * v_cy), -half_rho_S_vc * (C_D * v_cy + C_L * v_x))
+
+
 def accelerations(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho,
                   m_l, m_c, s, S, two_R, i2, g, dw_y=0.0, dw_up=0.0):
     """dv_x/dt, dv_y/dt (m/s^2), domega/dt (rad/s^2) from (A.11)-(A.13): the first three values of

@@ -3,7 +3,10 @@
 * :func:`message_definition`: the full text of a message type with all its dependencies, exactly as
   rosbag2's ``MessageDefinitionCache::get_full_text`` builds it (``rosbag2_storage_mcap``), from the
   installed ``.msg`` files (IDL fallback, encoding ``ros2idl``, when only an ``.idl`` exists);
-* :func:`type_description_hash`: ``RIHS01_...`` from the installed type description ``.json``;
+  tf2_msgs/msg/TFMessage from ``config/tf2_msgs/msg/TFMessage.msg`` when tf2_msgs is not
+  installed (:data:`SHIPPED_DEFINITIONS`);
+* :func:`type_description_hash`: ``RIHS01_...`` from the installed type description ``.json`` (for
+  TFMessage without tf2_msgs: the shipped one);
 * :class:`QosDescription` and :func:`render_qos_profiles`: a publisher's offered QoS and the
   ``offered_qos_profiles`` YAML (rosbag2 metadata version 9).
 
@@ -163,9 +166,19 @@ def _share_dir(package: str) -> str | None:
     return None
 
 
+#: Interface files shipped in config/ for types whose package a ROS install from wheels lacks
+#: (tf2_msgs): the ``.msg`` and the type description ``.json`` (with its RIHS01 hash), used only
+#: when the package is not installed; the path below config/ without the extension.
+SHIPPED_DEFINITIONS = {"tf2_msgs/msg/TFMessage": "tf2_msgs/msg/TFMessage"}
+
+
 def _interface_file(type_name: str, ext: str) -> str:
     package, namespace, name = _split_type(type_name)
     share = _share_dir(package)
+    shipped = SHIPPED_DEFINITIONS.get(f"{package}/{namespace}/{name}")
+    if share is None and shipped is not None and ext in (".msg", ".json"):
+        from parachute_sim.physics.parameters import config_dir
+        return str(config_dir() / (shipped + ext))
     if share is None:
         raise _DefinitionNotFound(f"package {package!r} not found (AMENT_PREFIX_PATH?)")
     path = os.path.join(share, namespace, name + ext)

@@ -10,6 +10,7 @@ The bytes are identical to rclpy's (XCDR1, little endian, encapsulation header 0
 from __future__ import annotations
 
 import struct
+from itertools import islice
 
 ENCAPSULATION = b"\x00\x01\x00\x00"       # CDR_LE, options 0
 
@@ -169,3 +170,159 @@ def diagnostic_status(level: int, name: str, message: str, hardware_id: str, val
     body = bytearray()
     diagnostic_status_body(body, level, name, message, hardware_id, values)
     return ENCAPSULATION + bytes(body)
+
+
+# -- templates: fixed-layout messages with constant parts (the visualization messages) -------------
+
+class Template:
+    """A CDR message of fixed layout whose constant parts (strings, sequence lengths, constant
+    numbers) are packed once: :meth:`compile` returns a function of the variable fields only.
+
+    Fields are appended in message order; ``offset`` is the position in the CDR body (after the
+    encapsulation header; a template may start inside a message, ``start`` its offset there), and
+    ``padding`` the body positions of alignment padding (for tests: Fast CDR leaves them
+    uninitialised). A variable field is named; one name may appear several times (the stamp of
+    every marker of an array), it is then one argument.
+    """
+
+    def __init__(self, start: int = 0, encapsulation: bool = True):
+        self.offset = start
+        self.padding: list[int] = []
+        self._items: list[tuple[str, object, bool]] = []     # (format, value or name, variable)
+        self._names: list[str] = []
+        if encapsulation:
+            self._items.append(("4s", ENCAPSULATION, False))
+
+    def align(self, n: int) -> None:
+        pad = (-self.offset) % n
+        if pad:
+            self._items.append((f"{pad}x", None, False))
+            self.padding += range(self.offset, self.offset + pad)
+            self.offset += pad
+
+    def const(self, code: str, *values) -> None:
+        """Constant values of one primitive type (struct ``code``), aligned to their size."""
+        size = struct.calcsize("<" + code)
+        self.align(size)
+        for v in values:
+            self._items.append((code, v, False))
+        self.offset += size * len(values)
+
+    def var(self, code: str, *names: str) -> None:
+        """Variable fields of one primitive type, named (the compiled function's arguments)."""
+        size = struct.calcsize("<" + code)
+        self.align(size)
+        for name in names:
+            self._items.append((code, name, True))
+            if name not in self._names:
+                self._names.append(name)
+        self.offset += size * len(names)
+
+    def string(self, text: str) -> None:
+        """A constant string (length with the NUL, bytes, NUL)."""
+        data = text.encode("utf-8") + b"\x00"
+        self.const("I", len(data))
+        self._items.append((f"{len(data)}s", data, False))
+        self.offset += len(data)
+
+    def header(self, frame_id: str) -> None:
+        """std_msgs/Header with the variable stamp (``sec``, ``nanosec``) and a constant frame_id."""
+        self.var("i", "sec")
+        self.var("I", "nanosec")
+        self.string(frame_id)
+
+    def compile(self):
+        """The function (variable fields by name, in the order first added) -> bytes."""
+        fmt, args, run_fmt, run_values = ["<"], [], [], []
+        constants: dict[str, bytes] = {}
+
+        def flush():
+            if run_fmt:
+                blob = struct.pack("<" + "".join(run_fmt), *run_values)
+                name = f"_c{len(constants)}"
+                constants[name] = blob
+                fmt.append(f"{len(blob)}s")
+                args.append(name)
+                run_fmt.clear()
+                run_values.clear()
+        for code, value, variable in self._items:
+            if variable:
+                flush()
+                fmt.append(code)
+                args.append(value)
+            else:
+                run_fmt.append(code)
+                if value is not None:
+                    run_values.append(value)
+        flush()
+        namespace = {"_pack": struct.Struct("".join(fmt)).pack, **constants}
+        source = (f"def serialize({', '.join(self._names)}):\n"
+                  f"    return _pack({', '.join(args)})\n")
+        exec(source, namespace)                 # noqa: S102 - generated from the field list above
+        return namespace["serialize"]
+
+
+def transform_body(t: Template, prefix: str, frame_id: str, child_frame_id: str) -> None:
+    """Append a geometry_msgs/TransformStamped: variables ``{prefix}x, y, z, qx, qy, qz, qw``."""
+    t.header(frame_id)
+    t.string(child_frame_id)
+    t.var("d", *(prefix + n for n in ("x", "y", "z", "qx", "qy", "qz", "qw")))
+
+
+def transform_stamped(frame_id: str, child_frame_id: str):
+    """Serializer (sec, nanosec, x, y, z, qx, qy, qz, qw) -> bytes of a TransformStamped."""
+    t = Template()
+    transform_body(t, "", frame_id, child_frame_id)
+    return t.compile()
+
+
+def tf_message(frame_id: str, child_frame_ids):
+    """Serializer of a tf2_msgs/TFMessage of one TransformStamped per child frame (all from
+    ``frame_id``, one stamp): (sec, nanosec, then x, y, z, qx, qy, qz, qw of each) -> bytes."""
+    t = Template()
+    t.const("I", len(child_frame_ids))
+    for k, child in enumerate(child_frame_ids):
+        transform_body(t, f"t{k}_", frame_id, child)
+    return t.compile()
+
+
+class PathSerializer:
+    """nav_msgs/Path of a varying number of poses, all in ``frame_id``: each pose (a PoseStamped,
+    7 doubles) is packed once when it is added (:meth:`pose`), the message is a join (:meth:`path`).
+
+    A PoseStamped that starts 8-aligned in the body ends 8-aligned, so every pose but the first has
+    one layout; the first starts 4 or 8 aligned after the header and the count, and is packed again
+    (from its values) when that differs.
+    """
+
+    def __init__(self, frame_id: str):
+        head = Template()
+        head.header(frame_id)
+        head.var("I", "n")
+        self._head = head.compile()
+        first_offset = head.offset                 # the body offset of the first pose
+        self._pose = self._pose_serializer(frame_id, 0)
+        self._first = (None if first_offset % 8 == 0
+                       else self._pose_serializer(frame_id, first_offset % 8))
+
+    @staticmethod
+    def _pose_serializer(frame_id: str, start: int):
+        t = Template(start, encapsulation=False)
+        t.header(frame_id)
+        t.var("d", "x", "y", "z", "qx", "qy", "qz", "qw")
+        return t.compile()
+
+    def pose(self, sec: int, nanosec: int, *pose: float) -> bytes:
+        """The packed PoseStamped of one pose (x, y, z, qx, qy, qz, qw) of the path."""
+        return self._pose(sec, nanosec, *pose)
+
+    def path(self, sec: int, nanosec: int, packed, first_values) -> bytes:
+        """The Path stamped (sec, nanosec) of the packed poses ``packed`` (a sequence of
+        :meth:`pose` results, oldest first); ``first_values`` = (sec, nanosec, x, ..., qw) of the
+        first pose, used when its alignment differs."""
+        head = self._head(sec, nanosec, len(packed))
+        if not packed:
+            return head
+        if self._first is None:
+            return head + b"".join(packed)
+        return b"".join((head, self._first(*first_values), *islice(packed, 1, None)))

@@ -10,11 +10,12 @@ Topics (relative to the node): ``~/load/pose``, ``~/canopy/pose`` (PoseStamped),
 ``~/load/twist``, ``~/canopy/twist`` (TwistStamped), ``~/state`` (Float64MultiArray, the 18 columns
 of the CSV contract), ``~/wind`` (Vector3Stamped: the air velocity at the canopy centre, world
 frame), ``~/events`` (DiagnosticStatus, latched), ``/diagnostics``, ``/clock``
-(:mod:`parachute_sim.ros.topics`). Services: ``~/apply_gust``, ``~/apply_wind_gust``, ``~/reset``,
-``~/step`` (Trigger), ``~/set_paused`` (SetBool). Subscriptions: ``~/gust`` (Float64),
-``~/wind_input`` (Vector3Stamped: x horizontal, z up, m/s; replaces the steady wind). The
-read-only parameter ``scenario_file`` plays a scenario in simulation time. See README.md for the
-full contract.
+(:mod:`parachute_sim.ros.topics`); the visualization topics (/tf recorded always, published where
+tf2_msgs is installed; :mod:`parachute_sim.ros.visualization`). Services: ``~/apply_gust``,
+``~/apply_wind_gust``, ``~/reset``, ``~/step`` (Trigger), ``~/set_paused`` (SetBool). Subscriptions:
+``~/gust`` (Float64), ``~/wind_input`` (Vector3Stamped: x horizontal, z up, m/s; replaces the
+steady wind). The read-only parameter ``scenario_file`` plays a scenario in simulation time. See
+README.md for the full contract.
 
 Events: ``~/events`` is diagnostic_msgs/msg/DiagnosticStatus, reliable, transient-local, depth
 1000 (a late subscriber with transient-local durability gets the last 1000 events). One message per
@@ -57,7 +58,7 @@ from parachute_sim.ros.pacing import RunThread
 from parachute_sim.ros.parameters import ParameterCallbacks
 from parachute_sim.ros.run import Request, SimulationRun
 from parachute_sim.ros.settings import Settings
-from parachute_sim.ros.topics import TOPIC_QOS, TOPIC_TYPES, message_class, qos_profile
+from parachute_sim.ros.topics import NODE_TOPICS, TOPIC_QOS, message_class, qos_profile
 
 
 def _guarded(method):
@@ -85,21 +86,21 @@ class ParachuteSimNode(Node):
                                              self._queue_parameter_change)
         values = self.parameters.declare()
         settings = Settings.from_values(values)
-        self._pubs = {name: self.create_publisher(message_class(mtype), name,
-                                                  qos_profile(TOPIC_QOS[name]))
-                      for name, mtype in TOPIC_TYPES.items()
+        self._pubs = {name: self._publisher(name) for name in NODE_TOPICS
                       if name != "/clock" or values["publish_clock"]}
         self._recorder: McapRecorder | None = None
         self._channels: dict[str, int] = {}
         self._recording_off = False
         self.record_path = self._open_recorder(values["record_path"]) if values["record"] else None
-        # per published topic: (its raw publish, its recorder channel); the run's thread is
-        # stopped before the publishers are destroyed
-        self._routes = {name: (raw_publish(pub), self._channels.get(name))
-                        for name, pub in self._pubs.items()}
+        # per topic: (its raw publish, None for a /tf recorded only; its recorder channel); the
+        # run's thread is stopped before the publishers are destroyed
+        self._routes = {name: (raw_publish(pub) if pub is not None else None,
+                               self._channels.get(name)) for name, pub in self._pubs.items()}
+        namespace = self.get_namespace().strip("/")           # prefix of the child frames
         self.run = SimulationRun(settings, values, self._outlet, self.get_fully_qualified_name(),
                                  self.get_logger(), record_path=self.record_path,
-                                 scenario=self.parameters.scenario, on_parameters=self.parameters.sync)
+                                 scenario=self.parameters.scenario, on_parameters=self.parameters.sync,
+                                 frame_prefix=f"{namespace}/" if namespace else "")
         self._thread = RunThread(self.run)
 
         group = ReentrantCallbackGroup()
@@ -131,6 +132,16 @@ class ParachuteSimNode(Node):
 
     # -- output: publishers and the recorder -----------------------------------------------------
 
+    def _publisher(self, name: str):
+        """The publisher of topic ``name``, or None for /tf where tf2_msgs is not installed."""
+        try:
+            return self.create_publisher(message_class(NODE_TOPICS[name]), name,
+                                         qos_profile(TOPIC_QOS[name]))
+        except ImportError:
+            if name == "/tf":
+                return None
+            raise
+
     def _open_recorder(self, record_path: str) -> str:
         """Open the recorder (a new timestamped file for ''), one channel per published topic;
         returns the absolute path. An unwritable path raises ParameterError on record_path."""
@@ -145,7 +156,7 @@ class ParachuteSimNode(Node):
             self._recorder = McapRecorder(record_path)
             for name in self._pubs:
                 self._channels[name] = self._recorder.add_topic(
-                    self.resolve_topic_name(name), TOPIC_TYPES[name], TOPIC_QOS[name])
+                    self.resolve_topic_name(name), NODE_TOPICS[name], TOPIC_QOS[name])
         except (RecordingWriteError, OSError) as exc:
             raise ParameterError("record_path", f"{exc}; expected a writable file path (or "
                                  "record:=false)") from None
@@ -155,13 +166,15 @@ class ParachuteSimNode(Node):
 
     def _outlet(self, batch) -> None:
         """Publish every (topic, bytes, stamp_ns) of ``batch`` and record them in one call;
-        topics without a publisher (/clock with publish_clock false) are left out."""
+        topics without a publisher (/clock with publish_clock false) are left out, /tf without
+        tf2_msgs is recorded only."""
         routes = self._routes
         records = []
         for topic, data, t_ns in batch:
             route = routes.get(topic)
             if route is not None:
-                route[0](data)
+                if route[0] is not None:
+                    route[0](data)
                 records.append((route[1], data, t_ns))
         rec = self._recorder
         if rec is None or self._recording_off:

@@ -39,6 +39,7 @@ from parachute_sim.physics.parameters import ParameterError
 from parachute_sim.physics.simulator import GammaLimitError, Simulator
 from parachute_sim.ros.messages import StateMessages, diagnostics_message, event_message
 from parachute_sim.ros.settings import Settings
+from parachute_sim.ros.visualization import VisualizationMessages
 
 #: How long the diagnostics report WARN after a refused request (s of wall time).
 REJECTION_WARN_S = 1.0
@@ -131,11 +132,17 @@ class SimulationRun:
     time in s (for the WARN after a refusal and the speed logged at the end), ``scenario`` the
     :class:`~parachute_sim.physics.scenario.Scenario` to play (or None) and ``on_parameters``
     called with the values a scenario ``set`` changed (by name), after they are in force.
+    ``frame_prefix`` goes before the child frames of the transforms (the node's namespace and '/',
+    or '').
+
+    At visualization_rate the state's outlet call also carries the visualization topics
+    (:mod:`parachute_sim.ros.visualization`), after /clock, with the same stamp; a reset clears
+    the trails.
     """
 
     def __init__(self, settings: Settings, values: dict, outlet, name: str = "parachute_sim",
                  logger=None, wall_clock=time.monotonic, record_path: str | None = None,
-                 scenario=None, on_parameters=None):
+                 scenario=None, on_parameters=None, frame_prefix: str = ""):
         self.settings = settings
         self.values = dict(values)
         self.outlet = outlet
@@ -166,6 +173,9 @@ class SimulationRun:
         self.ahead: Lookahead | None = None
         self._unsettled = False                 # the air behind the period last taken (_settle)
         self._messages = StateMessages(settings.frame_id)
+        self.frame_prefix = frame_prefix
+        self._visualization: VisualizationMessages | None = None
+        self._next_visualization_ns = 0
         self.timeline = list(scenario.events) if scenario is not None else []
         self.on_parameters = on_parameters
         self.reanchor = False          # a scenario event asks the pacing to re-anchor its time lock
@@ -378,7 +388,23 @@ class SimulationRun:
             if total - total != 0.0:                    # never publish a non-finite value
                 raise ArithmeticError(f"non-finite output at t = {self.t_ns * 1e-9:.6f} s")
         self.last_row = row
-        self.outlet(self._messages.fill(self.t_ns, row, self.sim.model))
+        batch = self._messages.fill(self.t_ns, row, self.sim.model)
+        if self.t_ns >= self._next_visualization_ns and self.settings.visualization_period_ns:
+            batch += self._visualization_messages().fill(self.t_ns, row, self.sim.model)
+            period = self.settings.visualization_period_ns        # on the grid of its period
+            due = self._next_visualization_ns + period
+            self._next_visualization_ns = due if due > self.t_ns else self.t_ns + period
+        self.outlet(batch)
+
+    def _visualization_messages(self) -> VisualizationMessages:
+        """The visualization serializers of the current settings (made again, with new trails,
+        when a frame, the canopy radius, the line length, the trail length or the rate changed)."""
+        s, p = self.settings, self.settings.physics
+        key = (s.frame_id, self.frame_prefix + s.load_frame, self.frame_prefix + s.canopy_frame,
+               p.canopy_radius, p.line_length, s.trail_length, s.visualization_period_ns)
+        if self._visualization is None or self._visualization.key != key:
+            self._visualization = VisualizationMessages(*key)
+        return self._visualization
 
     def event(self, kind: str, message: str, level: str = "OK", **values) -> None:
         """Send one ``~/events`` message (see README.md, "Events")."""
@@ -481,6 +507,9 @@ class SimulationRun:
 
     def _reset(self, why: str) -> None:
         self.sim.reset(t=self.t_ns * 1e-9)
+        if self._visualization is not None:
+            self._visualization.clear_trails()
+        self._next_visualization_ns = self.t_ns
         was_error = self.error
         self.error = None
         if was_error and self.paused_by_error:
@@ -642,6 +671,8 @@ class SimulationRun:
             self._messages.set_frame_id(settings.frame_id)
         if settings.diagnostics_rate != old.diagnostics_rate:
             self._next_diag_ns = self.t_ns
+        if settings.visualization_rate != old.visualization_rate:
+            self._next_visualization_ns = self.t_ns
         self.event("parameter", ", ".join(f"{k} = {v}" for k, v in changes.items()),
                    **dict(changes))
         return settings.real_time_factor != old.real_time_factor

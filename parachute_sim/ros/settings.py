@@ -27,7 +27,8 @@ def typed_value(spec: ParameterSpec, value):
 class Settings:
     """The node's validated configuration: the physics parameters and the node-only parameters
     (rates in Hz, times in s, angles in rad, rates of turn in rad/s, the ~/apply_wind_gust gust's
-    amplitude in m/s and duration in s; ``scenario_file`` the path of the scenario, '' for none)."""
+    amplitude in m/s and duration in s; ``scenario_file`` the path of the scenario, '' for none;
+    ``load_frame``, ``canopy_frame`` the child frames as given, without the node's namespace)."""
 
     physics: Parameters
     real_time_factor: float
@@ -37,6 +38,10 @@ class Settings:
     auto_reset: bool
     frame_id: str
     diagnostics_rate: float
+    visualization_rate: float
+    trail_length: float
+    load_frame: str
+    canopy_frame: str
     delta_gamma: float
     delta_omega: float
     wind_gust_amplitude: float
@@ -51,6 +56,12 @@ class Settings:
         return max(1, int(round(1e9 / self.publish_rate)))
 
     @cached_property
+    def visualization_period_ns(self) -> int:
+        """The period of the visualization topics in ns (0: off)."""
+        rate = self.visualization_rate
+        return max(1, int(round(1e9 / rate))) if rate > 0 else 0
+
+    @cached_property
     def duration_ns(self) -> int:
         return int(round(self.duration * 1e9))
 
@@ -62,6 +73,13 @@ class Settings:
         if not checked["frame_id"].strip():
             raise ParameterError("frame_id", "must not be empty; expected a frame name such as "
                                  "'world' or 'map'")
+        for name in ("load_frame", "canopy_frame"):
+            frame = checked[name]
+            if not frame.strip() or frame.startswith("/") or frame == checked["frame_id"]:
+                raise ParameterError(name, f"got {frame!r}; expected a frame name without a leading "
+                                     "'/', other than frame_id")
+        if checked["load_frame"] == checked["canopy_frame"]:
+            raise ParameterError("canopy_frame", "must differ from load_frame")
         physics = Parameters.create({n: v for n, v in checked.items()
                                      if specs[n].group == "physics"})
         try:
@@ -87,6 +105,9 @@ class Settings:
                    integration_step=checked["integration_step"], duration=checked["duration"],
                    auto_reset=checked["auto_reset"], frame_id=checked["frame_id"],
                    diagnostics_rate=checked["diagnostics_rate"],
+                   visualization_rate=checked["visualization_rate"],
+                   trail_length=checked["trail_length"], load_frame=checked["load_frame"],
+                   canopy_frame=checked["canopy_frame"],
                    delta_gamma=checked["gust.delta_gamma"],
                    delta_omega=checked["gust.delta_omega"],
                    wind_gust_amplitude=checked["wind_gust.amplitude"],

@@ -17,16 +17,30 @@ STATE_TOPICS = {
     "~/state": "std_msgs/msg/Float64MultiArray",
     "~/wind": "geometry_msgs/msg/Vector3Stamped",
 }
-#: Every topic the node publishes (and records): its message type, relative names as above.
+#: Message type of each visualization topic (:mod:`parachute_sim.ros.visualization`), published at
+#: visualization_rate; /tf only where tf2_msgs is installed, recorded always.
+VISUALIZATION_TOPICS = {
+    "~/markers": "visualization_msgs/msg/MarkerArray",
+    "~/trajectory": "nav_msgs/msg/Path",
+    "~/canopy/trajectory": "nav_msgs/msg/Path",
+    "~/load/transform": "geometry_msgs/msg/TransformStamped",
+    "~/canopy/transform": "geometry_msgs/msg/TransformStamped",
+    "/tf": "tf2_msgs/msg/TFMessage",
+}
+#: The topics of a run without the visualization (those a batch run's recording has too): the
+#: state topics, /clock, /diagnostics and ~/events, their message types.
 TOPIC_TYPES = {**STATE_TOPICS, "/clock": "rosgraph_msgs/msg/Clock",
                "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
                "~/events": "diagnostic_msgs/msg/DiagnosticStatus"}
+#: Every topic the node publishes (/tf where tf2_msgs is installed) and records: its message type.
+NODE_TOPICS = {**TOPIC_TYPES, **VISUALIZATION_TOPICS}
 #: Offered QoS of each topic: reliable keep-last 10, except /clock (keep-last 1, which serves
 #: rclpy's and rclcpp's best-effort time sources and reliable subscribers alike) and the latched
-#: ~/events (transient local, the last 1000).
-TOPIC_QOS = {name: QosDescription() for name in TOPIC_TYPES}
+#: ~/events (transient local, the last 1000) and /tf (keep-last 100, as tf2_ros's broadcaster).
+TOPIC_QOS = {name: QosDescription() for name in NODE_TOPICS}
 TOPIC_QOS["/clock"] = QosDescription(depth=1)
 TOPIC_QOS["~/events"] = QosDescription(durability="transient_local", depth=1000)
+TOPIC_QOS["/tf"] = QosDescription(depth=100)
 
 
 def qos_profile(qos: QosDescription):
@@ -42,7 +56,8 @@ def qos_profile(qos: QosDescription):
 
 
 def message_class(type_name: str):
-    """The Python class of a message type such as 'geometry_msgs/msg/PoseStamped'."""
+    """The Python class of a message type such as 'geometry_msgs/msg/PoseStamped'; ImportError
+    when its package is not installed (tf2_msgs without a full ROS install)."""
     import importlib
     package, _, name = type_name.split("/")
     return getattr(importlib.import_module(f"{package}.msg"), name)

@@ -1,0 +1,263 @@
+"""What RViz and Foxglove draw: markers, the trails and the frames of the load and the canopy.
+
+Published at ``visualization_rate`` (Hz of simulation time; 0 = off) by the run
+(:class:`~parachute_sim.ros.run.SimulationRun`), stamped with the simulation time, in ``frame_id``
+(the world frame of :mod:`parachute_sim.ros.messages`); every message is also recorded:
+
+* ``~/markers`` (visualization_msgs/MarkerArray), always the same markers (action ADD, lifetime 0,
+  frame_locked false), so a display never flickers. Namespace, id, type and colour (RGBA):
+
+  ==========  ==  ==============  ==========================  =========================================
+  ns          id  type            colour                      what
+  ==========  ==  ==============  ==========================  =========================================
+  canopy      0   TRIANGLE_LIST   orange (1, 0.45, 0.1, 0.9)   the canopy: a dome (half sphere) of
+                                                               radius R centred at the canopy pose, its
+                                                               axis along the body +z, the skirt in the
+                                                               body x-y plane (points in the body frame)
+  lines       0   LINE_LIST       grey (0.8, 0.8, 0.8, 1)      the suspension lines: LINES points of the
+                                                               skirt to the load point (body -z, s)
+  load        0   CUBE            blue (0.15, 0.3, 0.8, 1)     the load, LOAD_SIZE m, at the load pose
+  velocity    0   ARROW           green (0.1, 0.8, 0.2, 1)     the load's velocity relative to the air,
+                                                               from the load, 1 m per m/s
+  velocity    1   ARROW           cyan (0.1, 0.8, 0.9, 1)      the canopy's velocity relative to the
+                                                               air, from the canopy centre, 1 m per m/s
+  wind        0   ARROW           white (0.95, 0.95, 0.95, 1)  the air velocity at the canopy centre,
+                                                               from it, 1 m per m/s
+  force       0   ARROW           red (0.9, 0.1, 0.1, 1)       the aerodynamic force on the canopy (drag
+                                                               and lift), from its centre, FORCE_SCALE
+                                                               m per N (the load's weight, 981 N at the
+                                                               defaults, is 9.81 m)
+  ==========  ==  ==============  ==========================  =========================================
+
+  The arrows are given by two points in ``frame_id`` (start, end); the dome and the lines by their
+  points in the body frame and the canopy pose, so that only the poses and the arrows change.
+* ``~/trajectory`` and ``~/canopy/trajectory`` (nav_msgs/Path): the load's and the canopy's poses
+  over the last ``trail_length`` s, oldest first, one pose every TRAIL_SPACING s of simulation
+  time (fewer when visualization_rate is lower), the newest the current pose; every pose in
+  ``frame_id``, stamped with its time. They go out at visualization_rate like the markers.
+* ``~/load/transform``, ``~/canopy/transform`` (geometry_msgs/TransformStamped): ``frame_id`` to
+  the load and canopy frames (``load_frame``, ``canopy_frame``, prefixed with the node's namespace
+  when it has one), and ``/tf`` (tf2_msgs/TFMessage: the same two transforms).
+
+Every message has a fixed layout once the frames are known, so each is one precompiled struct
+(:class:`~parachute_sim.ros.cdr.Template`), the Paths a join of poses packed once each. Imports
+no rclpy.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+from parachute_sim.physics.equations import COL, aerodynamic_force
+from parachute_sim.ros import cdr
+
+#: Marker types and the action (visualization_msgs/Marker constants).
+ARROW, CUBE, LINE_LIST, TRIANGLE_LIST, ADD = 0, 1, 5, 11, 0
+#: Segments of the dome around its axis and from its skirt to its top.
+DOME_AZIMUTHS, DOME_RINGS = 12, 3
+#: Suspension lines drawn (evenly around the skirt).
+LINES = 12
+#: Edge of the load's cube (m), width of the lines (m), arrows: shaft and head diameter, head
+#: length (m).
+LOAD_SIZE, LINE_WIDTH, ARROW_SCALE = 0.6, 0.03, (0.08, 0.25, 0.4)
+#: Length of the velocity arrows per speed (m per m/s = s) and of the force arrow per force (m/N).
+VELOCITY_SCALE, FORCE_SCALE = 1.0, 0.01
+#: Time between two poses of the trails (s of simulation time).
+TRAIL_SPACING = 0.5
+#: (ns, id, type, colour RGBA) of every marker, in the order of the array.
+MARKERS = (("canopy", 0, TRIANGLE_LIST, (1.0, 0.45, 0.1, 0.9)),
+           ("lines", 0, LINE_LIST, (0.8, 0.8, 0.8, 1.0)),
+           ("load", 0, CUBE, (0.15, 0.3, 0.8, 1.0)),
+           ("velocity", 0, ARROW, (0.1, 0.8, 0.2, 1.0)),
+           ("velocity", 1, ARROW, (0.1, 0.8, 0.9, 1.0)),
+           ("wind", 0, ARROW, (0.95, 0.95, 0.95, 1.0)),
+           ("force", 0, ARROW, (0.9, 0.1, 0.1, 1.0)))
+_POSE = ("x", "y", "z", "qx", "qy", "qz", "qw")
+
+
+def dome_triangles(radius: float, azimuths: int = DOME_AZIMUTHS, rings: int = DOME_RINGS):
+    """The canopy's dome as triangles (a list of points (x, y, z) in m, three per triangle), in
+    the body frame: the half sphere of ``radius`` about the origin with its top on +z, the skirt
+    the circle of ``radius`` in the x-y plane; ``rings`` bands from the skirt to the top (the last
+    one a fan of triangles), ``azimuths`` segments around the axis."""
+    def point(ring, k):
+        polar = 0.5 * math.pi * (1.0 - ring / rings)          # from the axis: pi/2 at the skirt
+        az = 2.0 * math.pi * k / azimuths
+        return (radius * math.sin(polar) * math.cos(az), radius * math.sin(polar) * math.sin(az),
+                radius * math.cos(polar))
+    triangles = []
+    for ring in range(rings):
+        for k in range(azimuths):
+            a, b = point(ring, k), point(ring, k + 1)
+            c, d = point(ring + 1, k), point(ring + 1, k + 1)
+            triangles += [a, b, d]
+            if ring < rings - 1:                              # the top band is a fan
+                triangles += [a, d, c]
+    return triangles
+
+
+def suspension_lines(radius: float, line_length: float, count: int = LINES):
+    """The suspension lines as a LINE_LIST (pairs of points (x, y, z), m) in the canopy's body
+    frame: from ``count`` points evenly around the skirt (radius ``radius`` in the x-y plane) to
+    the load point at ``line_length`` along -z."""
+    points = []
+    for k in range(count):
+        az = 2.0 * math.pi * k / count
+        points += [(radius * math.cos(az), radius * math.sin(az), 0.0), (0.0, 0.0, -line_length)]
+    return points
+
+
+def arrows(row, model) -> tuple:
+    """The four arrows of the markers for one output row of ``model``, each ((x, y, z) start,
+    (x, y, z) end) in the world frame (m): the load's and the canopy's velocity relative to the
+    air (VELOCITY_SCALE), the air velocity at the canopy centre (VELOCITY_SCALE) and the
+    aerodynamic force on the canopy (FORCE_SCALE), the last three from the canopy centre."""
+    altitude0 = model.altitude0
+    v, beta, v_c, beta_c = row[COL["v"]], row[COL["beta"]], row[COL["v_c"]], row[COL["beta_c"]]
+    w_y, w_up, gamma = row[COL["w_y"]], row[COL["w_up"]], row[COL["gamma"]]
+    load = (row[COL["y"]], 0.0, altitude0 - row[COL["x"]])
+    canopy = (row[COL["y_c"]], 0.0, altitude0 - row[COL["x_c"]])
+    C_D, C_L, _ = model.table(row[COL["alpha_c"]])
+    F_x, F_y = aerodynamic_force(row[COL["v_x"]], row[COL["v_cy"]], v_c, C_D, C_L,
+                                 model.density(row[COL["x"]]), model.S)
+    sin_g, cos_g = math.sin(gamma), math.cos(gamma)
+    # body axes in the world frame (x along y', z up): e_x = (-sin g, -cos g), e_y = (-cos g, sin g)
+    force = (-F_x * sin_g - F_y * cos_g, F_y * sin_g - F_x * cos_g)
+    k, f = VELOCITY_SCALE, FORCE_SCALE
+
+    def arrow(start, dx, dz):
+        return start, (start[0] + dx, 0.0, start[2] + dz)
+    return (arrow(load, -k * v * math.sin(beta), -k * v * math.cos(beta)),
+            arrow(canopy, -k * v_c * math.sin(beta_c), -k * v_c * math.cos(beta_c)),
+            arrow(canopy, k * w_y, k * w_up),
+            arrow(canopy, f * force[0], f * force[1]))
+
+
+def _marker(t: cdr.Template, frame_id: str, ns: str, marker_id: int, kind: int, colour,
+            pose, scale, points) -> None:
+    """Append one visualization_msgs/Marker: ``pose`` names of the variable pose (or None: the
+    identity), ``points`` constant points or names of variable ones (triples)."""
+    t.header(frame_id)
+    t.string(ns)
+    t.const("i", marker_id, kind, ADD)
+    if pose is None:
+        t.const("d", 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+    else:
+        t.var("d", *pose)
+    t.const("d", *scale)
+    t.const("f", *colour)
+    t.const("i", 0)                             # lifetime: sec, nanosec (0: forever)
+    t.const("I", 0)
+    t.const("?", False)                         # frame_locked
+    t.const("I", len(points))
+    for p in points:
+        if isinstance(p[0], str):
+            t.var("d", *p)
+        else:
+            t.const("d", *p)
+    t.const("I", 0)                             # colors
+    t.string("")                                # texture_resource
+    t.const("i", 0)                             # texture: header (stamp 0, frame ''), format, data
+    t.const("I", 0)
+    t.string("")
+    t.string("")
+    t.const("I", 0)
+    t.const("I", 0)                             # uv_coordinates
+    t.string("")                                # text
+    t.string("")                                # mesh_resource
+    t.string("")                                # mesh_file: filename, data
+    t.const("I", 0)
+    t.const("?", False)                         # mesh_use_embedded_materials
+
+
+def marker_array_template(frame_id: str, canopy_radius: float, line_length: float) -> cdr.Template:
+    """The MarkerArray of :data:`MARKERS` as a template; variables: ``sec``, ``nanosec``, the
+    canopy pose ``c_x`` ... ``c_qw``, the load pose ``l_x`` ... ``l_qw`` and the four arrows
+    ``a{k}_x0, a{k}_y0, a{k}_z0, a{k}_x1, a{k}_y1, a{k}_z1`` (k = 0..3, in the order of
+    :func:`arrows`)."""
+    t = cdr.Template()
+    t.const("I", len(MARKERS))
+    canopy, load = tuple("c_" + n for n in _POSE), tuple("l_" + n for n in _POSE)
+    shapes = [(canopy, (1.0, 1.0, 1.0), dome_triangles(canopy_radius)),
+              (canopy, (LINE_WIDTH, 0.0, 0.0), suspension_lines(canopy_radius, line_length)),
+              (load, (LOAD_SIZE,) * 3, [])]
+    shapes += [(None, ARROW_SCALE, [tuple(f"a{k}_{c}{end}" for c in "xyz") for end in "01"])
+               for k in range(4)]
+    for (ns, marker_id, kind, colour), (pose, scale, points) in zip(MARKERS, shapes):
+        _marker(t, frame_id, ns, marker_id, kind, colour, pose, scale, points)
+    return t
+
+
+class Trail:
+    """The poses of one body over the last ``length_ns`` of simulation time, one every
+    ``spacing_ns``, packed for its Path (:class:`~parachute_sim.ros.cdr.PathSerializer`)."""
+
+    def __init__(self, path: cdr.PathSerializer, length_ns: int, spacing_ns: int):
+        self.path, self.length_ns, self.spacing_ns = path, length_ns, spacing_ns
+        self.packed: deque[bytes] = deque()
+        self.values: deque[tuple] = deque()      # (t_ns, sec, nanosec, pose) of each
+        self.next_ns = 0
+
+    def clear(self) -> None:
+        self.packed.clear()
+        self.values.clear()
+        self.next_ns = 0
+
+    def message(self, t_ns: int, sec: int, nanosec: int, pose) -> bytes:
+        """The Path at ``t_ns``: the kept poses and, newest, ``pose``; ``pose`` is kept when it
+        is TRAIL_SPACING after the last kept one."""
+        packed, values = self.packed, self.values
+        while values and values[0][0] < t_ns - self.length_ns:
+            values.popleft()
+            packed.popleft()
+        current = self.path.pose(sec, nanosec, *pose)
+        if t_ns >= self.next_ns:
+            packed.append(current)
+            values.append((t_ns, sec, nanosec, pose))
+            self.next_ns = t_ns + self.spacing_ns
+            poses = packed
+        else:
+            poses = (*packed, current)
+        if not values:
+            return self.path.path(sec, nanosec, poses, (sec, nanosec, *pose))
+        first = values[0]
+        return self.path.path(sec, nanosec, poses, (first[1], first[2], *first[3]))
+
+
+class VisualizationMessages:
+    """Serializers of the visualization topics for one set of frames, canopy and trail;
+    :meth:`fill` returns their (topic, bytes, stamp) at one time."""
+
+    def __init__(self, frame_id: str, load_frame: str, canopy_frame: str, canopy_radius: float,
+                 line_length: float, trail_length: float, period_ns: int):
+        self.key = (frame_id, load_frame, canopy_frame, canopy_radius, line_length, trail_length,
+                    period_ns)
+        self._markers = marker_array_template(frame_id, canopy_radius, line_length).compile()
+        self._load_transform = cdr.transform_stamped(frame_id, load_frame)
+        self._canopy_transform = cdr.transform_stamped(frame_id, canopy_frame)
+        self._tf = cdr.tf_message(frame_id, (load_frame, canopy_frame))
+        spacing_ns = max(period_ns, int(round(TRAIL_SPACING * 1e9)))
+        length_ns = int(round(trail_length * 1e9))
+        self.trails = (Trail(cdr.PathSerializer(frame_id), length_ns, spacing_ns),
+                       Trail(cdr.PathSerializer(frame_id), length_ns, spacing_ns))
+
+    def clear_trails(self) -> None:
+        for trail in self.trails:
+            trail.clear()
+
+    def fill(self, t_ns: int, row, model) -> list[tuple[str, bytes, int]]:
+        """(topic, serialized message, ``t_ns``) of every visualization topic for one output row
+        of ``model`` (:meth:`~parachute_sim.physics.model.ParachuteModel.world_motion`'s poses)."""
+        sec, nanosec = divmod(t_ns, 1_000_000_000)
+        load_pose, _, canopy_pose, _ = model.world_motion(row)
+        a0, a1, a2, a3 = arrows(row, model)
+        markers = self._markers(sec, nanosec, *canopy_pose, *load_pose, *a0[0], *a0[1],
+                                *a1[0], *a1[1], *a2[0], *a2[1], *a3[0], *a3[1])
+        load_trail, canopy_trail = self.trails
+        return [("~/markers", markers, t_ns),
+                ("~/trajectory", load_trail.message(t_ns, sec, nanosec, load_pose), t_ns),
+                ("~/canopy/trajectory", canopy_trail.message(t_ns, sec, nanosec, canopy_pose), t_ns),
+                ("~/load/transform", self._load_transform(sec, nanosec, *load_pose), t_ns),
+                ("~/canopy/transform", self._canopy_transform(sec, nanosec, *canopy_pose), t_ns),
+                ("/tf", self._tf(sec, nanosec, *load_pose, *canopy_pose), t_ns)]
