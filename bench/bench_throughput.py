@@ -1,14 +1,17 @@
 #!/usr/bin/env python3
 """Issue 6 item 1: accelerated throughput of the node against the floor of rclpy + MCAP.
 
-Five measurements in one run, each a separate process on its own ROS domain:
+Six measurements in one run, each a separate process on its own ROS domain:
   1. the floor (bench/floor.py): the same messages published and recorded, no physics;
-  2. the node at real_time_factor 0, every topic at publish_rate 50 Hz, recording on, a flight of
-     DURATION s (default 600) of simulation time, no subscriber;
+  2. the node at real_time_factor 0, every topic at publish_rate 50 Hz (the visualization topics at
+     their default visualization_rate 10 Hz), recording on, a flight of DURATION s (default 600) of
+     simulation time, no subscriber;
   3. the same with a subscriber process receiving every state topic (reliable, the ROS default);
   4. the same with a best-effort subscriber;
   5. the node alone (as 2, measured right after it) in wind: moderate Dryden turbulence and a
-     power-law profile of 5 m/s at 10 m; its speed against the still-air run 2 (target >= 0.9).
+     power-law profile of 5 m/s at 10 m; its speed against the still-air run 2 (target >= 0.9);
+  6. the node alone (as 2, measured right after it) with visualization_rate 0: the cost of the
+     visualization topics, run 2 against it (issue 14, target >= 0.9).
 The node's speed is simulated seconds per wall second of its simulation loop, as it logs at the end
 of the run ("... x real time"); the floor's is ticks per second times the publish period.
 """
@@ -28,6 +31,8 @@ from common import node_command, print_table, ros_env, summary
 HERE = Path(__file__).resolve().parent
 #: The wind of measurement 5 (node parameters).
 WIND = ("turbulence:=moderate", "wind_profile:=power_law", "wind_speed:=5.0")
+#: Measurement 6: the node without the visualization topics.
+NO_VISUALIZATION = ("visualization_rate:=0.0",)
 SPEED = re.compile(r"([0-9.]+) s of simulation in ([0-9.]+) s")
 
 
@@ -97,6 +102,7 @@ def main():
         tmp = Path(d)
         floor = run_floor(int(args.duration * 50), base, tmp)
         alone = run_node(args.duration, base + 1, None, tmp)
+        no_viz = run_node(args.duration, base + 5, None, tmp, NO_VISUALIZATION)
         windy = run_node(args.duration, base + 4, None, tmp, WIND)
         with_sub = run_node(args.duration, base + 2, "reliable", tmp)
         with_be = run_node(args.duration, base + 3, "best_effort", tmp)
@@ -128,6 +134,8 @@ def main():
               f"{with_be['speed']:.0f}x", ">= 100x", with_be["speed"] >= 100 and with_be["covered"] >= 0.95],
              ["node speed / floor (rclpy + MCAP, no physics)",
               f"{alone['speed'] / floor['speed']:.2f}", ">= 0.70", alone["speed"] / floor["speed"] >= 0.7],
+             ["node with the visualization topics at 10 Hz / without (visualization_rate 0)",
+              f"{alone['speed'] / no_viz['speed']:.2f}", ">= 0.90", alone["speed"] / no_viz["speed"] >= 0.9],
              ["node in moderate turbulence and power-law wind / still air",
               f"{windy['speed'] / alone['speed']:.2f}", ">= 0.90", windy["speed"] / alone["speed"] >= 0.9]])
 

@@ -313,16 +313,19 @@ class PathSerializer:
         return t.compile()
 
     def pose(self, sec: int, nanosec: int, *pose: float) -> bytes:
-        """The packed PoseStamped of one pose (x, y, z, qx, qy, qz, qw) of the path."""
+        """The packed PoseStamped of one pose (x, y, z, qx, qy, qz, qw) of the path, for any place
+        but the first."""
         return self._pose(sec, nanosec, *pose)
 
-    def path(self, sec: int, nanosec: int, packed, first_values) -> bytes:
-        """The Path stamped (sec, nanosec) of the packed poses ``packed`` (a sequence of
-        :meth:`pose` results, oldest first); ``first_values`` = (sec, nanosec, x, ..., qw) of the
-        first pose, used when its alignment differs."""
-        head = self._head(sec, nanosec, len(packed))
-        if not packed:
-            return head
-        if self._first is None:
-            return head + b"".join(packed)
-        return b"".join((head, self._first(*first_values), *islice(packed, 1, None)))
+    def poses(self, packed, first_values) -> bytes:
+        """The poses of a Path from their :meth:`pose` results ``packed`` (oldest first);
+        ``first_values`` = (sec, nanosec, x, ..., qw) of the first, packed again when its alignment
+        differs."""
+        if self._first is None or not packed:
+            return b"".join(packed)
+        return b"".join((self._first(*first_values), *islice(packed, 1, None)))
+
+    def path(self, sec: int, nanosec: int, count: int, *poses: bytes) -> bytes:
+        """The Path stamped (sec, nanosec) of ``count`` poses, ``poses`` their bytes in parts
+        (:meth:`poses`, then :meth:`pose` results)."""
+        return b"".join((self._head(sec, nanosec, count), *poses))

@@ -33,8 +33,11 @@ Published at ``visualization_rate`` (Hz of simulation time; 0 = off) by the run
   points in the body frame and the canopy pose, so that only the poses and the arrows change.
 * ``~/trajectory`` and ``~/canopy/trajectory`` (nav_msgs/Path): the load's and the canopy's poses
   over the last ``trail_length`` s, oldest first, one pose every TRAIL_SPACING s of simulation
-  time (fewer when visualization_rate is lower), the newest the current pose; every pose in
-  ``frame_id``, stamped with its time. They go out at visualization_rate like the markers.
+  time (every 1/visualization_rate s when that is longer), the newest the current pose; every
+  pose in ``frame_id``, stamped with its time. A Path goes out when a pose joins the trail, so
+  once a TRAIL_SPACING, not at every visualization tick: the whole trail sent ten times a second
+  would be 30 times the bytes of the markers and, at the node's ~1000x real time, cost it about
+  half of its throughput; between two Paths the markers and transforms show the current poses.
 * ``~/load/transform``, ``~/canopy/transform`` (geometry_msgs/TransformStamped): ``frame_id`` to
   the load and canopy frames (``load_frame``, ``canopy_frame``, prefixed with the node's namespace
   when it has one), and ``/tf`` (tf2_msgs/TFMessage: the same two transforms).
@@ -55,16 +58,16 @@ from parachute_sim.ros import cdr
 #: Marker types and the action (visualization_msgs/Marker constants).
 ARROW, CUBE, LINE_LIST, TRIANGLE_LIST, ADD = 0, 1, 5, 11, 0
 #: Segments of the dome around its axis and from its skirt to its top.
-DOME_AZIMUTHS, DOME_RINGS = 12, 3
+DOME_AZIMUTHS, DOME_RINGS = 8, 2
 #: Suspension lines drawn (evenly around the skirt).
-LINES = 12
+LINES = 8
 #: Edge of the load's cube (m), width of the lines (m), arrows: shaft and head diameter, head
 #: length (m).
 LOAD_SIZE, LINE_WIDTH, ARROW_SCALE = 0.6, 0.03, (0.08, 0.25, 0.4)
 #: Length of the velocity arrows per speed (m per m/s = s) and of the force arrow per force (m/N).
 VELOCITY_SCALE, FORCE_SCALE = 1.0, 0.01
-#: Time between two poses of the trails (s of simulation time).
-TRAIL_SPACING = 0.5
+#: Time between two poses of the trails, and between two of their Paths (s of simulation time).
+TRAIL_SPACING = 1.0
 #: (ns, id, type, colour RGBA) of every marker, in the order of the array.
 MARKERS = (("canopy", 0, TRIANGLE_LIST, (1.0, 0.45, 0.1, 0.9)),
            ("lines", 0, LINE_LIST, (0.8, 0.8, 0.8, 1.0)),
@@ -108,36 +111,38 @@ def suspension_lines(radius: float, line_length: float, count: int = LINES):
     return points
 
 
+_V, _V_X, _GAMMA, _BETA, _X, _Y, _V_C, _V_CY, _ALPHA_C, _BETA_C, _X_C, _Y_C, _W_Y, _W_UP = (
+    COL[n] for n in ("v", "v_x", "gamma", "beta", "x", "y", "v_c", "v_cy", "alpha_c", "beta_c",
+                     "x_c", "y_c", "w_y", "w_up"))
+
+
 def arrows(row, model) -> tuple:
-    """The four arrows of the markers for one output row of ``model``, each ((x, y, z) start,
-    (x, y, z) end) in the world frame (m): the load's and the canopy's velocity relative to the
-    air (VELOCITY_SCALE), the air velocity at the canopy centre (VELOCITY_SCALE) and the
-    aerodynamic force on the canopy (FORCE_SCALE), the last three from the canopy centre."""
+    """The four arrows of the markers for one output row of ``model``, as 12 floats: for each the
+    world x and z (m) of its start and of its end (y is 0): the load's and the canopy's velocity
+    relative to the air (VELOCITY_SCALE), the air velocity at the canopy centre (VELOCITY_SCALE)
+    and the aerodynamic force on the canopy (FORCE_SCALE), the last three from the canopy
+    centre."""
     altitude0 = model.altitude0
-    v, beta, v_c, beta_c = row[COL["v"]], row[COL["beta"]], row[COL["v_c"]], row[COL["beta_c"]]
-    w_y, w_up, gamma = row[COL["w_y"]], row[COL["w_up"]], row[COL["gamma"]]
-    load = (row[COL["y"]], 0.0, altitude0 - row[COL["x"]])
-    canopy = (row[COL["y_c"]], 0.0, altitude0 - row[COL["x_c"]])
-    C_D, C_L, _ = model.table(row[COL["alpha_c"]])
-    F_x, F_y = aerodynamic_force(row[COL["v_x"]], row[COL["v_cy"]], v_c, C_D, C_L,
-                                 model.density(row[COL["x"]]), model.S)
+    v, beta, v_c, beta_c = row[_V], row[_BETA], row[_V_C], row[_BETA_C]
+    gamma = row[_GAMMA]
+    lx, lz = row[_Y], altitude0 - row[_X]
+    cx, cz = row[_Y_C], altitude0 - row[_X_C]
+    C_D, C_L, _ = model.table(row[_ALPHA_C])
+    F_x, F_y = aerodynamic_force(row[_V_X], row[_V_CY], v_c, C_D, C_L, model.density(row[_X]),
+                                 model.S)
     sin_g, cos_g = math.sin(gamma), math.cos(gamma)
     # body axes in the world frame (x along y', z up): e_x = (-sin g, -cos g), e_y = (-cos g, sin g)
-    force = (-F_x * sin_g - F_y * cos_g, F_y * sin_g - F_x * cos_g)
     k, f = VELOCITY_SCALE, FORCE_SCALE
-
-    def arrow(start, dx, dz):
-        return start, (start[0] + dx, 0.0, start[2] + dz)
-    return (arrow(load, -k * v * math.sin(beta), -k * v * math.cos(beta)),
-            arrow(canopy, -k * v_c * math.sin(beta_c), -k * v_c * math.cos(beta_c)),
-            arrow(canopy, k * w_y, k * w_up),
-            arrow(canopy, f * force[0], f * force[1]))
+    return (lx, lz, lx - k * v * math.sin(beta), lz - k * v * math.cos(beta),
+            cx, cz, cx - k * v_c * math.sin(beta_c), cz - k * v_c * math.cos(beta_c),
+            cx, cz, cx + k * row[_W_Y], cz + k * row[_W_UP],
+            cx, cz, cx - f * (F_x * sin_g + F_y * cos_g), cz + f * (F_y * sin_g - F_x * cos_g))
 
 
 def _marker(t: cdr.Template, frame_id: str, ns: str, marker_id: int, kind: int, colour,
             pose, scale, points) -> None:
     """Append one visualization_msgs/Marker: ``pose`` names of the variable pose (or None: the
-    identity), ``points`` constant points or names of variable ones (triples)."""
+    identity), ``points`` (x, y, z) triples of constants or names of variables."""
     t.header(frame_id)
     t.string(ns)
     t.const("i", marker_id, kind, ADD)
@@ -152,10 +157,11 @@ def _marker(t: cdr.Template, frame_id: str, ns: str, marker_id: int, kind: int, 
     t.const("?", False)                         # frame_locked
     t.const("I", len(points))
     for p in points:
-        if isinstance(p[0], str):
-            t.var("d", *p)
-        else:
-            t.const("d", *p)
+        for c in p:
+            if isinstance(c, str):
+                t.var("d", c)
+            else:
+                t.const("d", c)
     t.const("I", 0)                             # colors
     t.string("")                                # texture_resource
     t.const("i", 0)                             # texture: header (stamp 0, frame ''), format, data
@@ -174,15 +180,15 @@ def _marker(t: cdr.Template, frame_id: str, ns: str, marker_id: int, kind: int, 
 def marker_array_template(frame_id: str, canopy_radius: float, line_length: float) -> cdr.Template:
     """The MarkerArray of :data:`MARKERS` as a template; variables: ``sec``, ``nanosec``, the
     canopy pose ``c_x`` ... ``c_qw``, the load pose ``l_x`` ... ``l_qw`` and the four arrows
-    ``a{k}_x0, a{k}_y0, a{k}_z0, a{k}_x1, a{k}_y1, a{k}_z1`` (k = 0..3, in the order of
-    :func:`arrows`)."""
+    ``a{k}_x0, a{k}_z0, a{k}_x1, a{k}_z1`` (k = 0..3, in the order of :func:`arrows`; their y is
+    0: the motion is in the x-z plane)."""
     t = cdr.Template()
     t.const("I", len(MARKERS))
     canopy, load = tuple("c_" + n for n in _POSE), tuple("l_" + n for n in _POSE)
     shapes = [(canopy, (1.0, 1.0, 1.0), dome_triangles(canopy_radius)),
               (canopy, (LINE_WIDTH, 0.0, 0.0), suspension_lines(canopy_radius, line_length)),
               (load, (LOAD_SIZE,) * 3, [])]
-    shapes += [(None, ARROW_SCALE, [tuple(f"a{k}_{c}{end}" for c in "xyz") for end in "01"])
+    shapes += [(None, ARROW_SCALE, [(f"a{k}_x{end}", 0.0, f"a{k}_z{end}") for end in "01"])
                for k in range(4)]
     for (ns, marker_id, kind, colour), (pose, scale, points) in zip(MARKERS, shapes):
         _marker(t, frame_id, ns, marker_id, kind, colour, pose, scale, points)
@@ -191,12 +197,12 @@ def marker_array_template(frame_id: str, canopy_radius: float, line_length: floa
 
 class Trail:
     """The poses of one body over the last ``length_ns`` of simulation time, one every
-    ``spacing_ns``, packed for its Path (:class:`~parachute_sim.ros.cdr.PathSerializer`)."""
+    ``spacing_ns``, each packed once for its Path (:class:`~parachute_sim.ros.cdr.PathSerializer`)."""
 
     def __init__(self, path: cdr.PathSerializer, length_ns: int, spacing_ns: int):
         self.path, self.length_ns, self.spacing_ns = path, length_ns, spacing_ns
         self.packed: deque[bytes] = deque()
-        self.values: deque[tuple] = deque()      # (t_ns, sec, nanosec, pose) of each
+        self.values: deque[tuple] = deque()      # (t_ns, (sec, nanosec, *pose)) of each
         self.next_ns = 0
 
     def clear(self) -> None:
@@ -204,25 +210,20 @@ class Trail:
         self.values.clear()
         self.next_ns = 0
 
-    def message(self, t_ns: int, sec: int, nanosec: int, pose) -> bytes:
-        """The Path at ``t_ns``: the kept poses and, newest, ``pose``; ``pose`` is kept when it
-        is TRAIL_SPACING after the last kept one."""
+    def message(self, t_ns: int, sec: int, nanosec: int, pose) -> bytes | None:
+        """The Path at ``t_ns`` when ``pose`` joins the trail (``spacing_ns`` after the last pose
+        that did, or the first), the poses of the last ``length_ns`` ending with it; else None."""
+        if t_ns < self.next_ns:
+            return None
         packed, values = self.packed, self.values
         while values and values[0][0] < t_ns - self.length_ns:
             values.popleft()
             packed.popleft()
-        current = self.path.pose(sec, nanosec, *pose)
-        if t_ns >= self.next_ns:
-            packed.append(current)
-            values.append((t_ns, sec, nanosec, pose))
-            self.next_ns = t_ns + self.spacing_ns
-            poses = packed
-        else:
-            poses = (*packed, current)
-        if not values:
-            return self.path.path(sec, nanosec, poses, (sec, nanosec, *pose))
-        first = values[0]
-        return self.path.path(sec, nanosec, poses, (first[1], first[2], *first[3]))
+        stamped = (sec, nanosec, *pose)
+        packed.append(self.path.pose(*stamped))
+        values.append((t_ns, stamped))
+        self.next_ns = t_ns + self.spacing_ns
+        return self.path.path(sec, nanosec, len(packed), self.path.poses(packed, values[0][1]))
 
 
 class VisualizationMessages:
@@ -247,17 +248,19 @@ class VisualizationMessages:
             trail.clear()
 
     def fill(self, t_ns: int, row, model) -> list[tuple[str, bytes, int]]:
-        """(topic, serialized message, ``t_ns``) of every visualization topic for one output row
-        of ``model`` (:meth:`~parachute_sim.physics.model.ParachuteModel.world_motion`'s poses)."""
+        """(topic, serialized message, ``t_ns``) of the visualization topics for one output row of
+        ``model`` (:meth:`~parachute_sim.physics.model.ParachuteModel.world_motion`'s poses): the
+        markers, the transforms and /tf, then the two Paths when a pose joins the trails."""
         sec, nanosec = divmod(t_ns, 1_000_000_000)
         load_pose, _, canopy_pose, _ = model.world_motion(row)
-        a0, a1, a2, a3 = arrows(row, model)
-        markers = self._markers(sec, nanosec, *canopy_pose, *load_pose, *a0[0], *a0[1],
-                                *a1[0], *a1[1], *a2[0], *a2[1], *a3[0], *a3[1])
+        markers = self._markers(sec, nanosec, *canopy_pose, *load_pose, *arrows(row, model))
+        batch = [("~/markers", markers, t_ns),
+                 ("~/load/transform", self._load_transform(sec, nanosec, *load_pose), t_ns),
+                 ("~/canopy/transform", self._canopy_transform(sec, nanosec, *canopy_pose), t_ns),
+                 ("/tf", self._tf(sec, nanosec, *load_pose, *canopy_pose), t_ns)]
         load_trail, canopy_trail = self.trails
-        return [("~/markers", markers, t_ns),
-                ("~/trajectory", load_trail.message(t_ns, sec, nanosec, load_pose), t_ns),
-                ("~/canopy/trajectory", canopy_trail.message(t_ns, sec, nanosec, canopy_pose), t_ns),
-                ("~/load/transform", self._load_transform(sec, nanosec, *load_pose), t_ns),
-                ("~/canopy/transform", self._canopy_transform(sec, nanosec, *canopy_pose), t_ns),
-                ("/tf", self._tf(sec, nanosec, *load_pose, *canopy_pose), t_ns)]
+        path = load_trail.message(t_ns, sec, nanosec, load_pose)
+        if path is not None:                    # both trails take their poses at the same times
+            batch += [("~/trajectory", path, t_ns), ("~/canopy/trajectory", canopy_trail.message(
+                t_ns, sec, nanosec, canopy_pose), t_ns)]
+        return batch

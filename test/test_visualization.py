@@ -1,0 +1,378 @@
+"""The visualization topics: bytes against rclpy, geometry against the poses, rates, ids, trails,
+the recording (read with mcap and rosbags, /tf with its recorded schema) and the Foxglove layout."""
+
+import json
+import math
+import struct
+from pathlib import Path
+
+import pytest
+from geometry_msgs.msg import Point, PoseStamped, TransformStamped
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from nav_msgs.msg import Path as PathMsg
+from rclpy.serialization import deserialize_message, serialize_message
+from visualization_msgs.msg import Marker, MarkerArray
+
+from parachute_sim.physics.equations import COL
+from parachute_sim.physics.parameters import parameter_specs
+from parachute_sim.ros import cdr
+from parachute_sim.ros import visualization as viz
+from parachute_sim.ros.run import SimulationRun
+from parachute_sim.ros.settings import Settings
+from parachute_sim.ros.topics import NODE_TOPICS, VISUALIZATION_TOPICS
+
+REPO = Path(__file__).resolve().parents[1]
+finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
+frames = st.text(alphabet=st.characters(min_codepoint=33, max_codepoint=126), min_size=1, max_size=20)
+secs = st.integers(min_value=0, max_value=2**31 - 1)
+nsecs = st.integers(min_value=0, max_value=999_999_999)
+
+
+def same_bytes(ours: bytes, msg, padding) -> bool:
+    """rclpy's bytes of ``msg`` equal ``ours`` but for the alignment padding (body positions)."""
+    theirs = serialize_message(msg)
+    pads = {4 + p for p in padding}
+    return len(ours) == len(theirs) and all(a == b for i, (a, b) in enumerate(zip(ours, theirs))
+                                            if i not in pads)
+
+
+def run_of(**overrides):
+    values = {name: spec.default for name, spec in parameter_specs().items()}
+    values.update(overrides)
+    sent = []
+    run = SimulationRun(Settings.from_values(values), values, sent.extend)
+    run.start()
+    return run, sent
+
+
+def of(sent, topic, msg_type):
+    return [(t_ns, deserialize_message(data, msg_type)) for name, data, t_ns in sent if name == topic]
+
+
+def run_gamma(sent, t_ns):
+    from std_msgs.msg import Float64MultiArray
+    return dict(of(sent, "~/state", Float64MultiArray))[t_ns].data[COL["gamma"]]
+
+
+def xyz(p):
+    return (p.x, p.y, p.z)
+
+
+def rotate(pose, point):
+    """``point`` of the body frame of ``pose`` (geometry_msgs/Pose) in the world frame."""
+    q, p = pose.orientation, pose.position
+    x, y, z, w = q.x, q.y, q.z, q.w
+    vx, vy, vz = point
+    # v + 2 w (q x v) + 2 q x (q x v)
+    cx, cy, cz = y * vz - z * vy, z * vx - x * vz, x * vy - y * vx
+    dx, dy, dz = y * cz - z * cy, z * cx - x * cz, x * cy - y * cx
+    return (p.x + vx + 2 * (w * cx + dx), p.y + vy + 2 * (w * cy + dy), p.z + vz + 2 * (w * cz + dz))
+
+
+# -- bytes -----------------------------------------------------------------------------------------
+
+@settings(max_examples=60, deadline=None)
+@given(frames, secs, nsecs, st.lists(finite, min_size=30, max_size=30),
+       st.floats(min_value=0.1, max_value=50), st.floats(min_value=0.5, max_value=100))
+def test_marker_array_bytes_equal_rclpy(frame, sec, nsec, v, radius, line_length):
+    template = viz.marker_array_template(frame, radius, line_length)
+    ours = template.compile()(sec, nsec, *v)
+    msg = MarkerArray()
+    canopy, load, arrow_values = v[:7], v[7:14], v[14:]
+    shapes = [(canopy, (1.0, 1.0, 1.0), viz.dome_triangles(radius)),
+              (canopy, (viz.LINE_WIDTH, 0.0, 0.0), viz.suspension_lines(radius, line_length)),
+              (load, (viz.LOAD_SIZE,) * 3, [])]
+    shapes += [((0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0), viz.ARROW_SCALE,
+                [(arrow_values[4 * k], 0.0, arrow_values[4 * k + 1]),
+                 (arrow_values[4 * k + 2], 0.0, arrow_values[4 * k + 3])]) for k in range(4)]
+    for (ns, marker_id, kind, colour), (pose, scale, points) in zip(viz.MARKERS, shapes):
+        m = Marker()
+        m.header.frame_id, m.header.stamp.sec, m.header.stamp.nanosec = frame, sec, nsec
+        m.ns, m.id, m.type, m.action = ns, marker_id, kind, Marker.ADD
+        p, q = m.pose.position, m.pose.orientation
+        p.x, p.y, p.z, q.x, q.y, q.z, q.w = pose
+        m.scale.x, m.scale.y, m.scale.z = scale
+        m.color.r, m.color.g, m.color.b, m.color.a = struct.unpack("<4f", struct.pack("<4f", *colour))
+        m.points = [Point(x=float(a), y=float(b), z=float(c)) for a, b, c in points]
+        msg.markers.append(m)
+    assert deserialize_message(ours, MarkerArray) == msg
+    assert same_bytes(ours, msg, template.padding)
+
+
+@settings(max_examples=100, deadline=None)
+@given(frames, frames, secs, nsecs, st.lists(finite, min_size=7, max_size=7))
+def test_transform_stamped_bytes_equal_rclpy(frame, child, sec, nsec, v):
+    m = TransformStamped()
+    m.header.frame_id, m.header.stamp.sec, m.header.stamp.nanosec = frame, sec, nsec
+    m.child_frame_id = child
+    t, r = m.transform.translation, m.transform.rotation
+    t.x, t.y, t.z, r.x, r.y, r.z, r.w = v
+    template = cdr.Template()
+    cdr.transform_body(template, "", frame, child)
+    ours = cdr.transform_stamped(frame, child)(sec, nsec, *v)
+    assert ours == template.compile()(sec, nsec, *v)
+    assert deserialize_message(ours, TransformStamped) == m
+    assert same_bytes(ours, m, template.padding)
+
+
+@settings(max_examples=100, deadline=None)
+@given(frames, secs, nsecs, st.lists(st.tuples(secs, nsecs, st.lists(finite, min_size=7, max_size=7)),
+                                     max_size=5))
+def test_path_bytes_equal_rclpy(frame, sec, nsec, poses):
+    serializer = cdr.PathSerializer(frame)
+    packed = [serializer.pose(s, n, *v) for s, n, v in poses]
+    first = (poses[0][0], poses[0][1], *poses[0][2]) if poses else None
+    ours = serializer.path(sec, nsec, len(poses), serializer.poses(packed, first))
+    msg = PathMsg()
+    msg.header.frame_id, msg.header.stamp.sec, msg.header.stamp.nanosec = frame, sec, nsec
+    for s, n, v in poses:
+        p = PoseStamped()
+        p.header.frame_id, p.header.stamp.sec, p.header.stamp.nanosec = frame, s, n
+        a, b = p.pose.position, p.pose.orientation
+        a.x, a.y, a.z, b.x, b.y, b.z, b.w = v
+        msg.poses.append(p)
+    assert deserialize_message(ours, PathMsg) == msg
+    # the layout of a Path of PoseStamped, built field by field: the padding to mask
+    t = cdr.Template()
+    t.header(frame)
+    t.const("I", len(poses))
+    for _ in poses:
+        t.header(frame)
+        t.const("d", *([0.0] * 7))
+    assert same_bytes(ours, msg, t.padding)
+
+
+def test_tf_message_decodes_with_the_shipped_definition():
+    """tf2_msgs is not installed here: the bytes decode with the recorded schema text (mcap_ros2's
+    decoder) and with rosbags' own TFMessage."""
+    from mcap.records import Schema
+    from mcap_ros2.decoder import DecoderFactory
+    from rosbags.typesys import Stores, get_typestore
+
+    from parachute_sim.recording.definitions import message_definition, type_description_hash
+    encoding, text = message_definition("tf2_msgs/msg/TFMessage")
+    assert encoding == "ros2msg" and text.startswith("geometry_msgs/TransformStamped[] transforms\n")
+    assert "MSG: geometry_msgs/TransformStamped" in text and "MSG: builtin_interfaces/Time" in text
+    assert type_description_hash("tf2_msgs/msg/TFMessage") == (
+        "RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087")   # Jazzy's
+    values = [1.0, 0.0, 990.0, 0.0, 0.1, 0.0, 0.99, 2.0, 0.0, 999.0, 0.0, 0.1, 0.0, 0.99]
+    data = cdr.tf_message("world", ("drop/load", "drop/canopy"))(12, 34, *values)
+    schema = Schema(id=1, name="tf2_msgs/msg/TFMessage", encoding="ros2msg", data=text.encode())
+    decoded = DecoderFactory().decoder_for("cdr", schema)(data)    # mcap_ros2's, from the schema
+    store = get_typestore(Stores.ROS2_JAZZY)
+    theirs = store.deserialize_cdr(data, "tf2_msgs/msg/TFMessage")
+    for msg in (decoded, theirs):
+        assert [t.child_frame_id for t in msg.transforms] == ["drop/load", "drop/canopy"]
+        for k, t in enumerate(msg.transforms):
+            assert t.header.frame_id == "world" and (t.header.stamp.sec, t.header.stamp.nanosec) == (12, 34)
+            tr, r = t.transform.translation, t.transform.rotation
+            assert [tr.x, tr.y, tr.z, r.x, r.y, r.z, r.w] == values[7 * k:7 * k + 7]
+
+
+# -- geometry, rates, ids, trails ------------------------------------------------------------------
+
+def test_rates_ids_and_one_outlet_batch():
+    run, sent = run_of()
+    for _ in range(100):                            # 2 s at 50 Hz
+        run.tick()
+    for topic in VISUALIZATION_TOPICS:
+        stamps = [t for name, _, t in sent if name == topic]
+        if topic.endswith("trajectory"):            # a Path when a pose joins the trail: 1 Hz
+            assert stamps == [k * 1_000_000_000 for k in range(3)], topic
+        else:                                       # 10 Hz of simulation time
+            assert stamps == [k * 100_000_000 for k in range(21)], topic
+    arrays = [m for _, m in of(sent, "~/markers", MarkerArray)]
+    ids = [(m.ns, m.id, m.type) for m in arrays[0].markers]
+    assert ids == [(ns, i, kind) for ns, i, kind, _ in viz.MARKERS]
+    for a in arrays:
+        assert [(m.ns, m.id, m.type) for m in a.markers] == ids
+        for m in a.markers:
+            assert m.action == Marker.ADD and (m.lifetime.sec, m.lifetime.nanosec) == (0, 0)
+            assert m.header.frame_id == "world" and not m.frame_locked
+            assert (m.color.r, m.color.g, m.color.b, m.color.a) == pytest.approx(
+                next(c for ns, i, _, c in viz.MARKERS if (ns, i) == (m.ns, m.id)))
+
+
+def test_visualization_rate_zero_is_off_and_the_rate_follows_a_change():
+    run, sent = run_of(visualization_rate=0.0)
+    for _ in range(50):
+        run.tick()
+    assert not [name for name, _, _ in sent if name in VISUALIZATION_TOPICS]
+    run2, sent2 = run_of(visualization_rate=2.0, publish_rate=50.0)
+    for _ in range(100):
+        run2.tick()
+    assert [t for name, _, t in sent2 if name == "~/markers"] == [0, 500_000_000, 1_000_000_000,
+                                                                  1_500_000_000, 2_000_000_000]
+
+
+def test_markers_and_transforms_are_at_the_poses():
+    """The load cube at the load pose, the dome centred at the canopy pose with its axis along the
+    body +z and radius R, the lines from the skirt to the load, the transforms the poses."""
+    run, sent = run_of(gamma0=0.4)
+    for _ in range(37):
+        run.tick()
+    from geometry_msgs.msg import PoseStamped as Pose
+    load = dict(of(sent, "~/load/pose", Pose))
+    canopy = dict(of(sent, "~/canopy/pose", Pose))
+    R, s = run.settings.physics.canopy_radius, run.settings.physics.line_length
+    checked = 0
+    for t_ns, array in of(sent, "~/markers", MarkerArray):
+        lp, cp = load[t_ns].pose, canopy[t_ns].pose
+        dome, lines, cube = array.markers[:3]
+        assert dome.pose == cp and lines.pose == cp and cube.pose == lp
+        world = [rotate(dome.pose, xyz(p)) for p in dome.points]
+        centre = xyz(cp.position)
+        assert all(math.dist(p, centre) == pytest.approx(R, abs=1e-9) for p in world)
+        top = rotate(dome.pose, (0.0, 0.0, R))
+        assert max(world, key=lambda p: math.dist(p, top)) and min(
+            math.dist(p, top) for p in world) == pytest.approx(0.0, abs=1e-9)
+        axis = [(a - c) / R for a, c in zip(top, centre)]
+        gamma = 2 * math.atan2(cp.orientation.y, cp.orientation.w)
+        assert gamma == pytest.approx(run_gamma(sent, t_ns), abs=1e-12) and abs(gamma) > 0.01
+        assert axis == pytest.approx([math.sin(gamma), 0.0, math.cos(gamma)], abs=1e-12)
+        # body +z from the load to the canopy
+        assert [c - p for c, p in zip(centre, xyz(lp.position))] == pytest.approx(
+            [s * a for a in axis], abs=1e-9)
+        ends = [rotate(lines.pose, xyz(p)) for p in lines.points]
+        for skirt, end in zip(ends[::2], ends[1::2]):
+            assert math.dist(skirt, centre) == pytest.approx(R, abs=1e-9)
+            assert sum((a - c) * x for a, c, x in zip(skirt, centre, axis)) == pytest.approx(0, abs=1e-9)
+            assert end == pytest.approx(xyz(lp.position), abs=1e-9)
+        checked += 1
+    assert checked == 8
+    for topic, poses, child in (("~/load/transform", load, "load"),
+                                ("~/canopy/transform", canopy, "canopy")):
+        for t_ns, tf in of(sent, topic, TransformStamped):
+            p = poses[t_ns].pose
+            assert tf.header.frame_id == "world" and tf.child_frame_id == child
+            assert xyz(tf.transform.translation) == xyz(p.position)
+            assert tf.transform.rotation == p.orientation
+
+
+def test_arrows_are_the_air_relative_velocities_the_wind_and_the_force():
+    """In a steady descent in a steady wind the drag carries the weight (the apparent mass is not
+    heavy): the force arrow is m_l g FORCE_SCALE up; the velocity arrows are the twists less the
+    wind, the wind arrow the wind, all from the load or the canopy centre."""
+    from geometry_msgs.msg import TwistStamped
+    run, sent = run_of(gamma0=0.0, wind_speed=4.0)
+    for _ in range(5):
+        run.tick()
+    t_ns, array = of(sent, "~/markers", MarkerArray)[-1]
+    twists = dict(of(sent, "~/load/twist", TwistStamped)), dict(of(sent, "~/canopy/twist", TwistStamped))
+    load_arrow, canopy_arrow, wind_arrow, force_arrow = (
+        [xyz(p) for p in m.points] for m in array.markers[3:])
+    row = run.last_row
+    w = (row[COL["w_y"]], 0.0, row[COL["w_up"]])
+    assert w == (4.0, 0.0, 0.0)
+    for arrow, twist in zip((load_arrow, canopy_arrow), twists):
+        v = xyz(twist[t_ns].twist.linear)
+        assert [e - s for s, e in zip(*arrow)] == pytest.approx(
+            [viz.VELOCITY_SCALE * (a - b) for a, b in zip(v, w)], abs=1e-9)
+    assert [e - s for s, e in zip(*wind_arrow)] == pytest.approx([4.0, 0.0, 0.0], abs=1e-12)
+    assert wind_arrow[0] == force_arrow[0] == canopy_arrow[0]
+    weight = run.settings.physics.load_mass * run.settings.physics.gravity
+    assert [e - s for s, e in zip(*force_arrow)] == pytest.approx(
+        [0.0, 0.0, viz.FORCE_SCALE * weight], rel=1e-6, abs=1e-9)
+
+
+def test_trails_cover_the_trail_length_and_a_reset_clears_them():
+    run, sent = run_of(trail_length=3.0)
+    for _ in range(300):                            # 6 s
+        run.tick()
+    from geometry_msgs.msg import PoseStamped as Pose
+    t_ns, path = of(sent, "~/trajectory", PathMsg)[-1]
+    _, cpath = of(sent, "~/canopy/trajectory", PathMsg)[-1]
+    stamps = [p.header.stamp.sec * 10**9 + p.header.stamp.nanosec for p in path.poses]
+    assert t_ns == 6_000_000_000
+    assert stamps == [t_ns - 3_000_000_000 + k * 1_000_000_000 for k in range(4)]
+    load = dict(of(sent, "~/load/pose", Pose))
+    canopy = dict(of(sent, "~/canopy/pose", Pose))
+    for p, cp, stamp in zip(path.poses, cpath.poses, stamps):
+        assert p.pose == load[stamp].pose and cp.pose == canopy[stamp].pose
+        assert p.header.frame_id == cp.header.frame_id == path.header.frame_id == "world"
+    from parachute_sim.ros.run import Request
+    run.put(Request("reset"))
+    run.apply_requests()
+    t_reset, after = of(sent, "~/trajectory", PathMsg)[-1]
+    assert t_reset == t_ns and len(after.poses) == 1
+
+
+def test_child_frames_take_the_prefix_and_frame_changes_apply():
+    values = {name: spec.default for name, spec in parameter_specs().items()}
+    sent = []
+    run = SimulationRun(Settings.from_values(values), values, sent.extend, frame_prefix="drop1/")
+    run.start()
+    (_, tf), = of(sent, "~/load/transform", TransformStamped)
+    (_, ctf), = of(sent, "~/canopy/transform", TransformStamped)
+    assert (tf.child_frame_id, ctf.child_frame_id) == ("drop1/load", "drop1/canopy")
+    from parachute_sim.ros.run import Request
+    changes = {"load_frame": "payload", "frame_id": "map"}
+    run.put(Request("parameters", (Settings.from_values({**values, **changes}), changes)))
+    run.apply_requests()
+    for _ in range(5):
+        run.tick()
+    _, tf = of(sent, "~/load/transform", TransformStamped)[-1]
+    _, array = of(sent, "~/markers", MarkerArray)[-1]
+    assert tf.child_frame_id == "drop1/payload" and tf.header.frame_id == "map"
+    assert {m.header.frame_id for m in array.markers} == {"map"}
+
+
+@pytest.mark.parametrize("name, value", [("load_frame", ""), ("canopy_frame", "/abs"),
+                                         ("load_frame", "world"), ("canopy_frame", "load")])
+def test_bad_child_frames_are_refused(name, value):
+    from parachute_sim.physics.parameters import ParameterError
+    values = {n: spec.default for n, spec in parameter_specs().items()}
+    values[name] = value
+    with pytest.raises(ParameterError) as err:
+        Settings.from_values(values)
+    assert err.value.name in (name, "canopy_frame")
+
+
+def test_aerodynamic_force_is_the_derivative_s_force():
+    """aerodynamic_force is the coefficient part of state_derivative's F_x, F_y: with the load's
+    mass alone and no gravity, (A.11) gives F_x / (m_l + m_c) at omega = 0."""
+    from parachute_sim.physics.equations import aerodynamic_force, canopy_kinematics, state_derivative
+    v_x, v_y, gamma = 7.0, 0.8, 0.3
+    v_cy, v_c, _, sin_g, cos_g = canopy_kinematics(v_x, v_y, 0.0, gamma, 9.1)
+    F_x, F_y = aerodynamic_force(v_x, v_cy, v_c, 0.8, 0.05, 1.2, 28.3)
+    d = state_derivative(v_x, v_y, 0.0, sin_g, cos_g, v_cy, v_c, 0.8, 0.05, 0.0, 1.2,
+                         100.0, 50.0, 9.1, 28.3, 6.0, 0.3, 0.0)
+    assert d[0] == pytest.approx(F_x / 150.0, rel=1e-12)
+    assert F_y == pytest.approx(-0.5 * 1.2 * 28.3 * v_c * (0.8 * v_cy + 0.05 * v_x), rel=1e-12)
+
+
+# -- the Foxglove layout ---------------------------------------------------------------------------
+
+def _topics_named(value, found):
+    if isinstance(value, dict):
+        for k, v in value.items():
+            if k in ("topic", "topicPath", "topicToRender", "value") and isinstance(v, str):
+                found.append(v)
+            _topics_named(v, found)
+            if k == "topics" and isinstance(v, dict):
+                found.extend(v)
+    elif isinstance(value, list):
+        for v in value:
+            _topics_named(v, found)
+    return found
+
+
+def test_foxglove_layout_names_only_topics_the_node_publishes():
+    layout = json.loads((REPO / "config" / "foxglove_layout.json").read_text())
+    published = {f"/parachute_sim/{n[2:]}" if n.startswith("~/") else n for n in NODE_TOPICS}
+    named = set()
+    for text in _topics_named(layout, []):
+        if text.startswith("/"):
+            named.add(text.split(".", 1)[0].split("{", 1)[0])
+    assert named and named <= published, named - published
+    for needed in ("/parachute_sim/markers", "/parachute_sim/trajectory", "/parachute_sim/state",
+                   "/parachute_sim/wind", "/diagnostics"):
+        assert needed in named
+    three_d = [c for k, c in layout["configById"].items() if k.startswith("3D")]
+    assert three_d and three_d[0]["followTf"] == "load"
+    plots = [c for k, c in layout["configById"].items() if k.startswith("Plot")]
+    paths = {s["value"] for p in plots for s in p["paths"]}
+    for column in ("gamma", "omega", "v", "alpha_c"):
+        from parachute_sim.physics.model import OUTPUT_NAMES
+        assert f"/parachute_sim/state.data[{OUTPUT_NAMES.index(column)}]" in paths
