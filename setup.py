@@ -11,7 +11,9 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        ("share/" + package_name + "/config", glob("config/*.yaml") + glob("config/*.xml")),
+        ("share/" + package_name + "/config",
+         glob("config/*.yaml") + glob("config/*.xml") + glob("config/*.json")),
+        ("share/" + package_name + "/config/tf2_msgs/msg", glob("config/tf2_msgs/msg/*")),
         ("share/" + package_name + "/config/coefficients",
          glob("config/coefficients/*.csv") + glob("config/coefficients/*.md")),
     ],

@@ -216,8 +216,10 @@ def test_clean_shutdown_on_signal(start_node, ros_client, signum, tmp_path):
     messages = list(recording)
     topics = {m.topic for m in messages}
     assert topics == {f"/parachute_sim/{t}" for t in ("load/pose", "canopy/pose", "load/twist",
-                                                      "canopy/twist", "state", "wind", "events")} | {
-        "/clock", "/diagnostics"}
+                                                      "canopy/twist", "state", "wind", "events",
+                                                      "markers", "trajectory", "canopy/trajectory",
+                                                      "load/transform", "canopy/transform")} | {
+        "/clock", "/diagnostics", "/tf"}
     recorded_t = [deserialize_message(m.data, Float64MultiArray).data[0] for m in messages
                   if m.topic == "/parachute_sim/state"]
     assert set(m.data[0] for m in states) <= set(recorded_t)     # all a subscriber saw
@@ -334,3 +336,71 @@ def test_bad_scenario_file_is_refused_at_start_with_the_cli_line(start_node, tmp
     cli = subprocess.run([sys.executable, "-m", "parachute_sim.cli", "simulate", "--scenario", str(path)],
                          capture_output=True, text=True)
     assert cli.returncode == 2 and cli.stderr.strip().endswith(f"error: {line}")
+
+
+def test_visualization_topics_live_and_in_the_recording(start_node, ros_client, tmp_path):
+    """In a namespace: ~/markers, the trails and the transforms over DDS (types, rates, frames with
+    the namespace's prefix, ids, the markers at the poses); the recording has them and /tf, read
+    with mcap (CRCs, /tf decoded with its recorded schema) and with rosbags, the same values."""
+    from collections import Counter
+
+    from geometry_msgs.msg import TransformStamped
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from nav_msgs.msg import Path as PathMsg
+    from rosbags.highlevel import AnyReader
+    from visualization_msgs.msg import MarkerArray
+    rec = tmp_path / "viz.mcap"
+    node = start_node("-p", "real_time_factor:=2.0", "-p", "frame_id:=earth", "-r", "__ns:=/drop1",
+                      record_path=rec)
+    c = ros_client
+    base = "/drop1/parachute_sim"
+    markers = c.subscribe(MarkerArray, f"{base}/markers", 100)
+    paths = c.subscribe(PathMsg, f"{base}/trajectory", 100)
+    cpaths = c.subscribe(PathMsg, f"{base}/canopy/trajectory", 100)
+    tfs = c.subscribe(TransformStamped, f"{base}/load/transform", 100)
+    ctfs = c.subscribe(TransformStamped, f"{base}/canopy/transform", 100)
+    poses = c.subscribe(PoseStamped, f"{base}/load/pose", 1000)
+    cposes = c.subscribe(PoseStamped, f"{base}/canopy/pose", 1000)
+    assert c.wait_for(lambda: len(markers) > 3 and len(paths) > 1, 30), node.log
+    n0, t0 = len(markers), time.monotonic()
+    time.sleep(2.0)
+    rate = (len(markers) - n0) / (time.monotonic() - t0)
+    assert 14 < rate < 26, rate                          # 10 Hz of simulation time at 2x
+    assert tfs[-1].header.frame_id == "earth" and tfs[-1].child_frame_id == "drop1/load"
+    assert ctfs[-1].child_frame_id == "drop1/canopy"
+    assert paths[-1].header.frame_id == cpaths[-1].header.frame_id == "earth"
+    at = {stamp_s(p.header): p.pose for p in poses}
+    cat = {stamp_s(p.header): p.pose for p in cposes}
+    for array in markers[-5:]:
+        t = stamp_s(array.markers[0].header)
+        assert [(m.ns, m.id) for m in array.markers] == [
+            ("canopy", 0), ("lines", 0), ("load", 0), ("velocity", 0), ("velocity", 1), ("wind", 0),
+            ("force", 0)]
+        assert {m.header.frame_id for m in array.markers} == {"earth"}
+        assert array.markers[2].pose == at[t] and array.markers[0].pose == cat[t]
+    assert paths[-1].poses[-1].pose == at[stamp_s(paths[-1].header)]
+    assert node.signal() == 0, node.log
+
+    counts, tf_values = Counter(), []
+    with open(rec, "rb") as f:
+        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            counts[channel.topic] += 1
+            if channel.topic == "/tf":
+                assert schema.name == "tf2_msgs/msg/TFMessage" and schema.encoding == "ros2msg"
+                assert channel.metadata["topic_type_hash"].startswith("RIHS01_e369d0f0")
+                tf_values.append([(t.child_frame_id, t.transform.translation.z)
+                                  for t in decoded.transforms])
+    n = counts[f"{base}/markers"]
+    assert n > 20 and counts["/tf"] == counts[f"{base}/load/transform"] == n
+    assert counts[f"{base}/trajectory"] == counts[f"{base}/canopy/trajectory"] >= n // 10
+    assert {frame for pair in tf_values for frame, _ in pair} == {"drop1/load", "drop1/canopy"}
+    rosbags_counts, rosbags_tf = Counter(), []
+    with AnyReader([rec]) as reader:
+        for conn, _, raw in reader.messages():
+            rosbags_counts[conn.topic] += 1
+            if conn.topic == "/tf":
+                msg = reader.deserialize(raw, conn.msgtype)
+                rosbags_tf.append([(t.child_frame_id, t.transform.translation.z) for t in msg.transforms])
+    assert rosbags_counts == counts and rosbags_tf == tf_values
