@@ -578,3 +578,24 @@ def test_scenario_is_not_played_while_paused_and_stepping_plays_it():
     assert out.events("wind_gust") == []
     ask(run, "step")                           # the boundary at t = 0.04 s
     assert float(event_values(out.events("wind_gust")[0])["t0"]) == pytest.approx(0.04)
+
+
+def test_visualization_topics_ride_in_the_state_call_at_their_rate():
+    """At visualization_rate (10 Hz) the tick's one outlet call carries them after /clock, with
+    the state's stamp; visualization_rate 0 sends none."""
+    run, out = make_run(diagnostics_rate=0.01)
+    for _ in range(5):
+        run.tick()
+    calls = out.calls
+    run.tick()                                  # t = 0.12 s: no visualization
+    assert out.calls == calls + 1 and out.sent[-1][0] == "/clock"
+    for _ in range(4):
+        run.tick()                              # t = 0.2 s: the markers, transforms and /tf
+    assert [t for t, _, _ in out.sent[-11:]] == [
+        "~/load/pose", "~/canopy/pose", "~/load/twist", "~/canopy/twist", "~/state", "~/wind",
+        "/clock", "~/markers", "~/load/transform", "~/canopy/transform", "/tf"]
+    assert {s for _, _, s in out.sent[-11:]} == {run.t_ns} == {200_000_000}
+    off, off_out = make_run(visualization_rate=0.0)
+    for _ in range(10):
+        off.tick()
+    assert not [t for t, _, _ in off_out.sent if t in ("~/markers", "/tf", "~/trajectory")]
