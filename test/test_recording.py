@@ -20,6 +20,10 @@ STATE_TOPICS = ["/parachute_sim/load/pose", "/parachute_sim/canopy/pose",
                 "/parachute_sim/load/twist", "/parachute_sim/canopy/twist",
                 "/parachute_sim/state", "/parachute_sim/wind", "/clock"]
 ALL_TOPICS = set(STATE_TOPICS) | {"/diagnostics", "/parachute_sim/events"}
+#: What the node records besides: the visualisation topics (issue 14) and /tf
+VISUALIZATION_TOPICS = {"/parachute_sim/markers", "/parachute_sim/trajectory",
+                        "/parachute_sim/canopy/trajectory", "/parachute_sim/load/transform",
+                        "/parachute_sim/canopy/transform", "/tf"}
 
 
 def mcap_counts(path):
@@ -98,7 +102,7 @@ def test_node_recording_counts_and_equals_the_core(start_node, tmp_path):
     node = start_node("-p", "real_time_factor:=0.0", "-p", "duration:=20.0", record_path=path)
     assert node.wait(60) == 0, node.log
     counts = mcap_counts(path)
-    assert set(counts) == ALL_TOPICS
+    assert set(counts) == ALL_TOPICS | VISUALIZATION_TOPICS
     # t = 0 plus one state per publish period of 0.02 s: nothing lost
     assert all(counts[t] == 1001 for t in STATE_TOPICS), counts
     rb_counts, states = rosbags_read(path)
