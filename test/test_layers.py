@@ -242,7 +242,7 @@ def test_the_import_without_ros_fails_for_a_module_that_needs_it(tmp_path):
 ROS_FREE_IN_ROS_LAYER = ("parachute_sim.ros.run", "parachute_sim.ros.pacing", "parachute_sim.ros.settings",
                          "parachute_sim.ros.messages", "parachute_sim.ros.cdr", "parachute_sim.ros.topics",
                          "parachute_sim.ros.export", "parachute_sim.ros.middleware",
-                         "parachute_sim.ros.playback")
+                         "parachute_sim.ros.playback", "parachute_sim.ros.visualization")
 
 
 def test_the_run_core_imports_without_ros():
@@ -253,3 +253,12 @@ def test_the_run_core_imports_without_ros():
 def test_the_node_module_is_wiring_under_300_lines():
     lines = (REPO / "parachute_sim" / "ros" / "node.py").read_text().count("\n")
     assert lines < 300, f"parachute_sim/ros/node.py has {lines} lines"
+
+
+def test_the_run_core_changes_the_simulator_through_its_methods_only():
+    """The run core (ros/run.py) takes look-ahead periods, restores, changes parameters and the
+    integration step through Simulator's methods, never by writing its fields."""
+    import re
+    source = (REPO / "parachute_sim" / "ros" / "run.py").read_text()
+    writes = re.findall(r"\b(?:self\.)?sim\.\w+(?:\s*,\s*(?:self\.)?sim\.\w+)*\s*=(?!=)", source)
+    assert writes == [], writes

@@ -63,6 +63,7 @@ class Simulator:
     air: AirState = field(init=False, repr=False, compare=False)
     _rk4: tuple = field(init=False, default=(None, None), repr=False, compare=False)
     _ahead: list | None = field(init=False, default=None, repr=False, compare=False)
+    _unsettled: bool = field(init=False, default=False, repr=False, compare=False)
 
     def __post_init__(self):
         if not (self.integration_step > 0.0 and math.isfinite(self.integration_step)):
@@ -124,11 +125,25 @@ class Simulator:
         self.integration_step = integration_step
         self._ahead = None
 
-    def take(self, t: float, state) -> None:
+    def take(self, t: float, state, settle: bool = True) -> None:
         """Take a period that :meth:`run_ahead` computed: time ``t`` (s) and ``state`` (its
-        values); the turbulence follows that period. (The same as setting ``t`` then ``state``.)"""
+        values); the turbulence follows that period (the same as setting ``t`` then ``state``).
+        ``settle=False`` defers bringing the air to that period (a few us) until :meth:`settle`:
+        the node takes a period every tick and settles only before anything else uses the
+        simulator."""
         self.t = t
-        self.state = state
+        if settle:
+            self.state = state
+        else:
+            self._state = state
+            self._unsettled = True
+
+    def settle(self) -> None:
+        """Bring the air (the turbulence's samples) to the period last taken with
+        ``take(settle=False)``; nothing when there is none."""
+        if self._unsettled:
+            self._unsettled = False
+            self.state = self._state
 
     def snapshot(self) -> tuple:
         """(t, state, ground_contact): what :meth:`restore` puts back (e.g. the last good state

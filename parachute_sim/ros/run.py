@@ -90,37 +90,23 @@ class Lookahead:
 # -- the few Simulator fields the run sets (until the Simulator has methods for them) -------------
 
 def _new_simulator(settings: Settings) -> Simulator:
-    """A simulator of ``settings`` using its already loaded (and compiled) model, which reads the
-    simulator's air."""
-    sim = Simulator(settings.physics, settings.integration_step)
-    sim.model = settings.model
-    sim.model.air = sim.air
-    sim.state = settings.model.initial_state()
-    return sim
+    """A simulator of ``settings`` using its already loaded (and compiled) model."""
+    return Simulator(settings.physics, settings.integration_step, model=settings.model)
 
 
 def _use_settings(sim: Simulator, settings: Settings) -> None:
-    """Give ``sim`` the physics (and its model, reading the simulator's air) and the integration
-    step of ``settings``, keeping the state; the steady wind and turbulence follow the physics (as
-    Simulator.set_params does, without loading and compiling the model again)."""
+    """Give ``sim`` the physics (and its already loaded model) and the integration step of
+    ``settings``, keeping the state; the steady wind and turbulence follow the physics."""
     if settings.physics != sim.params:
-        model = settings.model
-        model.air = sim.air
-        sim.air.set_params(settings.physics, sim.t, model.altitude0, model.s)
-        sim.params, sim.model = settings.physics, model
-        sim._ahead = None                       # the simulator's look-ahead of the old model
-    sim.integration_step = settings.integration_step
+        sim.set_params(settings.physics, settings.model)
+    if settings.integration_step != sim.integration_step:
+        sim.set_integration_step(settings.integration_step)
 
 
 def _substeps(period: float, step: float) -> tuple[float, int]:
     """(h, n): a period of ``period`` s as the n equal steps Simulator.step takes (h <= ``step``)."""
     n = max(1, math.ceil(period / step - 1e-9))
     return period / n, n
-
-
-def _restore(sim: Simulator, before: tuple) -> None:
-    """Put ``sim`` back to ``before`` = (t, state, ground_contact)."""
-    sim.t, sim.state, sim.ground_contact = before
 
 
 class SimulationRun:
@@ -171,7 +157,6 @@ class SimulationRun:
         self._diag_params = (None, {})
         self.last_row = None
         self.ahead: Lookahead | None = None
-        self._unsettled = False                 # the air behind the period last taken (_settle)
         self._messages = StateMessages(settings.frame_id)
         self.frame_prefix = frame_prefix
         self._visualization: VisualizationMessages | None = None
@@ -250,7 +235,7 @@ class SimulationRun:
             row[self._t] = self.t_ns * 1e-9
         else:                                  # the period taken (and checked) here
             self._settle()
-            before = (sim.t, sim.state, sim.ground_contact)
+            before = sim.snapshot()
             try:
                 if whole:
                     sim.step(period_ns * 1e-9)
@@ -260,7 +245,7 @@ class SimulationRun:
             except Exception as exc:           # noqa: BLE001 - e.g. a NaN in the table lookup
                 problem = f"the integration failed ({exc!r})"
             if problem is not None:
-                _restore(sim, before)
+                sim.restore(before)
                 self.fail(f"{problem} in the step after t = {self.t_ns * 1e-9:.6f} s; the "
                           "simulation is paused at the last good state (reset to recover)")
                 return
@@ -363,18 +348,15 @@ class SimulationRun:
             ahead = self.ahead = Lookahead(sim, period_ns, computed)
         i = ahead.index
         ahead.index = i + 1
-        sim.t = ahead.times[i]                  # the period taken (Simulator fields); the
-        sim._state = ahead.after = tuple(ahead.states[i])    # air follows when settled
-        self._unsettled = True
+        sim.take(ahead.times[i], tuple(ahead.states[i]), settle=False)   # the air follows when
+        ahead.after = sim.state                                           # settled
         return ahead.rows[i]
 
     def _settle(self) -> None:
         """Bring the simulator's air (the turbulence's samples) to the period last taken from the
         look-ahead: Simulator's state setter does it (a few us, so once before anything else uses
         the simulator, not every tick)."""
-        if self._unsettled:
-            self._unsettled = False
-            self.sim.state = self.sim.state
+        self.sim.settle()
 
     # -- output ---------------------------------------------------------------------------------
 
