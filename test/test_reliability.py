@@ -664,7 +664,9 @@ def _soak(start_node, tmp_path, sim_seconds):
     ticks = sim_seconds / 0.02
     assert contacts > sim_seconds / 3.0                        # ~2.4 s of fall from 20 m
     assert ticks <= count[f"{NS}/state"] <= ticks + 2 * contacts + 2, (count, contacts)
-    assert len({count[t] for t in count if t.startswith(f"{NS}/") and "events" not in t}) == 1
+    # every state topic once a tick (the visualisation topics have rates of their own)
+    state_topics = ("load/pose", "canopy/pose", "load/twist", "canopy/twist", "state", "wind")
+    assert len({count[f"{NS}/{t}"] for t in state_topics}) == 1, count
     size = rec.stat().st_size
     # an MCAP message record is 31 bytes + the payload, its index entry 16 bytes
     expected = payload + 47 * sum(count.values())
