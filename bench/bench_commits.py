@@ -111,9 +111,10 @@ def node_module(tree: Path) -> str:
             else "parachute_sim.node_entry")
 
 
-def fly(tree: Path, duration: float, domain: int, tmp: Path, subscriber: bool) -> float:
-    """One flight of ``tree``'s node; simulated s per wall s of its loop (a flight that the
-    subscriber missed in part, through late discovery, is flown again, up to three times)."""
+def fly(tree: Path, duration: float, domain: int, tmp: Path, subscriber: bool, params=()) -> float:
+    """One flight of ``tree``'s node (``params``: more NAME:=VALUE node parameters); simulated s
+    per wall s of its loop (a flight that the subscriber missed in part, through late discovery,
+    is flown again, up to three times)."""
     for _ in range(3):
         env = tree_env(tree, domain)
         sub = None
@@ -126,7 +127,8 @@ def fly(tree: Path, duration: float, domain: int, tmp: Path, subscriber: bool) -
         proc = subprocess.run([sys.executable, "-m", node_module(tree), "--ros-args",
                                "-p", "real_time_factor:=0.0", "-p", "publish_rate:=50.0",
                                "-p", f"duration:={duration}", "-p", f"record_path:={tmp / 'n.mcap'}",
-                               "-p", f"altitude:={max(1000.0, duration * 9.0 + 500.0)}"],
+                               "-p", f"altitude:={max(1000.0, duration * 9.0 + 500.0)}",
+                               *(a for p in params for a in ("-p", p))],
                               env=env, capture_output=True, text=True, cwd=tmp)
         m = SPEED.search(proc.stdout + proc.stderr)
         if proc.returncode != 0 or not m:
