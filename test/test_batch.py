@@ -215,3 +215,83 @@ def test_scenario_events_need_whole_steps_per_output():
     with pytest.raises(InputError, match="multiple of integration_step"):
         simulate_batch([Parameters.create()], 1.0, 0.03, method="rk4", integration_step=0.02,
                        scenarios=GUSTS)
+
+
+# -- 'abm6' on the compiled kernel: the numpy path's numbers ------------------------------------------
+
+#: Steady winds (uniform and a power law with an updraft) next to the mixed batch.
+STEADY_WINDS = [{"wind_speed": 6.0, "wind_profile": "power_law", "wind_vertical": -0.5, "gamma0": 0.3},
+                {"wind_speed": 3.0, "altitude": 150.0, "porosity": 0.096}]              # ground
+
+
+def _numpy_batch(monkeypatch, *args, **kwargs):
+    with monkeypatch.context() as m:
+        m.setenv("PARACHUTE_SIM_COMPILED", "0")
+        assert not _compiled_enabled()
+        return simulate_batch(*args, **kwargs)
+
+
+def _kernel_calls(monkeypatch) -> list:
+    """The calls of the compiled 'abm6' kernel from now on (it still runs)."""
+    from parachute_sim.physics import compiled
+    calls, abm6 = [], compiled.CompiledBatch.abm6
+
+    def counted(self, *args):
+        calls.append(args[1:3])
+        return abm6(self, *args)
+    monkeypatch.setattr(compiled.CompiledBatch, "abm6", counted)
+    return calls
+
+
+def test_abm6_compiled_equals_the_numpy_path(monkeypatch):
+    """Same steps, start-up and formulas per case: states, winds and ground contact as the numpy
+    ABM6 to rounding (1e-12), on the mixed batch, steady winds and an output step of uneven steps."""
+    if not _compiled_enabled():
+        pytest.skip("needs the compiled kernel (numba)")
+    params = [Parameters.create(c) for c in MIXED + STEADY_WINDS]
+    calls = _kernel_calls(monkeypatch)
+    for output_dt, step in ((0.1, 0.02), (0.25, 0.03)):
+        b = simulate_batch(params, DURATION, output_dt, integration_step=step)
+        assert len(calls) == 1 and calls.pop() == (1, len(b.t))         # one call, the whole run
+        ref = _numpy_batch(monkeypatch, params, DURATION, output_dt, integration_step=step)
+        assert b.method == ref.method == "abm6" and b.steps == ref.steps
+        np.testing.assert_array_equal(np.isnan(b.states), np.isnan(ref.states))
+        np.testing.assert_allclose(b.states, ref.states, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(b.winds, ref.winds, rtol=1e-12, atol=1e-12)
+        contact = np.isfinite(ref.ground_contact)
+        assert contact.sum() == 4
+        np.testing.assert_array_equal(np.isfinite(b.ground_contact), contact)
+        np.testing.assert_allclose(b.ground_contact[contact], ref.ground_contact[contact], rtol=0,
+                                   atol=1e-9)
+        np.testing.assert_allclose(b.contact_states[contact], ref.contact_states[contact],
+                                   rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(b.contact_winds, ref.contact_winds, rtol=1e-12, atol=1e-12)
+        for res, r in zip(b.results(), ref.results()):
+            assert res.table.shape == r.table.shape
+            np.testing.assert_allclose(res.table, r.table, rtol=1e-9, atol=1e-9)
+
+
+def test_abm6_with_turbulence_is_the_numpy_path(monkeypatch):
+    """Turbulence (its samples drawn from each case's state) stays on the numpy ABM6: the same bits."""
+    params = [Parameters.create(c) for c in WINDY] + [Parameters.create()]
+    calls = _kernel_calls(monkeypatch)
+    b = simulate_batch(params, 20.0, 0.1)
+    assert not calls
+    ref = _numpy_batch(monkeypatch, params, 20.0, 0.1)
+    np.testing.assert_array_equal(b.states, ref.states)
+    np.testing.assert_array_equal(b.ground_contact, ref.ground_contact)
+    assert b.evaluations == ref.evaluations
+
+
+def test_abm6_progress_in_pieces(monkeypatch):
+    """The compiled 'abm6' reports each output instant (in pieces of the run) and ends at 1."""
+    if not _compiled_enabled():
+        pytest.skip("needs the compiled kernel (numba)")
+    calls = _kernel_calls(monkeypatch)
+    seen = []
+    b = simulate_batch([Parameters.create(), Parameters.create(gamma0=0.3)], 30.0, 0.1,
+                       progress=seen.append)
+    assert len(seen) == 300 and seen == sorted(seen) and seen[-1] == pytest.approx(1.0)
+    assert len(calls) == 100 and calls[0][0] == 1 and calls[-1][1] == 301
+    assert all(a[1] == b[0] for a, b in zip(calls, calls[1:]))        # pieces in a row
+    np.testing.assert_array_equal(b.states, simulate_batch(b.params, 30.0, 0.1).states)

@@ -386,6 +386,9 @@ def simulate_batch(params_list, duration: float = 60.0, output_dt: float = 0.1,
     times = output_times(duration, output_dt)
     if method == "rk4" and (any(events) or _compiled_enabled()):
         return _fly_batch(params_list, resolved, tables, events, times, integration_step, progress)
+    if (method == "abm6" and _compiled_enabled()
+            and all(p.turbulence == "none" for p in params_list)):
+        return _abm6_compiled(params_list, resolved, times, integration_step, progress)
     n_cases, n_t = len(params_list), len(times)
     states = np.full((n_cases, n_t, 6), np.nan)
     contact_t = np.full(n_cases, np.nan)
@@ -492,6 +495,48 @@ def _fly_batch(params_list, resolved, tables, events, times, h_max, progress) ->
     return BatchResult(params_list, times, states, contact_t, contact_y, "rk4", resolved,
                        int(steps.max()), 4 * int(steps.max()), winds=rows[:, :, 16:18].copy(),
                        contact_winds=contact_w, _results=results)
+
+
+#: Output intervals per call of the compiled 'abm6' when progress is reported (a call per
+#: 1/PROGRESS_PIECES of the run).
+PROGRESS_PIECES = 100
+
+
+def _abm6_compiled(params_list, resolved, times, h_max, progress) -> BatchResult:
+    """'abm6' on the compiled kernel (:meth:`~parachute_sim.physics.compiled.CompiledBatch.abm6`):
+    every case as :class:`_ABM6` integrates it, per case on the compiled derivative, the cases
+    shared among the cores; a case stops before its step that reaches the ground, and the contact
+    is located here as :class:`_Stepper` does (:func:`_locate_contact` on the case's RK4 step).
+    ``steps`` and ``evaluations`` of the result are those of the longest case (without the
+    contact searches)."""
+    n_cases, n_t = len(params_list), len(times)
+    models = [ParachuteModel(p, tab) for p, tab in zip(params_list, resolved)]
+    Y0 = np.array([m.initial_state() for m in models], float)
+    states = np.full((n_cases, n_t, 6), np.nan)
+    states[:, 0, :] = Y0
+    winds = np.zeros((n_cases, n_t, 2))
+    kernel = compiled.CompiledBatch(models, Y0)
+    pieces = 1 if progress is None else min(n_t - 1, PROGRESS_PIECES)
+    bounds = np.linspace(1, n_t, pieces + 1).round().astype(int)
+    for k_from, k_to in zip(bounds[:-1], bounds[1:]):
+        kernel.abm6(times, int(k_from), int(k_to), h_max, states, winds)
+        if progress is not None:
+            for k in range(k_from, k_to):
+                progress(k / (n_t - 1))
+    contact_t = np.full(n_cases, np.nan)
+    contact_y = np.full((n_cases, 6), np.nan)
+    contact_w = np.zeros((n_cases, 2))
+    for i in np.flatnonzero(kernel.active == 0):
+        case = _Cases([params_list[i]], [resolved[i]])
+        case.set_sample_step(h_max)
+        t0 = float(kernel.stop_t[i])
+        t_c, Y_c = _locate_contact(case, kernel.Y[i][:, None], float(kernel.stop_h[i]), t0)
+        contact_t[i] = t0 + t_c[0]
+        contact_y[i] = Y_c[:, 0]
+        contact_w[i] = case.winds(t0 + t_c[0], Y_c)[0]
+    steps, evaluations = kernel.counts.max(axis=0)
+    return BatchResult(params_list, times, states, contact_t, contact_y, "abm6", resolved,
+                       int(steps), int(evaluations), winds=winds, contact_winds=contact_w)
 
 
 def _fly_case(sim: Simulator, times: np.ndarray, events: list, h_max: float, rows: np.ndarray,

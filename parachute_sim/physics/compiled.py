@@ -17,6 +17,8 @@ This module does not import :mod:`~parachute_sim.physics.model` (the model impor
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -237,6 +239,126 @@ if numba is not None:
         return t, y, k, step_mode, FLY_DONE, taken
 
 
+    @_inline
+    def _adams(y, h, w, G, acc):
+        """y + h * (w[0] G[0] + ... + w[5] G[5]) per component (the sums left to right, as the
+        batch's numpy ABM6 forms them); G (6, 6) derivatives, newest first; acc scratch (6,)."""
+        for j in range(6):
+            a = w[0] * G[0, j]
+            for m in range(1, 6):
+                a += w[m] * G[m, j]
+            acc[j] = a
+        return (y[0] + h * acc[0], y[1] + h * acc[1], y[2] + h * acc[2], y[3] + h * acc[3],
+                y[4] + h * acc[4], y[5] + h * acc[5])
+
+    @_inline
+    def _put(row, f):
+        row[0], row[1], row[2], row[3], row[4], row[5] = f[0], f[1], f[2], f[3], f[4], f[5]
+
+    @_inline
+    def _abm6_case(i, k_from, k_to, times, h_max, ab, am, Y, F, n_f, h_last, active, stop_t,
+                   stop_h, counts, consts, table_of, knots_all, n_knots, poly_all, steady_all,
+                   states, winds):
+        """Case i over the output intervals k_from .. k_to - 1 (see _abm6_cases)."""
+        c = consts[i]
+        tab = table_of[i]
+        nk = n_knots[tab]
+        knots, poly = knots_all[tab, :nk], poly_all[tab, :nk - 1]
+        steady = steady_all[i]
+        args = (c, knots, poly, steady, NO_GUSTS, (0.0, 1.0, 0.0, 0.0, 0.0, 0.0))
+        altitude0, s = c[_ALTITUDE0], c[_S]
+        Fi = F[i].copy()                             # local: no cache line shared with other cases
+        P = np.empty((6, 6))
+        acc = np.empty(6)
+        y = (Y[i, 0], Y[i, 1], Y[i, 2], Y[i, 3], Y[i, 4], Y[i, 5])
+        nf, h_hist = n_f[i], h_last[i]
+        steps, evaluations = counts[i, 0], counts[i, 1]
+        if k_from == 1:
+            w_y, w_up, _, _ = _air(0.0, _height(altitude0, y[4], s, math.cos(y[3])), steady[0],
+                                   steady[1], steady[2], steady[3], steady[4], NO_GUSTS,
+                                   0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+            winds[i, 0, 0], winds[i, 0, 1] = w_y, w_up
+        t = times[k_from - 1]
+        for k in range(k_from, k_to):
+            target = times[k]
+            interval = target - t
+            n = max(1, math.ceil(interval / h_max - 1e-9))
+            h = interval / n
+            for _ in range(n):
+                if h_hist == h_hist and abs(h - h_hist) > 1e-12 * h:
+                    nf = 0                           # step changed: start again
+                h_hist = h
+                if nf == 0:
+                    _put(Fi[0], _rhs(y, args, t))
+                    nf = 1
+                    evaluations += 1
+                if nf < 6:                           # start-up: RK4, 4 sub-steps
+                    z = y
+                    for q in range(4):
+                        z = _rk4(z, 0.25 * h, args, t + q * 0.25 * h)
+                    evaluations += 16
+                else:                                # PECE
+                    y_p = _adams(y, h, ab, Fi, acc)
+                    _put(P[0], _rhs(y_p, args, t + h))
+                    for m in range(1, 6):
+                        for j in range(6):
+                            P[m, j] = Fi[m - 1, j]
+                    z = _adams(y, h, am, P, acc)
+                    evaluations += 1
+                steps += 1
+                if altitude0 - z[X] <= 0.0 and altitude0 - y[X] > 0.0:
+                    active[i] = 0                    # reaches the ground in this step
+                    stop_t[i], stop_h[i] = t, h
+                    Y[i, 0], Y[i, 1], Y[i, 2], Y[i, 3], Y[i, 4], Y[i, 5] = y
+                    counts[i, 0], counts[i, 1] = steps, evaluations
+                    return
+                y = z
+                t += h
+                for m in range(5, 0, -1):
+                    for j in range(6):
+                        Fi[m, j] = Fi[m - 1, j]
+                _put(Fi[0], _rhs(y, args, t))
+                evaluations += 1
+                if nf < 6:
+                    nf += 1
+            t = target
+            states[i, k, 0], states[i, k, 1], states[i, k, 2] = y[0], y[1], y[2]
+            states[i, k, 3], states[i, k, 4], states[i, k, 5] = y[3], y[4], y[5]
+            w_y, w_up, _, _ = _air(t, _height(altitude0, y[4], s, math.cos(y[3])), steady[0],
+                                   steady[1], steady[2], steady[3], steady[4], NO_GUSTS,
+                                   0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+            winds[i, k, 0], winds[i, k, 1] = w_y, w_up
+        Y[i, 0], Y[i, 1], Y[i, 2], Y[i, 3], Y[i, 4], Y[i, 5] = y
+        F[i] = Fi
+        n_f[i], h_last[i] = nf, h_hist
+        counts[i, 0], counts[i, 1] = steps, evaluations
+
+    @_jit
+    def _abm6_cases(cases, k_from, k_to, times, h_max, ab, am, Y, F, n_f, h_last, active, stop_t,
+                    stop_h, counts, consts, table_of, knots_all, n_knots, poly_all, steady_all,
+                    states, winds):
+        """The batch's ABM6 (PECE, RK4 start-up) for the active cases among ``cases`` (indices)
+        over the output intervals k_from .. k_to - 1 (see CompiledBatch.abm6); releases the GIL."""
+        for c in range(cases.shape[0]):
+            i = cases[c]
+            if active[i] != 0:
+                _abm6_case(i, k_from, k_to, times, h_max, ab, am, Y, F, n_f, h_last, active, stop_t,
+                           stop_h, counts, consts, table_of, knots_all, n_knots, poly_all,
+                           steady_all, states, winds)
+
+    @numba.njit(cache=True, parallel=True)
+    def _abm6_cases_parallel(cases, k_from, k_to, times, h_max, ab, am, Y, F, n_f, h_last, active,
+                             stop_t, stop_h, counts, consts, table_of, knots_all, n_knots, poly_all,
+                             steady_all, states, winds):
+        """_abm6_cases with the cases shared among numba's threads (prange)."""
+        for c in numba.prange(cases.shape[0]):
+            i = cases[c]
+            if active[i] != 0:
+                _abm6_case(i, k_from, k_to, times, h_max, ab, am, Y, F, n_f, h_last, active, stop_t,
+                           stop_h, counts, consts, table_of, knots_all, n_knots, poly_all,
+                           steady_all, states, winds)
+
+
 class CompiledModel:
     """The compiled integrator of one :class:`~parachute_sim.physics.model.ParachuteModel`.
 
@@ -246,10 +368,7 @@ class CompiledModel:
     AirState itself, in :meth:`run_ahead` into a copy (the AirState is unchanged)."""
 
     def __init__(self, model):
-        p = model.params
-        self._consts = np.array([model.s, model.S, model.two_R, model.i2, model.g, model.m_l,
-                                 p.apparent_mass / RHO0, p.air_density, model.altitude0,
-                                 1.0 if model.isa else 0.0])
+        self._consts = model_constants(model)
         self._knots, self._poly = model.table.compiled_arrays()
         self._steady = np.array(model.steady_wind, float)
 
@@ -308,6 +427,85 @@ class CompiledModel:
         steady, gusts, turb, k0 = self._air_args(air, samples, copy=False)
         return _fly(y0, y1, y2, y3, y4, y5, t, times, k, h_max, step_mode, next_event, self._consts,
                     self._knots, self._poly, steady, gusts, turb, k0, rows, states)
+
+
+def model_constants(model) -> np.ndarray:
+    """The constants array of the compiled derivative (positions _S, ... ) of ``model``."""
+    p = model.params
+    return np.array([model.s, model.S, model.two_R, model.i2, model.g, model.m_l,
+                     p.apparent_mass / RHO0, p.air_density, model.altitude0,
+                     1.0 if model.isa else 0.0])
+
+
+#: How :class:`CompiledBatch` shares the cases among cores: 'prange' (numba's threads over one
+#: call) or 'threads' (:data:`BATCH_WORKERS` Python threads, each a GIL-free call over its cases).
+BATCH_PARALLEL = "threads"
+#: Threads of :class:`CompiledBatch` ('threads'): one per core.
+BATCH_WORKERS = max(1, min(2, os.cpu_count() or 1))
+
+
+class CompiledBatch:
+    """Many cases (their :class:`~parachute_sim.physics.model.ParachuteModel`, each with its own
+    constants, coefficient table and steady wind; no gusts, no turbulence) integrated per case by
+    the compiled derivative :func:`_rhs`, the cases shared among the cores.
+
+    :meth:`abm6` is the batch's 'abm6' (:class:`~parachute_sim.physics.batch._ABM6`): the same
+    steps, formulas and start-up; its state (the states, the last 6 derivatives, the step they were
+    taken with) is kept between calls so that a run can go on in several pieces."""
+
+    def __init__(self, models, initial_states: np.ndarray):
+        n = len(models)
+        tables, self.table_of = {}, np.empty(n, np.int64)
+        for i, m in enumerate(models):
+            self.table_of[i] = tables.setdefault(id(m.table), len(tables))
+        arrays = {}
+        for m in models:
+            arrays.setdefault(id(m.table), m.table.compiled_arrays())
+        size = max(len(knots) for knots, _ in arrays.values())
+        self.knots = np.zeros((len(arrays), size))
+        self.poly = np.zeros((len(arrays), size - 1, 3, 4))
+        self.n_knots = np.zeros(len(arrays), np.int64)
+        for key, j in tables.items():
+            knots, poly = arrays[key]
+            self.knots[j, :len(knots)], self.poly[j, :len(poly)] = knots, poly
+            self.n_knots[j] = len(knots)
+        self.consts = np.array([model_constants(m) for m in models]).reshape(n, -1)
+        self.steady = np.array([m.steady_wind for m in models], float).reshape(n, 5)
+        #: (n, 6) the current states; after a case stopped, its state at the start of the step
+        #: that reaches the ground.
+        self.Y = np.array(initial_states, float).reshape(n, 6).copy()
+        self.F = np.zeros((n, 6, 6))
+        self.n_f = np.zeros(n, np.int64)
+        self.h_last = np.full(n, math.nan)
+        #: 1 while a case flies; 0 once a step of it reaches the ground (``stop_t``, ``stop_h``:
+        #: that step's start time and length in s).
+        self.active = np.ones(n, np.uint8)
+        self.stop_t, self.stop_h = np.full(n, math.nan), np.full(n, math.nan)
+        #: (n, 2) steps and derivative evaluations of each case so far.
+        self.counts = np.zeros((n, 2), np.int64)
+
+    def abm6(self, times: np.ndarray, k_from: int, k_to: int, h_max: float, states: np.ndarray,
+             winds: np.ndarray) -> None:
+        """The output intervals k_from .. k_to - 1 of ``times`` (n_t,) (s; the run at
+        times[k_from - 1]), each split into equal steps no longer than ``h_max`` s, by ABM6 PECE
+        (weights AB6, AM6 of :mod:`~parachute_sim.physics.integrators`), started (and restarted
+        when the step changes) by 5 steps of 4 RK4 sub-steps. Writes states[i, k] (6,) and
+        winds[i, k] ((w_y, w_up) m/s at the canopy; at k = 0 too when k_from is 1) of every case
+        flying; a case whose step reaches the ground (the load's altitude <= 0 from above) stops
+        before that step."""
+        from parachute_sim.physics.integrators import AB6, AM6
+        args = (k_from, k_to, times, float(h_max), AB6, AM6, self.Y, self.F, self.n_f, self.h_last,
+                self.active, self.stop_t, self.stop_h, self.counts, self.consts, self.table_of,
+                self.knots, self.n_knots, self.poly, self.steady, states, winds)
+        cases = np.arange(len(self.Y))
+        if BATCH_PARALLEL == "prange":
+            _abm6_cases_parallel(cases, *args)
+        elif BATCH_WORKERS > 1 and len(cases) > 1:
+            with ThreadPoolExecutor(BATCH_WORKERS) as pool:   # interleaved: even loads
+                list(pool.map(lambda w: _abm6_cases(cases[w::BATCH_WORKERS].copy(), *args),
+                              range(BATCH_WORKERS)))
+        else:
+            _abm6_cases(cases, *args)
 
 
 #: The turbulence argument of the compiled loops without turbulence (same types as with).
