@@ -4,10 +4,14 @@
 A Monte Carlo over the load (60-140 kg), the line length (5-15 m), the porosity (0, 0.042, 0.096)
 and gamma0 (0.05-0.5 rad), every case with 60 s of flight and output every 0.1 s:
 
-* ``batch``: :func:`parachute_sim.physics.batch.simulate_batch`, 'abm6' all cases in one vectorised
-  integration; 'rk4' each case on the compiled kernel (numba; the cases shared among
-  ``FLY_WORKERS`` threads; ``--rk4-workers`` sets them), bit for bit ``simulate(method='rk4')``,
-  or without numba vectorised as 'abm6';
+* ``batch``: :func:`parachute_sim.physics.batch.simulate_batch`: 'abm6' on the compiled kernel
+  (numba; every case by the same ABM6 as the numpy path, the cases in parallel over the cores) at
+  the longest step of ``ABM6_STEPS`` that keeps gamma within 1e-6 rad on the subsample and at the
+  next shorter step, and at that longest step and at 0.025 s on numpy arrays
+  (``PARACHUTE_SIM_COMPILED=0``, all cases in one vectorised integration); 'rk4' each case on the
+  compiled kernel (the cases shared among ``FLY_WORKERS`` threads; ``--rk4-workers`` sets them),
+  bit for bit ``simulate(method='rk4')``, or without numba vectorised as 'abm6'; each batch row
+  the median wall time of ``--repeat`` runs;
 * ``loop``: one :func:`parachute_sim.physics.simulator.simulate` call (scipy ``solve_ivp``, DOP853, dense
   output) per case, timed on a subsample (default 50 cases) and scaled to the full count.
 
@@ -15,12 +19,14 @@ Accuracy: the largest |gamma - gamma_ref| over the subsample and all output inst
 solve_ivp at rtol = atol = 1e-12. "Same accuracy" for the loop is the loosest tolerance of 1e-8,
 1e-9, 1e-10 that keeps gamma within 1e-6 rad, the batch's own requirement; the speed-up is the
 batch's cases/s over that loop's, and the batch's gamma is compared with that loop's directly. One
-table row per measurement. Run: python bench/bench_batch.py (about 30 s on a 2-core machine)
+table row per measurement. Run: python bench/bench_batch.py (about 1 min on a 2-core machine)
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import statistics
 import time
 
 import numpy as np
@@ -34,6 +40,8 @@ from parachute_sim.physics.simulator import simulate
 DURATION, OUTPUT_DT = 60.0, 0.1
 GOAL = 1e-6          # rad, gamma against the reference over 60 s
 LOOP_TOLERANCES = (1e-8, 1e-9, 1e-10, 1e-11)
+#: Steps tried for 'abm6' (s; each output interval of 0.1 s in equal steps), longest first.
+ABM6_STEPS = (0.1, 0.05, 1 / 30, 0.025, 0.02)
 
 
 def monte_carlo(n: int, seed: int) -> list[Parameters]:
@@ -48,6 +56,7 @@ def main() -> int:
     ap.add_argument("--cases", type=int, default=1000)
     ap.add_argument("--loop-sample", type=int, default=50, help="cases timed in the loop")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--repeat", type=int, default=3, help="runs per batch row (median wall time)")
     ap.add_argument("--rk4-workers", type=int, action="append",
                     help="threads of the compiled rk4 (repeat for several rows; default FLY_WORKERS)")
     args = ap.parse_args()
@@ -73,38 +82,68 @@ def main() -> int:
     same = next((t for t in LOOP_TOLERANCES if loops[t][1] <= GOAL), LOOP_TOLERANCES[-1])
     reference_rate = loops[same][0]
 
-    runs = [("abm6", 0.025, None), ("abm6", 0.02, None)]
-    runs += [("rk4", 0.02, w) for w in (args.rk4_workers or [batch_module.FLY_WORKERS])]
-    for method, step, workers in runs:
-        if workers is not None:
-            batch_module.FLY_WORKERS = workers
-        t0 = time.perf_counter()
-        batch = simulate_batch(params, DURATION, OUTPUT_DT, method=method, integration_step=step)
-        wall = time.perf_counter() - t0
-        kernel = ""
-        if method == "rk4":
-            kernel = (f", compiled, {workers} thread{'s' if workers > 1 else ''}"
-                      if batch_module._compiled_enabled() else ", numpy")
+    def run_batch(method, step, numpy_path=False):
+        """(median wall time s, batch) of --repeat runs (numpy_path: PARACHUTE_SIM_COMPILED=0)."""
+        saved = os.environ.get("PARACHUTE_SIM_COMPILED")
+        if numpy_path:
+            os.environ["PARACHUTE_SIM_COMPILED"] = "0"
+        try:
+            simulate_batch(params[:2], 1.0, OUTPUT_DT, method=method, integration_step=step)  # warm
+            walls = []
+            for _ in range(max(1, args.repeat)):
+                t0 = time.perf_counter()
+                batch = simulate_batch(params, DURATION, OUTPUT_DT, method=method,
+                                       integration_step=step)
+                walls.append(time.perf_counter() - t0)
+        finally:
+            if numpy_path:
+                if saved is None:
+                    del os.environ["PARACHUTE_SIM_COMPILED"]
+                else:
+                    os.environ["PARACHUTE_SIM_COMPILED"] = saved
+        return statistics.median(walls), batch
+
+    def add_row(label, wall, batch):
         rate = args.cases / wall
         gam = batch.column("gamma")
         err = error([gam[i] for i in sample])
         diff = max(float(np.max(np.abs(gam[i][:len(g)] - g))) for i, g in zip(sample, loops[same][2]))
-        rows.append([f"batch {method}{kernel}, step {step:g} s ({batch.evaluations} evaluations)",
-                     str(args.cases), f"{wall:.1f}", f"{rate:.1f}", f"{err:.1e}", f"{diff:.1e}",
-                     f"{rate / reference_rate:.1f}x"])
+        rows.append([f"{label} ({batch.evaluations} evaluations)", str(args.cases), f"{wall:.2f}",
+                     f"{rate:.1f}", f"{err:.1e}", f"{diff:.1e}", f"{rate / reference_rate:.1f}x"])
+        return err
+
+    compiled = batch_module._compiled_enabled()
+    kernel = "compiled" if compiled else "numpy"
+    for step in ABM6_STEPS:           # the longest step that keeps gamma within GOAL
+        wall, batch = run_batch("abm6", step)
+        if add_row(f"batch abm6, {kernel}, step {step:.4g} s", wall, batch) <= GOAL:
+            break
+        rows[-1][0] += " [misses the goal]"
+    shorter = ABM6_STEPS[min(ABM6_STEPS.index(step) + 1, len(ABM6_STEPS) - 1)]
+    if shorter != step:               # the next step down: the speed with a margin on the goal
+        add_row(f"batch abm6, {kernel}, step {shorter:.4g} s", *run_batch("abm6", shorter))
+    if compiled:
+        add_row(f"batch abm6, numpy, step {step:.4g} s", *run_batch("abm6", step, numpy_path=True))
+        if step != 0.025:
+            add_row("batch abm6, numpy, step 0.025 s", *run_batch("abm6", 0.025, numpy_path=True))
+    for workers in args.rk4_workers or [batch_module.FLY_WORKERS]:
+        batch_module.FLY_WORKERS = workers
+        kernel = (f"compiled, {workers} thread{'s' if workers > 1 else ''}" if compiled else "numpy")
+        add_row(f"batch rk4, {kernel}, step 0.02 s", *run_batch("rk4", 0.02))
 
     print_table("cases per second; max |gamma - gamma_ref| over the subsample (rad); batch against the "
                 f"loop at rtol {same:g}, the loosest meeting {GOAL:g} rad: max |gamma_batch - "
                 "gamma_loop| and speed-up",
                 ["integration", "cases", f"wall [s] ({args.cases} cases)", "cases/s",
                  "max gamma error", "batch - loop", "speed-up"], rows)
-    best = max((r for r in rows if r[-1].endswith("x")), key=lambda r: float(r[-1][:-1]))
+    best = max((r for r in rows if r[-1].endswith("x") and "misses" not in r[0]),
+               key=lambda r: float(r[-1][:-1]))
     summary([[f"batch sweep speed-up over a solve_ivp loop, 1,000 cases x 60 s ({best[0]})",
-              best[-1], ">= 20x", float(best[-1][:-1]) >= 20],
+              best[-1], ">= 250x", float(best[-1][:-1]) >= 250],
              ["batch sweep cases per second", best[3], "", None]])
     print(f"\nloop figures are measured on {len(sample)} cases and scaled to {args.cases}; the batch "
-          f"runs all {args.cases} at once. Target: >= 20x at gamma within {GOAL:g} rad (the Monte Carlo "
-          "issue asks >= 250x eventually).")
+          f"runs all {args.cases} at once. Target (the Monte Carlo issue): >= 250x at gamma within "
+          f"{GOAL:g} rad.")
     return 0
 
 

@@ -16,7 +16,11 @@ Methods (one time step shared by all cases):
 * ``'abm6'`` (default): 6th-order Adams-Bashforth-Moulton predictor-corrector (PECE) at a fixed
   step, each output interval split into equal steps no longer than ``integration_step`` (default
   0.02 s); 2 derivative evaluations per step, started with RK4. About as accurate as RK4 at the same
-  step for half the work.
+  step for half the work. With the compiled backend (numba) and no turbulence in the batch, each
+  case is integrated by the same steps and formulas on the compiled derivative
+  (:class:`~parachute_sim.physics.compiled.CompiledBatch`, the cases in parallel over the cores;
+  the numbers of the numpy path to rounding, ~1e-12); with turbulence, or without numba, on numpy
+  arrays.
 * ``'rk4'``: classic 4th-order Runge-Kutta (4 evaluations per step), the node's method. With the
   compiled backend (numba) each case is flown exactly as ``simulate(method='rk4')`` flies it, on
   the Simulator's compiled kernel (:meth:`~parachute_sim.physics.compiled.CompiledModel.fly`: the
@@ -335,8 +339,9 @@ def simulate_batch(params_list, duration: float = 60.0, output_dt: float = 0.1,
     ``tables``: optional sequence of N :class:`CoefficientTable` (or None entries) overriding each
     case's table (e.g. a modified table built in memory); by default each case's table is its
     ``coefficients_file`` or the shipped table for its porosity. ``progress``: optional callable,
-    called with the fraction of the duration done (0 to 1) after each output instant ('rk4' flown
-    case by case: the fraction of the cases done, after each case). ``scenarios``: None, one
+    called with the fraction of the duration done (0 to 1) after each output instant (the compiled
+    'abm6': for each output instant, after each of :data:`PROGRESS_PIECES` pieces of the run; 'rk4'
+    flown case by case: the fraction of the cases done, after each case). ``scenarios``: None, one
     :class:`~parachute_sim.physics.scenario.Scenario` for all cases, or a sequence of N (Scenario
     or None); events need method 'rk4' and, as in ``simulate``, an ``output_dt`` that is a multiple
     of ``integration_step``. Raises :class:`~parachute_sim.physics.errors.InputError` on bad input.
@@ -512,9 +517,8 @@ def _abm6_compiled(params_list, resolved, times, h_max, progress) -> BatchResult
     n_cases, n_t = len(params_list), len(times)
     models = [ParachuteModel(p, tab) for p, tab in zip(params_list, resolved)]
     Y0 = np.array([m.initial_state() for m in models], float)
-    states = np.full((n_cases, n_t, 6), np.nan)
-    states[:, 0, :] = Y0
-    winds = np.zeros((n_cases, n_t, 2))
+    states = np.empty((n_cases, n_t, 6))          # every row written by the kernel
+    winds = np.empty((n_cases, n_t, 2))
     kernel = compiled.CompiledBatch(models, Y0)
     pieces = 1 if progress is None else min(n_t - 1, PROGRESS_PIECES)
     bounds = np.linspace(1, n_t, pieces + 1).round().astype(int)

@@ -8,7 +8,9 @@ Python path, compiled as they are: the equations of :mod:`~parachute_sim.physics
 and :func:`~parachute_sim.physics.atmosphere.isa_density_scalar`. Only the spline evaluation of the
 coefficient table (on arrays) and the loops are written here; ``test/test_compiled.py`` checks the
 results against the Python path. :meth:`CompiledModel.fly` runs the output intervals of
-``simulate(method='rk4')`` in one call, for the batch (:func:`~parachute_sim.physics.batch.simulate_batch`).
+``simulate(method='rk4')`` in one call, for the batch (:func:`~parachute_sim.physics.batch.simulate_batch`);
+:class:`CompiledBatch` runs the batch's 'abm6' (Adams-Bashforth-Moulton, the same formulas as the
+batch's numpy path) per case over many cases in one call, in parallel over the cases.
 Without numba everything runs in Python (``make_compiled`` returns None).
 
 This module does not import :mod:`~parachute_sim.physics.model` (the model imports it lazily).
@@ -17,15 +19,13 @@ This module does not import :mod:`~parachute_sim.physics.model` (the model impor
 from __future__ import annotations
 
 import math
-import os
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
 from parachute_sim.physics import equations, turbulence, wind
 from parachute_sim.physics.atmosphere import isa_density_scalar
 from parachute_sim.physics.equations import X
-from parachute_sim.physics.integrators import rk4
+from parachute_sim.physics.integrators import AB6, AM6, rk4
 from parachute_sim.physics.parameters import RHO0
 from parachute_sim.physics.wind import NO_GUSTS
 
@@ -274,6 +274,8 @@ if numba is not None:
         nf, h_hist = n_f[i], h_last[i]
         steps, evaluations = counts[i, 0], counts[i, 1]
         if k_from == 1:
+            for j in range(6):
+                states[i, 0, j] = y[j]
             w_y, w_up, _, _ = _air(0.0, _height(altitude0, y[4], s, math.cos(y[3])), steady[0],
                                    steady[1], steady[2], steady[3], steady[4], NO_GUSTS,
                                    0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
@@ -311,6 +313,10 @@ if numba is not None:
                     stop_t[i], stop_h[i] = t, h
                     Y[i, 0], Y[i, 1], Y[i, 2], Y[i, 3], Y[i, 4], Y[i, 5] = y
                     counts[i, 0], counts[i, 1] = steps, evaluations
+                    for kk in range(k, states.shape[1]):  # no rows from here on
+                        for j in range(6):
+                            states[i, kk, j] = math.nan
+                        winds[i, kk, 0], winds[i, kk, 1] = 0.0, 0.0
                     return
                 y = z
                 t += h
@@ -333,26 +339,14 @@ if numba is not None:
         n_f[i], h_last[i] = nf, h_hist
         counts[i, 0], counts[i, 1] = steps, evaluations
 
-    @_jit
-    def _abm6_cases(cases, k_from, k_to, times, h_max, ab, am, Y, F, n_f, h_last, active, stop_t,
-                    stop_h, counts, consts, table_of, knots_all, n_knots, poly_all, steady_all,
-                    states, winds):
-        """The batch's ABM6 (PECE, RK4 start-up) for the active cases among ``cases`` (indices)
-        over the output intervals k_from .. k_to - 1 (see CompiledBatch.abm6); releases the GIL."""
-        for c in range(cases.shape[0]):
-            i = cases[c]
-            if active[i] != 0:
-                _abm6_case(i, k_from, k_to, times, h_max, ab, am, Y, F, n_f, h_last, active, stop_t,
-                           stop_h, counts, consts, table_of, knots_all, n_knots, poly_all,
-                           steady_all, states, winds)
-
     @numba.njit(cache=True, parallel=True)
-    def _abm6_cases_parallel(cases, k_from, k_to, times, h_max, ab, am, Y, F, n_f, h_last, active,
-                             stop_t, stop_h, counts, consts, table_of, knots_all, n_knots, poly_all,
-                             steady_all, states, winds):
-        """_abm6_cases with the cases shared among numba's threads (prange)."""
-        for c in numba.prange(cases.shape[0]):
-            i = cases[c]
+    def _abm6_cases(k_from, k_to, times, h_max, ab, am, Y, F, n_f, h_last, active, stop_t, stop_h,
+                    counts, consts, table_of, knots_all, n_knots, poly_all, steady_all, states, winds):
+        """The batch's ABM6 (PECE, RK4 start-up) for every active case over the output intervals
+        k_from .. k_to - 1 (see CompiledBatch.abm6), the cases shared among numba's threads
+        (prange; faster on 2 cores than 2 Python threads each running a GIL-free loop over half
+        the cases: 0.09 s against 0.14-0.20 s for bench_batch's 1,000 cases at 0.05 s)."""
+        for i in numba.prange(Y.shape[0]):
             if active[i] != 0:
                 _abm6_case(i, k_from, k_to, times, h_max, ab, am, Y, F, n_f, h_last, active, stop_t,
                            stop_h, counts, consts, table_of, knots_all, n_knots, poly_all,
@@ -437,17 +431,10 @@ def model_constants(model) -> np.ndarray:
                      1.0 if model.isa else 0.0])
 
 
-#: How :class:`CompiledBatch` shares the cases among cores: 'prange' (numba's threads over one
-#: call) or 'threads' (:data:`BATCH_WORKERS` Python threads, each a GIL-free call over its cases).
-BATCH_PARALLEL = "threads"
-#: Threads of :class:`CompiledBatch` ('threads'): one per core.
-BATCH_WORKERS = max(1, min(2, os.cpu_count() or 1))
-
-
 class CompiledBatch:
     """Many cases (their :class:`~parachute_sim.physics.model.ParachuteModel`, each with its own
     constants, coefficient table and steady wind; no gusts, no turbulence) integrated per case by
-    the compiled derivative :func:`_rhs`, the cases shared among the cores.
+    the compiled derivative :func:`_rhs`, the cases shared among the cores (numba.prange).
 
     :meth:`abm6` is the batch's 'abm6' (:class:`~parachute_sim.physics.batch._ABM6`): the same
     steps, formulas and start-up; its state (the states, the last 6 derivatives, the step they were
@@ -460,7 +447,8 @@ class CompiledBatch:
             self.table_of[i] = tables.setdefault(id(m.table), len(tables))
         arrays = {}
         for m in models:
-            arrays.setdefault(id(m.table), m.table.compiled_arrays())
+            if id(m.table) not in arrays:
+                arrays[id(m.table)] = m.table.compiled_arrays()
         size = max(len(knots) for knots, _ in arrays.values())
         self.knots = np.zeros((len(arrays), size))
         self.poly = np.zeros((len(arrays), size - 1, 3, 4))
@@ -490,22 +478,13 @@ class CompiledBatch:
         times[k_from - 1]), each split into equal steps no longer than ``h_max`` s, by ABM6 PECE
         (weights AB6, AM6 of :mod:`~parachute_sim.physics.integrators`), started (and restarted
         when the step changes) by 5 steps of 4 RK4 sub-steps. Writes states[i, k] (6,) and
-        winds[i, k] ((w_y, w_up) m/s at the canopy; at k = 0 too when k_from is 1) of every case
-        flying; a case whose step reaches the ground (the load's altitude <= 0 from above) stops
-        before that step."""
-        from parachute_sim.physics.integrators import AB6, AM6
-        args = (k_from, k_to, times, float(h_max), AB6, AM6, self.Y, self.F, self.n_f, self.h_last,
-                self.active, self.stop_t, self.stop_h, self.counts, self.consts, self.table_of,
-                self.knots, self.n_knots, self.poly, self.steady, states, winds)
-        cases = np.arange(len(self.Y))
-        if BATCH_PARALLEL == "prange":
-            _abm6_cases_parallel(cases, *args)
-        elif BATCH_WORKERS > 1 and len(cases) > 1:
-            with ThreadPoolExecutor(BATCH_WORKERS) as pool:   # interleaved: even loads
-                list(pool.map(lambda w: _abm6_cases(cases[w::BATCH_WORKERS].copy(), *args),
-                              range(BATCH_WORKERS)))
-        else:
-            _abm6_cases(cases, *args)
+        winds[i, k] ((w_y, w_up) m/s at the canopy) of every case flying, at k = 0 too when k_from
+        is 1 (``states`` and ``winds`` (n, n_t, 6) and (n, n_t, 2) may be uninitialised: every row
+        is written); a case whose step reaches the ground (the load's altitude <= 0 from above)
+        stops before that step, its rows from that interval on NaN (states) and 0 (winds)."""
+        _abm6_cases(k_from, k_to, times, float(h_max), AB6, AM6, self.Y, self.F, self.n_f,
+                    self.h_last, self.active, self.stop_t, self.stop_h, self.counts, self.consts,
+                    self.table_of, self.knots, self.n_knots, self.poly, self.steady, states, winds)
 
 
 #: The turbulence argument of the compiled loops without turbulence (same types as with).
