@@ -6,8 +6,9 @@ and gamma0 (0.05-0.5 rad), every case with 60 s of flight and output every 0.1 s
 
 * ``batch``: :func:`parachute_sim.physics.batch.simulate_batch`: 'abm6' on the compiled kernel
   (numba; every case by the same ABM6 as the numpy path, the cases in parallel over the cores) at
-  the longest step of ``ABM6_STEPS`` that keeps gamma within 1e-6 rad on the subsample and at the
-  next shorter step, and at that longest step and at 0.025 s on numpy arrays
+  the longest step of ``ABM6_STEPS`` that keeps gamma within 1e-6 rad in every case (on the
+  subsample against solve_ivp; in all cases against the batch at ``FINE_STEP``, whose own error on
+  the subsample is added), and at that step and at 0.025 s on numpy arrays
   (``PARACHUTE_SIM_COMPILED=0``, all cases in one vectorised integration); 'rk4' each case on the
   compiled kernel (the cases shared among ``FLY_WORKERS`` threads; ``--rk4-workers`` sets them),
   bit for bit ``simulate(method='rk4')``, or without numba vectorised as 'abm6'; each batch row
@@ -42,6 +43,8 @@ GOAL = 1e-6          # rad, gamma against the reference over 60 s
 LOOP_TOLERANCES = (1e-8, 1e-9, 1e-10, 1e-11)
 #: Steps tried for 'abm6' (s; each output interval of 0.1 s in equal steps), longest first.
 ABM6_STEPS = (0.1, 0.05, 1 / 30, 0.025, 0.02)
+#: Step (s) of the batch 'abm6' that is the reference of every case (checked on the subsample).
+FINE_STEP = 0.0025
 
 
 def monte_carlo(n: int, seed: int) -> list[Parameters]:
@@ -56,7 +59,7 @@ def main() -> int:
     ap.add_argument("--cases", type=int, default=1000)
     ap.add_argument("--loop-sample", type=int, default=50, help="cases timed in the loop")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--repeat", type=int, default=3, help="runs per batch row (median wall time)")
+    ap.add_argument("--repeat", type=int, default=5, help="runs per batch row (median wall time)")
     ap.add_argument("--rk4-workers", type=int, action="append",
                     help="threads of the compiled rk4 (repeat for several rows; default FLY_WORKERS)")
     args = ap.parse_args()
@@ -78,7 +81,7 @@ def main() -> int:
         rate = len(sample) / wall
         loops[tol] = (rate, error([r["gamma"] for r in runs]), [r["gamma"] for r in runs])
         rows.append([f"loop of solve_ivp (DOP853, rtol = atol = {tol:g})", f"{len(sample)} (scaled)",
-                     f"{args.cases / rate:.1f}", f"{rate:.1f}", f"{loops[tol][1]:.1e}", "", ""])
+                     f"{args.cases / rate:.1f}", f"{rate:.1f}", f"{loops[tol][1]:.1e}", "", "", ""])
     same = next((t for t in LOOP_TOLERANCES if loops[t][1] <= GOAL), LOOP_TOLERANCES[-1])
     reference_rate = loops[same][0]
 
@@ -108,20 +111,22 @@ def main() -> int:
         gam = batch.column("gamma")
         err = error([gam[i] for i in sample])
         diff = max(float(np.max(np.abs(gam[i][:len(g)] - g))) for i, g in zip(sample, loops[same][2]))
+        every = float(np.nanmax(np.abs(gam - fine))) + fine_err
         rows.append([f"{label} ({batch.evaluations} evaluations)", str(args.cases), f"{wall:.2f}",
-                     f"{rate:.1f}", f"{err:.1e}", f"{diff:.1e}", f"{rate / reference_rate:.1f}x"])
-        return err
+                     f"{rate:.1f}", f"{err:.1e}", f"{every:.1e}", f"{diff:.1e}",
+                     f"{rate / reference_rate:.1f}x"])
+        return max(err, every)
 
+    # every case's reference: the batch at FINE_STEP, itself within fine_err of solve_ivp's
+    fine = simulate_batch(params, DURATION, OUTPUT_DT, integration_step=FINE_STEP).column("gamma")
+    fine_err = error([fine[i] for i in sample])
     compiled = batch_module._compiled_enabled()
     kernel = "compiled" if compiled else "numpy"
-    for step in ABM6_STEPS:           # the longest step that keeps gamma within GOAL
+    for step in ABM6_STEPS:           # the longest step that keeps gamma within GOAL in every case
         wall, batch = run_batch("abm6", step)
         if add_row(f"batch abm6, {kernel}, step {step:.4g} s", wall, batch) <= GOAL:
             break
         rows[-1][0] += " [misses the goal]"
-    shorter = ABM6_STEPS[min(ABM6_STEPS.index(step) + 1, len(ABM6_STEPS) - 1)]
-    if shorter != step:               # the next step down: the speed with a margin on the goal
-        add_row(f"batch abm6, {kernel}, step {shorter:.4g} s", *run_batch("abm6", shorter))
     if compiled:
         add_row(f"batch abm6, numpy, step {step:.4g} s", *run_batch("abm6", step, numpy_path=True))
         if step != 0.025:
@@ -131,11 +136,12 @@ def main() -> int:
         kernel = (f"compiled, {workers} thread{'s' if workers > 1 else ''}" if compiled else "numpy")
         add_row(f"batch rk4, {kernel}, step 0.02 s", *run_batch("rk4", 0.02))
 
-    print_table("cases per second; max |gamma - gamma_ref| over the subsample (rad); batch against the "
-                f"loop at rtol {same:g}, the loosest meeting {GOAL:g} rad: max |gamma_batch - "
-                "gamma_loop| and speed-up",
+    print_table("cases per second; max |gamma - gamma_ref| over the subsample (rad), and over all "
+                f"cases against the batch at step {FINE_STEP:g} s (plus that batch's own error on "
+                f"the subsample, {fine_err:.1e} rad); batch against the loop at rtol {same:g}, the "
+                f"loosest meeting {GOAL:g} rad: max |gamma_batch - gamma_loop| and speed-up",
                 ["integration", "cases", f"wall [s] ({args.cases} cases)", "cases/s",
-                 "max gamma error", "batch - loop", "speed-up"], rows)
+                 "max gamma error", "all cases", "batch - loop", "speed-up"], rows)
     best = max((r for r in rows if r[-1].endswith("x") and "misses" not in r[0]),
                key=lambda r: float(r[-1][:-1]))
     summary([[f"batch sweep speed-up over a solve_ivp loop, 1,000 cases x 60 s ({best[0]})",
