@@ -345,7 +345,7 @@ if numba is not None:
         """The batch's ABM6 (PECE, RK4 start-up) for every active case over the output intervals
         k_from .. k_to - 1 (see CompiledBatch.abm6), the cases shared among numba's threads
         (prange; faster on 2 cores than 2 Python threads each running a GIL-free loop over half
-        the cases: 0.09 s against 0.14-0.20 s for bench_batch's 1,000 cases at 0.05 s)."""
+        the cases: 0.09 s against 0.14 s for bench_batch's 1,000 cases at 0.05 s)."""
         for i in numba.prange(Y.shape[0]):
             if active[i] != 0:
                 _abm6_case(i, k_from, k_to, times, h_max, ab, am, Y, F, n_f, h_last, active, stop_t,
