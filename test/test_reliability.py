@@ -763,13 +763,14 @@ def test_full_disk_is_an_error_the_simulation_goes_on_and_the_file_stays_readabl
         start_node, ros_client, tmp_path):
     disk = tmp_path / "disk"
     disk.mkdir()
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(disk)],
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(disk)],
                        capture_output=True, text=True)
     if r.returncode != 0:
         pytest.skip(f"cannot mount a small tmpfs here: {r.stderr.strip()}")
     try:
         rec = disk / "full.mcap"
-        # 1 s flushes of ~70 kB: a few reach the disk before it is full
+        # 1 s flushes of ~400 kB at 4x (~100 kB a simulated second with the visualisation topics):
+        # a few reach the disk before it is full
         _recording_failure(start_node, ros_client, rec, lambda: None, 4.0)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", TruncatedRecordingWarning)
