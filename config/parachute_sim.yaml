@@ -23,6 +23,10 @@
     wind_vertical: 0.0  # [m/s]
     turbulence: "none"
     turbulence_seed: 0  # [1]
+    model: "planar"
+    axial_inertia_radius_sq: 0.5  # [m^2]
+    azimuth0: 0.0  # [rad]
+    omega0_vertical: 0.0  # [rad/s]
     real_time_factor: 1.0  # [1]
     publish_rate: 50.0  # [Hz]
     integration_step: 0.02  # [s]

@@ -144,6 +144,40 @@ physics:
     description: >-
       Seed of the turbulence's white noise, an integer (same seed and integration step: the same
       turbulence; different seeds: independent).
+  model:
+    default: planar
+    unit: ""
+    choices: [planar, spatial]
+    read_only: true
+    description: >-
+      The model of the descent: 'planar', the report's (the motion in one vertical plane), or
+      'spatial', the same system in three dimensions (attitude quaternion, angular velocity vector;
+      issue 17). The node supports 'planar' only for now.
+  axial_inertia_radius_sq:
+    default: 0.5
+    unit: m^2
+    min: 0.0
+    max: 100.0
+    description: >-
+      Square of the canopy's radius of inertia i_a^2 about its own axis (model 'spatial': the
+      apparent inertia about C is m_c diag(i_c^2, i_c^2, i_a^2) in body axes); only matters when
+      the parachute spins.
+  azimuth0:
+    default: 0.0
+    unit: rad
+    min: -6.283185307179586
+    max: 6.283185307179586
+    description: >-
+      Model 'spatial': direction of the initial deflection gamma0, counter-clockwise from east (as
+      REP 103 measures yaw); 0: toward east, the planar model's plane.
+  omega0_vertical:
+    default: 0.0
+    unit: rad/s
+    min: -10.0
+    max: 10.0
+    description: >-
+      Model 'spatial': initial angular velocity about the world's vertical axis (counter-clockwise
+      seen from above), the start of a coning motion.
 
 # Parameters of the ROS node only (parachute_sim_node). `read_only: true`: set at start only.
 node:

@@ -110,7 +110,7 @@ def cmd_simulate(args) -> int:
         with user_path("--mcap", args.mcap):
             write_result_mcap(args.mcap, result)
     if args.csv != "-" or not args.mcap:
-        write_csv(args.csv, OUTPUT_NAMES, result.table)
+        write_csv(args.csv, result.output_names, result.table)
     if result.ground_contact is not None:
         print(f"{PROG}: ground contact at t = {result.ground_contact:.6f} s", file=sys.stderr)
     return 0

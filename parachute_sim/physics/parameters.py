@@ -184,6 +184,12 @@ class Parameters:
     wind_vertical             w_up     m/s     steady vertical wind, positive up
     turbulence                                  'none', 'light', 'moderate' or 'severe' (Dryden)
     turbulence_seed                    1       seed of the turbulence's white noise (integer)
+    model                                      'planar' (the report's) or 'spatial' (3-D)
+    axial_inertia_radius_sq   i_a^2    m^2     canopy radius of inertia squared about its axis
+                                               (spatial)
+    azimuth0                           rad     direction of gamma0, counter-clockwise from east
+                                               (spatial)
+    omega0_vertical                    rad/s   initial angular velocity about the vertical (spatial)
     ========================  =========  ======  ===================================================
     """
 
@@ -207,6 +213,10 @@ class Parameters:
     wind_vertical: float
     turbulence: str
     turbulence_seed: int
+    model: str
+    axial_inertia_radius_sq: float
+    azimuth0: float
+    omega0_vertical: float
 
     @classmethod
     def create(cls, values: Mapping[str, Any] | None = None, **kwargs: Any) -> Parameters:

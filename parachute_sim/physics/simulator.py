@@ -20,8 +20,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from parachute_sim.physics import spatial
 from parachute_sim.physics.air import AirState
-from parachute_sim.physics.equations import COL, GAMMA, HALF_PI
+from parachute_sim.physics.equations import GAMMA, HALF_PI, OUTPUT_NAMES
 from parachute_sim.physics.errors import InputError, ParachuteSimError
 from parachute_sim.physics.integrators import locate_contact, rk4, rk4_step  # noqa: F401 (re-exported)
 from parachute_sim.physics.model import ParachuteModel, kick
@@ -276,16 +277,18 @@ class Simulator:
 
 @dataclass
 class SimulationResult:
-    """Output of :func:`simulate`: ``table`` (n, 16) with the columns of :data:`OUTPUT_NAMES`."""
+    """Output of :func:`simulate`: ``table`` (n, len(output_names)) with the columns of the model's
+    ``output_names`` (the planar model's :data:`OUTPUT_NAMES`, or the spatial model's)."""
 
     table: np.ndarray
     params: Parameters
     ground_contact: float | None
     method: str
+    output_names: tuple = OUTPUT_NAMES
 
     def column(self, name: str) -> np.ndarray:
         """One output column by name."""
-        return self.table[:, COL[name]]
+        return self.table[:, self.output_names.index(name)]
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.column(name)
@@ -331,6 +334,9 @@ def simulate(params: Parameters, duration: float = 60.0, output_dt: float = 0.1,
     :func:`~parachute_sim.physics.scenario.start_parameters`). With turbulence the adaptive method
     integrates one turbulence grid interval (``integration_step``) at a time, generating each
     sample from its own state at the grid point; without it one solve_ivp call between events.
+
+    ``params.model`` 'spatial' integrates the spatial model (:mod:`~parachute_sim.physics.spatial`;
+    its columns in the result's ``output_names``), without a scenario or turbulence for now.
     """
     if not (duration > 0 and math.isfinite(duration)):
         raise InputError(f"duration must be a positive number of seconds, got {duration}")
@@ -338,6 +344,8 @@ def simulate(params: Parameters, duration: float = 60.0, output_dt: float = 0.1,
         raise InputError(f"output_dt must be a positive number of seconds, got {output_dt}")
     times = output_times(duration, output_dt)
     events = list(scenario.events) if scenario is not None else []
+    if params.model == "spatial":
+        return _simulate_spatial(params, times, output_dt, method, integration_step, rtol, atol, events)
     if method == "adaptive":
         return _simulate_adaptive(params, times, integration_step, rtol, atol, events)
     if method == "rk4":
@@ -362,9 +370,11 @@ def simulate(params: Parameters, duration: float = 60.0, output_dt: float = 0.1,
     raise InputError(f"method must be 'adaptive' or 'rk4', got {method!r}")
 
 
-def _simulate_adaptive(params, times, integration_step, rtol, atol, events) -> SimulationResult:
-    """:func:`simulate`'s adaptive method: DOP853 between event times (and turbulence grid points)."""
-    sim = Simulator(params, integration_step)
+def _simulate_adaptive(params, times, integration_step, rtol, atol, events,
+                       model=None) -> SimulationResult:
+    """:func:`simulate`'s adaptive method: DOP853 between event times (and turbulence grid points);
+    ``model``: the model to integrate (None: the planar model of ``params``)."""
+    sim = Simulator(params, integration_step, model=model)
     end = float(times[-1])
     rows_t, rows = [0.0], [sim.model.output_row(0.0, sim.state)]
     next_out = 1
@@ -399,4 +409,44 @@ def _simulate_adaptive(params, times, integration_step, rtol, atol, events) -> S
         if contact is not None:
             rows.append(model.output_row(contact, sim.state))
             break
-    return SimulationResult(np.array(rows), params, contact, "adaptive")
+    return SimulationResult(np.array(rows), params, contact, "adaptive", sim.model.output_names)
+
+
+def _simulate_spatial(params, times, output_dt, method, integration_step, rtol, atol,
+                      events) -> SimulationResult:
+    """:func:`simulate` of the spatial model: 'adaptive' as the planar model's, 'rk4' fixed steps
+    of ``integration_step`` with the spatial model's RK4 (any state length), the quaternion
+    renormalised after every step."""
+    if events:
+        raise InputError("a scenario is not yet supported with model 'spatial'")
+    if params.turbulence != "none":
+        raise InputError("turbulence is not yet supported with model 'spatial' (set turbulence:=none)")
+    model = spatial.SpatialModel(params)
+    if method == "adaptive":
+        return _simulate_adaptive(params, times, integration_step, rtol, atol, [], model)
+    if method != "rk4":
+        raise InputError(f"method must be 'adaptive' or 'rk4', got {method!r}")
+    per_output = output_dt / integration_step
+    if abs(per_output - round(per_output)) > 1e-9 * per_output:
+        raise InputError(f"output_dt ({output_dt}) must be a multiple of integration_step "
+                         f"({integration_step}) for method 'rk4'")
+    sim = Simulator(params, integration_step, model=model)
+    air, step, h = sim.air, spatial.rk4(model.rhs), integration_step
+    altitude0, depth = model.altitude0, model.depth_index
+    y, t, contact = sim.state, 0.0, None
+    rows = [model.output_row(0.0, y)]
+    for k in range(1, len(times)):
+        while t < k * output_dt - 1e-9:
+            args = (air.steady, air.gust_table, air.prepare_step(t, h, y))
+            y_new = step(y, h, args, t)
+            if altitude0 - y_new[depth] <= 0.0 < altitude0 - y[depth]:
+                y0, t0 = y, t
+                dt = locate_contact(lambda dt: altitude0 - step(y0, dt, args, t0)[depth], h,
+                                    altitude0 - y0[depth])
+                t, y, contact = t0 + dt, spatial.normalised(step(y0, dt, args, t0)), t0 + dt
+                break
+            y, t = spatial.normalised(y_new), t + h
+        rows.append(model.output_row(t, y))
+        if contact is not None:
+            break
+    return SimulationResult(np.array(rows), params, contact, "rk4", model.output_names)

@@ -82,6 +82,9 @@ class Settings:
             raise ParameterError("canopy_frame", "must differ from load_frame")
         physics = Parameters.create({n: v for n, v in checked.items()
                                      if specs[n].group == "physics"})
+        if physics.model != "planar":
+            raise ParameterError("model", f"model {physics.model!r} is not yet supported by the node; "
+                                 "use the command line")
         try:
             model = ParachuteModel(physics)      # loads the coefficient table: refuses bad files
         except ParameterError as exc:

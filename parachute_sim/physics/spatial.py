@@ -1,0 +1,358 @@
+"""The spatial model: the report's parachute-load system in three dimensions (issue 17).
+
+The same rigid system as the planar model (:mod:`~parachute_sim.physics.equations`), free in space:
+
+- the load point L, mass m_l, on which gravity acts alone (no aerodynamic force);
+- the canopy centre C = L + s e3, e3 the body +z axis (from the load to the canopy; the report's
+  body x axis is e_x = -e3), with the apparent mass m_c (isotropic, inertial, not heavy) and the
+  apparent inertia m_c diag(i_c^2, i_c^2, i_a^2) about C in body axes;
+- at C the aerodynamic force and moment on the canopy's velocity relative to the air u = v_C - w, and
+  the fluid's inertial force -m_c (a_C - Dw/Dt) (the wind's, as a vector).
+
+World frame: ENU (REP 103), x east, y north, z up. Attitude: the unit quaternion (x, y, z, w) of the
+rotation from body to world. The state (:data:`STATE_NAMES`) holds the load's position relative to
+its start (east, north, and its depth below the start: the model interface's ground test is
+``altitude0 - state[depth_index]``), its velocity in the earth frame (m/s), the quaternion and the
+angular velocity in the world frame (rad/s).
+
+Aerodynamics. The total angle of attack alpha_c in [0, pi] is the angle between u and e_x = -e3:
+cos alpha_c = -(u . e3) / |u|, sin alpha_c = |u x e3| / |u|. With q = rho/2 |u|^2 and the table's
+(C_D, C_L, C_M_C)(alpha_c) (:class:`~parachute_sim.physics.aerodynamics.CoefficientTable`):
+
+- drag  D = -q S C_D u / |u|;
+- lift  L = -q S C_L (e_x - cos alpha_c u/|u|) / sin alpha_c: in the plane of u and e_x,
+  perpendicular to u, away from e_x for C_L > 0 (the report's sign: in the plane it is the planar
+  model's lift, (A.8), (A.10), C_L odd so that C_L / sin alpha is even);
+- the canopy's own moment about C, M_C = q S 2R C_M_C (u x e3) / |u x e3|, about the normal of
+  that plane, restoring (turning e_x toward u) for C_M_C > 0; with the force's moment s e3 x F the
+  moment about L is q S 2R C_M,L(alpha_c) about the same axis.
+
+Written without dividing by |u x e3|: D + L = -rho/2 S (C_D |u| u - k_L (u x e3) x u),
+M_C = rho/2 S 2R |u| k_M (u x e3), k = C / sin alpha_c (0 when u is along the axis: the terms vanish
+there with their vectors).
+
+Newton-Euler of the whole body about L (r = C - L = s e3, omega the angular velocity, a_C = a_L +
+domega/dt x r + omega x (omega x r), M = m_l + m_c, mu = m_c m_l / M):
+
+    M a_L + m_c domega/dt x r = G + F_C - m_c omega x (omega x r)                    (linear momentum)
+    J_C domega/dt + omega x J_C omega + m_c r x a_C = r x F_C + M_C                   (moments about L)
+
+with G = -m_l g z (gravity at L) and F_C = D + L + m_c Dw/Dt. Eliminating a_L:
+
+    (J_C + mu (s^2 I - r r^T)) domega/dt = r x ((m_l/M) F_C - (m_c/M) G) + M_C
+                                            - mu (omega . r)(r x omega) - omega x J_C omega
+
+whose matrix is diagonal in body axes, m_c diag(i_c^2 + (m_l/M) s^2, i_c^2 + (m_l/M) s^2, i_a^2)
+(in the plane: the planar model's m_c m_l N / M, (A.29)). Then a_L follows from the linear momentum.
+
+Wind. The planar air (:mod:`~parachute_sim.physics.wind`, :class:`~parachute_sim.physics.air.AirState`)
+at the canopy centre's height: its horizontal component w_y (steady wind, horizontal gusts) blows
+toward :data:`WIND_HEADING` (east: the parameter ``wind_direction`` of issue 17 does not exist yet),
+its vertical one is w_up; Dw/Dt is its time derivative. The state is earth-frame, so the steady
+profile needs no shear term (the planar model's term comes from writing its state relative to the
+air at the canopy); the aerodynamics use u = v_C - w(t, h_C). Turbulence is not modelled here yet
+(:class:`~parachute_sim.physics.air.AirState` generates its samples from a planar state).
+
+Everything is plain Python on floats (no compiled backend yet: :attr:`SpatialModel.compiled` is None).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from parachute_sim.physics.atmosphere import isa_density_scalar
+from parachute_sim.physics.equations import HALF_PI, MAX_OMEGA, MAX_SPEED
+from parachute_sim.physics.model import ParachuteModel
+from parachute_sim.physics.parameters import RHO0
+from parachute_sim.physics.wind import NO_GUSTS, air_velocity_scalar
+
+sqrt, atan2, sin, cos = math.sqrt, math.atan2, math.sin, math.cos
+
+#: Integrated state, in this order: the load's position relative to its start (m: east, north,
+#: depth below the start), its earth-frame velocity (m/s, ENU), the attitude quaternion (body to
+#: world, x, y, z, w) and the angular velocity in the world frame (rad/s).
+STATE_NAMES = ("east", "north", "depth", "v_east", "v_north", "v_up",
+               "q_x", "q_y", "q_z", "q_w", "omega_x", "omega_y", "omega_z")
+DEPTH = 2
+
+#: The output row (the CSV columns of ``simulate -p model=spatial``).
+OUTPUT_NAMES = ("t", "east", "north", "up", "v_east", "v_north", "v_up", "q_x", "q_y", "q_z", "q_w",
+                "omega_x", "omega_y", "omega_z", "gamma", "azimuth", "alpha_c", "v_c",
+                "east_c", "north_c", "up_c", "w_east", "w_north", "w_up")
+#: Units of :data:`OUTPUT_NAMES`.
+OUTPUT_UNITS = {"t": "s", "east": "m", "north": "m", "up": "m", "v_east": "m/s", "v_north": "m/s",
+                "v_up": "m/s", "q_x": "1", "q_y": "1", "q_z": "1", "q_w": "1", "omega_x": "rad/s",
+                "omega_y": "rad/s", "omega_z": "rad/s", "gamma": "rad", "azimuth": "rad",
+                "alpha_c": "rad", "v_c": "m/s", "east_c": "m", "north_c": "m", "up_c": "m",
+                "w_east": "m/s", "w_north": "m/s", "w_up": "m/s"}
+#: Index of each output column by name.
+COL = {name: i for i, name in enumerate(OUTPUT_NAMES)}
+
+#: Unit vector (east, north) toward which the planar air's horizontal component blows.
+WIND_HEADING = (1.0, 0.0)
+_NO_TURBULENCE = (0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def body_axis(qx, qy, qz, qw):
+    """e3, the body +z axis in the world frame, of the unit quaternion (x, y, z, w) (body to world)."""
+    return (2.0 * (qx * qz + qw * qy), 2.0 * (qy * qz - qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy))
+
+
+def to_body(qx, qy, qz, qw, x, y, z):
+    """The world vector (x, y, z) in body axes: R^T v for the unit quaternion (x, y, z, w)."""
+    # v' = v + 2 w (v x q) ... with the conjugate (-q, w): t = 2 (v x q_vec), v' = v + w t + t x q_vec
+    tx, ty, tz = 2.0 * (y * qz - z * qy), 2.0 * (z * qx - x * qz), 2.0 * (x * qy - y * qx)
+    return (x + qw * tx + (ty * qz - tz * qy), y + qw * ty + (tz * qx - tx * qz),
+            z + qw * tz + (tx * qy - ty * qx))
+
+
+def to_world(qx, qy, qz, qw, x, y, z):
+    """The body vector (x, y, z) in the world frame: R v for the unit quaternion (x, y, z, w)."""
+    return to_body(-qx, -qy, -qz, qw, x, y, z)
+
+
+def deflection(gamma, azimuth):
+    """The unit quaternion (x, y, z, w) that tilts the vertical axis by ``gamma`` (rad) toward the
+    horizontal direction ``azimuth`` (rad, counter-clockwise from east): a rotation about the
+    horizontal axis (-sin azimuth, cos azimuth, 0)."""
+    h = 0.5 * gamma
+    return (-sin(azimuth) * sin(h), cos(azimuth) * sin(h), 0.0, cos(h))
+
+
+def kinematics(state, s):
+    """The canopy's kinematics of a state: (unit quaternion, e3, r = s e3 (m), v_C (m/s), omega
+    (rad/s)); the quaternion is renormalised."""
+    (_, _, _, ve, vn, vu, qx, qy, qz, qw, wx, wy, wz) = state
+    n = 1.0 / sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    qx, qy, qz, qw = qx * n, qy * n, qz * n, qw * n
+    e3 = body_axis(qx, qy, qz, qw)
+    rx, ry, rz = s * e3[0], s * e3[1], s * e3[2]
+    v_c = (ve + wy * rz - wz * ry, vn + wz * rx - wx * rz, vu + wx * ry - wy * rx)
+    return (qx, qy, qz, qw), e3, (rx, ry, rz), v_c, (wx, wy, wz)
+
+
+def angle_of_attack(ux, uy, uz, e3):
+    """(alpha_c (rad, in [0, pi]), |u| (m/s), u x e3, |u x e3|) for the canopy's velocity relative
+    to the air u and the body axis e3: alpha_c is the angle between u and e_x = -e3."""
+    px, py, pz = uy * e3[2] - uz * e3[1], uz * e3[0] - ux * e3[2], ux * e3[1] - uy * e3[0]
+    p = sqrt(px * px + py * py + pz * pz)
+    return atan2(p, -(ux * e3[0] + uy * e3[1] + uz * e3[2])), sqrt(ux * ux + uy * uy + uz * uz), \
+        (px, py, pz), p
+
+
+class SpatialModel(ParachuteModel):
+    """The spatial model for one parameter set (see the module docstring): derivative, outputs,
+    initial and steady states, domain and world motion.
+
+    It is the planar model's system, so it takes the planar model's constants of the parameters
+    (``m_l``, ``s``, ``S``, ``two_R``, ``g``, ``altitude0``, ``steady_wind``, the table), its
+    density, steady descent velocity v0 and air arguments (:meth:`ParachuteModel.air_args`);
+    everything else (state, derivative, outputs, states, domain, world motion) is its own.
+    """
+
+    state_names = STATE_NAMES
+    output_names = OUTPUT_NAMES
+    depth_index = DEPTH
+
+    @property
+    def compiled(self):
+        """None: the spatial model has no compiled backend yet (its ``rhs`` runs in Python)."""
+        return None
+
+    # -- the equations ----------------------------------------------------------------------------
+
+    def _make_rhs(self):
+        """Build :attr:`rhs` as a closure over this model's constants."""
+        s, S, two_R, g, m_l = self.s, self.S, self.two_R, self.g, self.m_l
+        i_c2, i_a2 = self.params.inertia_radius_sq, self.params.axial_inertia_radius_sq
+        table, isa = self.table, self.isa
+        rho_const, altitude0 = self.params.air_density, self.altitude0
+        m_c_per_rho = self.params.apparent_mass / RHO0
+        head_e, head_n = WIND_HEADING
+        steady0 = self.steady_wind
+
+        def rhs(state, args=None, t=0.0) -> tuple:
+            """Time derivative of the state (:data:`STATE_NAMES`) at time ``t`` (s); ``args``: the
+            air (steady wind, gust table, turbulence interval) as the planar model takes it, or None:
+            the parameters' steady wind only."""
+            (qx, qy, qz, qw), e3, (rx, ry, rz), (vcx, vcy, vcz), (wx, wy, wz) = kinematics(state, s)
+            depth = state[2]
+            rho = isa_density_scalar(altitude0 - depth) if isa else rho_const
+            m_c = m_c_per_rho * rho
+            steady, gusts, turbulence = (steady0, NO_GUSTS, _NO_TURBULENCE) if args is None else args
+            w_h, w_up, dw_h, dw_up = air_velocity_scalar(t, altitude0 - depth + rz, *steady, gusts,
+                                                         *turbulence)
+            ux, uy, uz = vcx - w_h * head_e, vcy - w_h * head_n, vcz - w_up
+            alpha_c, u, (px, py, pz), p = angle_of_attack(ux, uy, uz, e3)
+            C_D, C_L, C_M_C = table(alpha_c)
+            k_L = C_L * u / p if p > 0.0 else 0.0           # C / sin(alpha_c)
+            k_M = C_M_C * u / p if p > 0.0 else 0.0
+            half_rho_S = 0.5 * rho * S
+            # (u x e3) x u
+            lx, ly, lz = py * uz - pz * uy, pz * ux - px * uz, px * uy - py * ux
+            # the force at C: drag, lift, the fluid's inertia m_c Dw/Dt
+            Fx = -half_rho_S * (C_D * u * ux - k_L * lx) + m_c * dw_h * head_e
+            Fy = -half_rho_S * (C_D * u * uy - k_L * ly) + m_c * dw_h * head_n
+            Fz = -half_rho_S * (C_D * u * uz - k_L * lz) + m_c * dw_up
+            c_M = half_rho_S * two_R * u * k_M
+            M = m_l + m_c
+            f_l, f_c = m_l / M, m_c / M
+            mu = m_c * f_l
+            # the moments about L: r x ((m_l/M) F_C - (m_c/M) G) + M_C - mu (omega.r)(r x omega)
+            ax, ay, az = f_l * Fx, f_l * Fy, f_l * Fz + f_c * m_l * g
+            w_r = mu * (wx * rx + wy * ry + wz * rz)
+            tx = ry * az - rz * ay + c_M * px - w_r * (ry * wz - rz * wy)
+            ty = rz * ax - rx * az + c_M * py - w_r * (rz * wx - rx * wz)
+            tz = rx * ay - ry * ax + c_M * pz - w_r * (rx * wy - ry * wx)
+            # in body axes, minus omega x J_C omega, divided by the diagonal inertia
+            bx, by, bz = to_body(qx, qy, qz, qw, tx, ty, tz)
+            ox, oy, oz = to_body(qx, qy, qz, qw, wx, wy, wz)
+            j_t, j_a = m_c * i_c2, m_c * i_a2
+            bx -= (j_a - j_t) * oy * oz
+            by -= (j_t - j_a) * oz * ox
+            j_tL = j_t + mu * s * s
+            dox, doy, doz = to_world(qx, qy, qz, qw, bx / j_tL, by / j_tL, bz / j_a if j_a > 0.0 else 0.0)
+            # linear momentum: M a_L = G + F_C - m_c (domega x r + omega x (omega x r))
+            w_r = wx * rx + wy * ry + wz * rz
+            w2 = wx * wx + wy * wy + wz * wz
+            a_e = (Fx - m_c * (doy * rz - doz * ry + wx * w_r - rx * w2)) / M
+            a_n = (Fy - m_c * (doz * rx - dox * rz + wy * w_r - ry * w2)) / M
+            a_u = (Fz - m_l * g - m_c * (dox * ry - doy * rx + wz * w_r - rz * w2)) / M
+            # dq/dt = 1/2 (omega, 0) (x) q, omega in the world frame
+            qx_, qy_, qz_, qw_ = state[6:10]
+            return (state[3], state[4], -state[5], a_e, a_n, a_u,
+                    0.5 * (qw_ * wx + wy * qz_ - wz * qy_), 0.5 * (qw_ * wy + wz * qx_ - wx * qz_),
+                    0.5 * (qw_ * wz + wx * qy_ - wy * qx_), -0.5 * (wx * qx_ + wy * qy_ + wz * qz_),
+                    dox, doy, doz)
+        return rhs
+
+    def wind(self, t: float, state) -> tuple:
+        """(w_east, w_north, w_up) in m/s: the air at the canopy centre at time ``t`` (s) for
+        ``state``, with the run's air (:attr:`air`) as it is now."""
+        return self._air_velocity(t, state, *self.air_args())
+
+    def _air_velocity(self, t: float, state, steady, gusts, turbulence) -> tuple:
+        """(w_east, w_north, w_up) in m/s at the canopy centre of ``state`` at time ``t`` (s) in
+        the air (steady, gust table, turbulence interval)."""
+        e3z = body_axis(*kinematics(state, self.s)[0])[2]
+        w_h, w_up = air_velocity_scalar(t, self.altitude0 - state[DEPTH] + self.s * e3z, *steady,
+                                        gusts, *turbulence)[:2]
+        return (w_h * WIND_HEADING[0], w_h * WIND_HEADING[1], w_up)
+
+    # -- equilibrium and initial state ------------------------------------------------------------
+
+    def _descending(self, quaternion, omega) -> tuple:
+        """The state at the start: the load descending at v0 relative to the air at the canopy."""
+        relative = (0.0, 0.0, 0.0, 0.0, 0.0, -self.steady_descent_velocity()) + quaternion + omega
+        w = self.wind(0.0, relative)
+        return relative[:3] + (w[0], w[1], w[2] - self.steady_descent_velocity()) + relative[6:]
+
+    def steady_state(self) -> tuple:
+        """Steady vertical descent at v0 relative to the air, axis vertical, no rotation (an
+        equilibrium in a uniform steady wind)."""
+        return self._descending((0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0))
+
+    def initial_state(self) -> tuple:
+        """The planar model's initial state in space: steady descent (the load at v0 straight down
+        relative to the air) with the axis deflected by gamma0 toward ``azimuth0``, the angular
+        velocity omega0 about the deflection's horizontal axis plus ``omega0_vertical`` about the
+        world's vertical."""
+        p = self.params
+        az = p.azimuth0
+        return self._descending(deflection(p.gamma0, az),
+                                (-sin(az) * p.omega0, cos(az) * p.omega0, p.omega0_vertical))
+
+    # -- the model's domain ----------------------------------------------------------------------
+
+    def domain_problem(self, state) -> str | None:
+        """Why ``state`` is outside what the model can represent, or None: non-finite, diverged
+        (speeds beyond :data:`MAX_SPEED` m/s, angular speed beyond :data:`MAX_OMEGA` rad/s), the
+        axis at gamma >= pi/2 from the vertical, or the relative wind from behind the canopy beyond
+        the coefficient table (alpha_c relative to the steady wind, without gusts)."""
+        if not all(math.isfinite(v) for v in state):
+            return "the state became non-finite"
+        speed = max(abs(v) for v in state[3:6])
+        omega = sqrt(sum(v * v for v in state[10:13]))
+        if speed > MAX_SPEED or omega > MAX_OMEGA:
+            return (f"the integration diverged (speed {speed:.6g} m/s, |omega| = {omega:.6g} rad/s; "
+                    f"limits {MAX_SPEED:g} m/s, {MAX_OMEGA:g} rad/s)")
+        steady = self.steady_wind if self.air is None else self.air.steady
+        row = self._row(0.0, state, self._air_velocity(0.0, state, steady, NO_GUSTS, _NO_TURBULENCE))
+        gamma, alpha_c = row[COL["gamma"]], row[COL["alpha_c"]]
+        if gamma >= HALF_PI:
+            return (f"gamma = {gamma:.6g} rad reached pi/2 (the canopy is level with or below the "
+                    "load; the model does not apply)")
+        if alpha_c > HALF_PI and not self.table.in_range(alpha_c):
+            return (f"alpha_c = {alpha_c:.6g} rad left the coefficient table (alpha_c <= "
+                    f"{self.table.alpha_max:.6g} rad): the relative wind comes from behind the canopy")
+        return None
+
+    # -- outputs ------------------------------------------------------------------------------------
+
+    def _row(self, t: float, state, w) -> tuple:
+        """The values of :data:`OUTPUT_NAMES` for one state at time ``t`` (s) with the air velocity
+        ``w`` = (w_east, w_north, w_up) (m/s) at the canopy centre."""
+        q, e3, r, v_c, omega = kinematics(state, self.s)
+        east, north, depth, ve, vn, vu = state[:6]
+        alpha_c, u = angle_of_attack(v_c[0] - w[0], v_c[1] - w[1], v_c[2] - w[2], e3)[:2]
+        up = 0.0 - depth
+        # azimuth in (-pi, pi]: + 0.0 turns a north part of -0.0 into +0.0 (west is +pi)
+        return ((t, east, north, up, ve, vn, vu) + q + omega
+                + (atan2(sqrt(e3[0] * e3[0] + e3[1] * e3[1]), e3[2]), atan2(e3[1] + 0.0, e3[0]), alpha_c,
+                   u, east + r[0], north + r[1], up + r[2]) + tuple(w))
+
+    def output_row(self, t: float, state) -> tuple:
+        """The values of :data:`OUTPUT_NAMES` for one state (floats), the air velocity being that of
+        the run's air (:attr:`air`) as it is now."""
+        return self._row(t, state, self.wind(t, state))
+
+    def outputs(self, t, states, wind=None) -> np.ndarray:
+        """The columns of :data:`OUTPUT_NAMES` for times ``t`` (n,) and states (n, 13); ``wind``
+        (n, 3): (w_east, w_north, w_up) at each row in m/s (default: the parameters' steady wind)."""
+        t = np.atleast_1d(np.asarray(t, float))
+        y = np.atleast_2d(np.asarray(states, float))
+        if wind is None:
+            wind = [self._air_velocity(0.0, tuple(row), self.steady_wind, NO_GUSTS, _NO_TURBULENCE)
+                    for row in y.tolist()]
+        wind = np.asarray(wind, float).reshape(-1, 3)
+        return np.array([self._row(float(ti), tuple(row), tuple(w))
+                         for ti, row, w in zip(t, y.tolist(), wind.tolist(), strict=True)])
+
+    def world_motion(self, row) -> tuple:
+        """The load's and the canopy's pose and twist in the world frame (ENU) from an output row:
+        poses (x, y, z, qx, qy, qz, qw) in m with z the altitude, twists (v_x, v_y, v_z, w_x, w_y,
+        w_z) in m/s and rad/s, earth-frame velocities (the canopy's v_L + omega x r)."""
+        c = COL
+        q = tuple(row[c["q_x"]:c["q_w"] + 1])
+        wx, wy, wz = omega = tuple(row[c["omega_x"]:c["omega_z"] + 1])
+        v = tuple(row[c["v_east"]:c["v_up"] + 1])
+        east, north, up = row[c["east"]], row[c["north"]], row[c["up"]]
+        rx, ry, rz = row[c["east_c"]] - east, row[c["north_c"]] - north, row[c["up_c"]] - up
+        v_c = (v[0] + wy * rz - wz * ry, v[1] + wz * rx - wx * rz, v[2] + wx * ry - wy * rx)
+        a0 = self.altitude0
+        return ((east, north, a0 + up) + q, v + omega,
+                (row[c["east_c"]], row[c["north_c"]], a0 + row[c["up_c"]]) + q, v_c + omega)
+
+
+def rk4(rhs):
+    """The classic Runge-Kutta step for ``dy/dt = rhs(y, args, t)`` on a state of any length:
+    ``step(y, h, args=None, t=0.0)`` -> the state (tuple) after ``h`` s from time ``t`` (s)."""
+    def step(y, h, args=None, t=0.0):
+        h2 = 0.5 * h
+        a = rhs(y, args, t)
+        b = rhs(tuple(yi + h2 * ai for yi, ai in zip(y, a)), args, t + h2)
+        c = rhs(tuple(yi + h2 * bi for yi, bi in zip(y, b)), args, t + h2)
+        d = rhs(tuple(yi + h * ci for yi, ci in zip(y, c)), args, t + h)
+        h6 = h / 6.0
+        return tuple(yi + h6 * (ai + 2.0 * (bi + ci) + di)
+                     for yi, ai, bi, ci, di in zip(y, a, b, c, d))
+    return step
+
+
+def normalised(state) -> tuple:
+    """``state`` with its quaternion renormalised to unit length."""
+    q = state[6:10]
+    n = 1.0 / sqrt(sum(v * v for v in q))
+    return tuple(state[:6]) + tuple(v * n for v in q) + tuple(state[10:])
