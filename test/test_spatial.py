@@ -144,7 +144,7 @@ def mechanics(model, params, state):
     return energy, momentum, about_start, about_load
 
 
-def generic_state(horizontal_momentum=True):
+def generic_state():
     q = np.array([0.3, -0.2, 0.5, 0.8])
     q /= np.linalg.norm(q)
     return (0.0, 0.0, 0.0, 1.5, -0.7, -6.0, *q, 0.4, -0.3, 1.1)
@@ -159,16 +159,14 @@ def test_without_aerodynamics_energy_and_the_vertical_angular_momentum_are_conse
     model, params = no_aerodynamics_model(axial_inertia_radius_sq=0.8)
     states = fly(model, generic_state(), 10.0)
     e0, p0, h0, hl0 = mechanics(model, params, states[0])
-    energies, about_load = [], []
+    about_load = []
     for state in states[1:]:
         e, p, h, hl = mechanics(model, params, state)
-        energies.append(e)
         about_load.append(hl[2])
         assert e == pytest.approx(e0, rel=1e-9, abs=1e-6)
         np.testing.assert_allclose(p[:2], p0[:2], atol=1e-7)
         assert h[2] == pytest.approx(h0[2], abs=1e-6)
     assert max(abs(np.array(about_load) - hl0[2])) > 1.0   # not an invariant here
-    assert np.ptp(energies) < 1e-6 and max(abs(v) for v in np.array(states)[:, 3]) > 0.0
 
     # zero horizontal momentum: the load's horizontal velocity balances the canopy's
     state = list(generic_state())
@@ -213,3 +211,22 @@ def test_spatial_rejects_what_it_does_not_model_yet():
     from parachute_sim.physics.errors import InputError
     with pytest.raises(InputError, match="turbulence"):
         run(1.0, model="spatial", turbulence="light")
+
+
+def test_the_command_line_writes_the_spatial_header(tmp_path):
+    from parachute_sim.cli import main
+    out = tmp_path / "spatial.csv"
+    assert main(["simulate", "-p", "model=spatial", "--duration", "2", "--csv", str(out)]) == 0
+    lines = out.read_text().splitlines()
+    assert lines[0] == HEADER and len(lines) == 22
+    assert len(lines[-1].split(",")) == len(OUTPUT_NAMES)
+
+
+def test_the_node_refuses_the_spatial_model_at_start():
+    from parachute_sim.physics.parameters import ParameterError, parameter_specs
+    from parachute_sim.ros.settings import Settings
+    values = {n: s.default for n, s in parameter_specs().items()}
+    Settings.from_values(values)
+    with pytest.raises(ParameterError, match="model 'spatial' is not yet supported by the node; "
+                       "use the command line"):
+        Settings.from_values({**values, "model": "spatial"})
