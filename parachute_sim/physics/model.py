@@ -9,8 +9,11 @@ rows, the check of its domain and the world-frame motion of the load and the can
 A spatial (3-D) model plugs in by subclassing :class:`Model`: its own state (positions, attitude
 quaternion, rates) and output columns in ``state_names`` / ``output_names``, its derivative in
 ``rhs``, its rows in ``output_row`` / ``outputs`` and its poses and twists in ``world_motion``; the
-Simulator's RK4 steps any state tuple, and the node and the recorder read only these members
-(``compiled`` may be None: the Simulator then steps ``rhs`` in Python).
+node and the recorder read only these members. The spatial model (:mod:`parachute_sim.physics.
+spatial`) does so; what is still planar: :class:`~parachute_sim.physics.simulator.Simulator` (its RK4
+step and contact search unpack six state values, ``set_params`` builds a ParachuteModel,
+``apply_gust`` uses gamma's index) and :class:`~parachute_sim.physics.air.AirState` (turbulence
+samples read the planar state), so ``simulate`` flies the spatial model with its own loop for now.
 """
 
 from __future__ import annotations
