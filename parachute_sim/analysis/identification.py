@@ -403,13 +403,12 @@ def identify(flight: Flight, params: Parameters, fit=DEFAULT_FIT, start_table: C
     sigma = {c: START_SIGMA[c] for c in ch}
     z = np.zeros(len(fit))
     n_total = flight.samples
-    fits = 0
     for fits in range(1, 6):
         result = least_squares(residuals, z, args=(sigma,), method="trf", x_scale=1.0,
                                xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=200 * len(fit))
         z = result.x
         sim, _ = simulated_channels(params, values_of(z), flight, step)
-        dof = max(1.0, 1.0 - len(fit) / n_total)
+        dof = max(1e-3, 1.0 - len(fit) / n_total)
         new = {c: max(float(np.sqrt(np.mean((sim[c] - ch[c][1]) ** 2) / dof)), 1e-12) for c in ch}
         change = max(abs(new[c] / sigma[c] - 1.0) for c in ch)
         sigma = new

@@ -311,7 +311,9 @@ def load_spec(path, cases: int | None = None, seed: int | None = None) -> Spec:
     try:
         with open(path, encoding="utf-8") as f:
             data = yaml.safe_load(f)
-    except (OSError, yaml.YAMLError) as exc:
+    except OSError as exc:
+        raise SpecError(f"SPEC {path}: cannot read it: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
         raise SpecError(f"SPEC {path}: {' '.join(str(exc).split())}") from None
     return parse_spec(data if data is not None else {}, cases, seed)
 

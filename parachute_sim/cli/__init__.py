@@ -102,6 +102,9 @@ def cmd_simulate(args) -> int:
     """``parachute-sim simulate``: one run as CSV (and, with ``--mcap``, as the node records it)."""
     scenario = load_scenario(args.scenario) if args.scenario else None
     params = start_parameters(scenario, parse_assignments(args.param))
+    if args.mcap and params.model != "planar":
+        raise UsageError(f"--mcap: not yet supported with model '{params.model}' (the recording is "
+                         "the planar node's); write --csv")
     result = simulate(params, args.duration, args.output_dt, method=args.method,
                       integration_step=args.integration_step, rtol=args.rtol, atol=args.atol,
                       scenario=scenario)

@@ -66,6 +66,10 @@ def read_csv_flight(path) -> dict:
         raise IdentificationError(f"{path}: not a flight: expected a CSV header with a 't' column and "
                                   f"any of {', '.join(CHANNELS)}")
     header = [h.strip() for h in rows[0]]
+    if "east" in header or "q_w" in header:
+        raise IdentificationError(f"{path}: a flight of the spatial model (columns east, q_w, ...); "
+                                  "identify fits the planar model: expected the columns t and any of "
+                                  f"{', '.join(CHANNELS)}")
     it = header.index("t")
     cols = {c: header.index(c) for c in CHANNELS if c in header}
     data = {c: ([], []) for c in cols}
@@ -114,7 +118,11 @@ def known_parameters(recorded: dict, assignments: dict) -> Parameters:
             values["porosity"] = nearest_porosity(float(values["porosity"]))
         except ValueError:
             pass                                 # Parameters.create names the bad value
-    return Parameters.create(values)
+    params = Parameters.create(values)
+    if params.model != "planar":
+        raise IdentificationError(f"model '{params.model}': identify fits the planar model only; "
+                                  "expected model=planar")
+    return params
 
 
 def run(args) -> int:

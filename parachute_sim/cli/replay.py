@@ -15,21 +15,25 @@ import signal
 import sys
 
 from parachute_sim.cli.options import UsageError, positive
+from parachute_sim.cli.output import user_path
 
 #: ``--clock`` without a value: /clock at this rate (Hz of wall time), as ``ros2 bag play``.
 DEFAULT_CLOCK_HZ = 40.0
 
 
+def _zero(text: str) -> bool:
+    try:
+        return float(text) == 0.0
+    except ValueError:
+        return False
+
+
 def _rate(text: str) -> float:
-    if text.strip().lower() in ("0", "0.0"):
-        return 0.0
-    return positive(1000.0)(text)
+    return 0.0 if _zero(text) else positive(1000.0)(text)
 
 
 def _offset(text: str) -> float:
-    if text.strip() in ("0", "0.0"):
-        return 0.0
-    return positive(1e9)(text)
+    return 0.0 if _zero(text) else positive(1e9)(text)
 
 
 def add_arguments(parser) -> None:
@@ -97,6 +101,9 @@ def run(args) -> int:
         notes.append(f"not in the recording: {', '.join(playlist.unknown)}")
     for note in notes:
         print(f"parachute-sim: warning: {note}", file=sys.stderr)
+    if args.send_log:                    # a path that cannot be written: refused before playing
+        with user_path("--send-log", args.send_log):
+            open(args.send_log, "w", encoding="utf-8").close()
     return play(playlist, rate=args.rate, loop=args.loop, start_paused=args.start_paused,
                 clock_hz=args.clock, quiet=args.quiet, send_log_path=args.send_log,
                 ros_args=args.ros_args)

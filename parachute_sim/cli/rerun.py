@@ -132,7 +132,7 @@ def run(args) -> int:
     else:
         comparison = compare(flight.run, result)
         print(comparison.describe(), file=out)
-        status = 0 if comparison.reproduced else 1
+        status = 0 if comparison.reproduced else 1      # another method: warned above
     if args.plots:
         with user_path("--plots", args.plots):
             paths = write_plots(args.plots, flight.run.columns(), _columns(result.table))

@@ -574,6 +574,8 @@ def _fly_case(sim: Simulator, times: np.ndarray, events: list, h_max: float, row
             if sim.t < target - 1e-9:
                 while events and events[0].t <= sim.t + 1e-9:
                     apply_event(sim, events.pop(0))
+                if sim.ground_contact is not None:     # an event moved the ground to the load
+                    return taken, np.array(sim.model.output_row(sim.t, sim.state))
                 if status == compiled.FLY_EVENT:
                     continue                     # the kernel takes the step
                 taken += sim.step()

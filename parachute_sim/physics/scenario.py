@@ -203,8 +203,12 @@ def _check_physics(reader: _Reader, physics: dict, node, index):
 
 
 def _coerce(reader: _Reader, node, pname: str, index, prefix: str):
+    spec, value = parameter_specs()[pname], reader.value(node)
+    if spec.kind in (float, int) and isinstance(value, str):    # typed, as the node's parameters
+        reader.fail(node, f"{prefix}parameter '{pname}': got the string {value!r}; expected "
+                    f"{spec.allowed()}", index)
     try:
-        return parameter_specs()[pname].coerce(reader.value(node))
+        return spec.coerce(value)
     except ParameterError as exc:
         reader.fail(node, prefix + str(exc), index)
 

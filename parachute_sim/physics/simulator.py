@@ -117,6 +117,9 @@ class Simulator:
         self.air.set_params(params, self.t, self.model.altitude0, self.model.s)
         self.model.air = self.air
         self._ahead = None
+        if self.ground_contact is None and self.altitude <= 0.0:
+            # a new altitude that puts the ground at or above the load: contact now
+            self.ground_contact = self.t
 
     def set_integration_step(self, integration_step: float) -> None:
         """The longest RK4 step from now on (s, > 0)."""
@@ -382,6 +385,11 @@ def _simulate_adaptive(params, times, integration_step, rtol, atol, events,
     while sim.t < end - 1e-12:
         while events and events[0].t <= sim.t + 1e-12:
             apply_event(sim, events.pop(0))
+        if sim.ground_contact is not None:         # an event moved the ground to the load
+            contact = sim.ground_contact
+            rows_t.append(contact)
+            rows.append(sim.model.output_row(contact, sim.state))
+            break
         model, air = sim.model, sim.air
         stop = min(end, events[0].t) if events else end
         if air.turbulence is not None:             # to the next grid point

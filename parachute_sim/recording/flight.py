@@ -69,6 +69,8 @@ class RecordedFlight:
     end_ns: int
     ended_by: str = ""
     warnings: list = field(default_factory=list)
+    #: the integration method of a ``simulate --mcap`` recording ('' for the node's: rk4)
+    method: str = ""
 
     @property
     def wind_inputs(self) -> int:
@@ -124,9 +126,14 @@ def recorded_flight(path, node_name: str | None = None) -> RecordedFlight:
     if missing and all(specs[n].group != "physics" for n in missing):
         warnings.append("the start event carries no node parameters (a simulate --mcap recording?): "
                         f"their defaults are used (publish_rate = {values['publish_rate']:g} Hz, "
-                        f"integration_step = {values['integration_step']:g} s)")
+                        f"integration_step = {values['integration_step']:g} s; the sample times "
+                        "are the recording's)")
     elif missing:
         warnings.append(f"the start event carries no {', '.join(missing)}: the defaults are used")
+    method = start["values"].get("method", "")
+    if method and method != "rk4":
+        warnings.append(f"recorded with simulate --method {method}: rerun flies the node's "
+                        "fixed-step RK4, so the two agree to the integration accuracy, not to 1e-9")
     cut = [n for n, text in start["values"].items()
            if n in specs and specs[n].kind is float and _recorded_float(text)]
     if cut:
@@ -153,7 +160,8 @@ def recorded_flight(path, node_name: str | None = None) -> RecordedFlight:
                         f"it ends, t = {run.table[-1, 0]:.6f} s")
     return RecordedFlight(values=values, events=events, run=run,
                           end_ns=int(round(run.table[-1, 0] * 1e9)),
-                          ended_by=end["values"].get("reason", "") if end else "", warnings=warnings)
+                          ended_by=end["values"].get("reason", "") if end else "", warnings=warnings,
+                          method=method)
 
 
 @dataclass

@@ -38,7 +38,7 @@ def write_result_mcap(path, result, node_name: str = NODE_NAME, frame_id: str = 
             rec.write(channels["~/events"],
                       event_message(t_ns, kind, message, level, values), t_ns)
 
-        event(0, "start", "batch run started", **params)
+        event(0, "start", "batch run started", **params, method=result.method)
         next_diag = 0
         for row in result.table:
             t_ns = int(round(row[0] * 1e9))

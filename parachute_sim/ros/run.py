@@ -87,7 +87,7 @@ class Lookahead:
         self.index = 0
 
 
-# -- the few Simulator fields the run sets (until the Simulator has methods for them) -------------
+# -- building and configuring the Simulator (through its methods) ---------------------------------
 
 def _new_simulator(settings: Settings) -> Simulator:
     """A simulator of ``settings`` using its already loaded (and compiled) model."""
