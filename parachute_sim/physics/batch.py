@@ -390,7 +390,7 @@ def simulate_batch(params_list, duration: float = 60.0, output_dt: float = 0.1,
 
     times = output_times(duration, output_dt)
     if method == "rk4" and (any(events) or _compiled_enabled()):
-        return _fly_batch(params_list, resolved, tables, events, times, integration_step, progress)
+        return _fly_batch(params_list, resolved, events, times, integration_step, progress)
     if (method == "abm6" and _compiled_enabled()
             and all(p.turbulence == "none" for p in params_list)):
         return _abm6_compiled(params_list, resolved, times, integration_step, progress)
@@ -452,7 +452,7 @@ def _compiled_enabled() -> bool:
 FLY_WORKERS = max(1, min(2, os.cpu_count() or 1))
 
 
-def _fly_batch(params_list, resolved, tables, events, times, h_max, progress) -> BatchResult:
+def _fly_batch(params_list, resolved, events, times, h_max, progress) -> BatchResult:
     """'rk4': every case flown as :func:`~parachute_sim.physics.simulator.simulate` flies it with
     method='rk4' (:func:`_fly_case`), on the compiled kernel when there is one, the cases shared
     among :data:`FLY_WORKERS` threads. ``steps`` and ``evaluations`` of the result are those of
@@ -465,11 +465,8 @@ def _fly_batch(params_list, resolved, tables, events, times, h_max, progress) ->
     steps = np.zeros(n_cases, int)
 
     def fly(i):
-        sim = Simulator(params_list[i], h_max)
-        if tables is not None and tables[i] is not None:      # the table override
-            sim.model = ParachuteModel(params_list[i], resolved[i])
-            sim.model.air = sim.air
-            sim.state = sim.model.initial_state()
+        # the case's table as resolved above (its override, or the shared loaded table)
+        sim = Simulator(params_list[i], h_max, model=ParachuteModel(params_list[i], resolved[i]))
         steps[i], contact_rows[i] = _fly_case(sim, times, list(events[i]), h_max, rows[i], states[i])
         if contact_rows[i] is not None:
             contact_y[i] = sim.state
@@ -565,7 +562,7 @@ def _fly_case(sim: Simulator, times: np.ndarray, events: list, h_max: float, row
             t, state, k, step_mode, status, n = kernel.fly(
                 sim.t, sim.state, times, k, h_max, step_mode, events[0].t if events else math.inf,
                 sim.air, rows, states)
-            sim.t, sim.state = t, state
+            sim.take(t, state)
             taken += n
             if status == compiled.FLY_DONE:
                 break

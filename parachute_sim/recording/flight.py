@@ -245,7 +245,7 @@ def resimulate(flight: RecordedFlight, changes: dict | None = None) -> Resimulat
                 physics = _physics(values)
                 if physics != sim.params:
                     sim.set_params(physics)
-                sim.integration_step = values["integration_step"]
+                sim.set_integration_step(values["integration_step"])
             elif e.kind == "reset":
                 sim.reset(t=now_ns[0] * 1e-9)
                 sample()
