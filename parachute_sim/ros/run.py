@@ -203,7 +203,7 @@ class SimulationRun:
         """Apply every queued request; returns True when the time lock must be re-anchored."""
         if self.requests.empty():
             return False
-        self._settle()
+        self.sim.settle()
         reanchor = False
         while True:
             try:
@@ -234,7 +234,7 @@ class SimulationRun:
             self.t_ns += period_ns
             row[self._t] = self.t_ns * 1e-9
         else:                                  # the period taken (and checked) here
-            self._settle()
+            self.sim.settle()
             before = sim.snapshot()
             try:
                 if whole:
@@ -308,7 +308,7 @@ class SimulationRun:
     def _play(self, event) -> None:
         """Play one scenario event now (see the module docstring); a refused one is a refusal
         (counted, logged, an event), as for a request."""
-        self._settle()
+        self.sim.settle()
         req = Request("scenario")
         v = event.values
         if event.kind == "kick":
@@ -337,7 +337,7 @@ class SimulationRun:
         if (ahead is None or ahead.index >= len(ahead.rows) or ahead.after is not sim.state
                 or ahead.model is not sim.model or ahead.period_ns != period_ns
                 or ahead.step != sim.integration_step):          # the key of the Lookahead
-            self._settle()
+            self.sim.settle()
             if period_ns != self.settings.publish_period_ns:
                 return None
             computed = sim.run_ahead(period_ns * 1e-9, count, MAX_SPEED, MAX_OMEGA,
@@ -352,19 +352,13 @@ class SimulationRun:
         ahead.after = sim.state                                           # settled
         return ahead.rows[i]
 
-    def _settle(self) -> None:
-        """Bring the simulator's air (the turbulence's samples) to the period last taken from the
-        look-ahead: Simulator's state setter does it (a few us, so once before anything else uses
-        the simulator, not every tick)."""
-        self.sim.settle()
-
     # -- output ---------------------------------------------------------------------------------
 
     def publish_state(self, row=None) -> None:
         """Send the state topics and /clock for the current state in one outlet call; ``row`` is
         its output row when already computed (finite)."""
         if row is None:
-            self._settle()
+            self.sim.settle()
             row = self.sim.model.output_row(self.t_ns * 1e-9, self.sim.state)
             total = sum(row)
             if total - total != 0.0:                    # never publish a non-finite value
