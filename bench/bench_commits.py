@@ -41,8 +41,10 @@ SPEED = re.compile(r"([0-9.]+) s of simulation in ([0-9.]+) s")
 #: The last commit before the redesign (issue 11).
 BEFORE = "c0c3e42"
 
-BATCH_PROBE = r"""
-import importlib, time, numpy as np
+#: The start of each probe: ``first(*modules)``, the first module of the names that imports (the
+#: layouts before and after the redesign name them differently).
+PROBE_PRELUDE = r"""
+import importlib
 def first(*names):
     for n in names:
         try:
@@ -50,6 +52,10 @@ def first(*names):
         except ImportError:
             pass
     raise ImportError(names)
+"""
+
+BATCH_PROBE = PROBE_PRELUDE + r"""
+import time, numpy as np
 batch = first("parachute_sim.physics.batch", "parachute_sim.batch")
 params = first("parachute_sim.physics.parameters", "parachute_sim.parameters")
 rng = np.random.default_rng(1)
@@ -62,15 +68,8 @@ batch.simulate_batch(cases, 60.0, 0.1)
 print(200 / (time.perf_counter() - t0))
 """
 
-RECORDER_PROBE = r"""
-import importlib, os, sys, tempfile, time
-def first(*names):
-    for n in names:
-        try:
-            return importlib.import_module(n)
-        except ImportError:
-            pass
-    raise ImportError(names)
+RECORDER_PROBE = PROBE_PRELUDE + r"""
+import os, sys, tempfile, time
 rec_mod = first("parachute_sim.recording.rosbag2", "parachute_sim.recorder")
 Recorder = getattr(rec_mod, "McapRecorder", None) or getattr(rec_mod, "Rosbag2Recorder")
 topics = [("/a/pose", "geometry_msgs/msg/PoseStamped"), ("/a/twist", "geometry_msgs/msg/TwistStamped"),
