@@ -320,8 +320,7 @@ def test_turbulence_the_node_steps_and_the_look_ahead_give_the_same_bits(compile
     assert np.array_equal(rows, a_rows)
     # taking look-ahead periods keeps the turbulence stream: stepping on continues it
     for t, state in zip(a_times[:250], a_states[:250]):
-        ahead.t = t
-        ahead.state = tuple(state)
+        ahead.take(t, tuple(state))
     ahead.step()
     sim = Simulator(params, 0.02)
     sim.step(0.02 * 251)

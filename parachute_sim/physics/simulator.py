@@ -84,14 +84,17 @@ class Simulator:
 
     @state.setter
     def state(self, value) -> None:
-        # a period of the last run_ahead taken by setting (t, state) to it: the turbulence's
-        # samples follow (the node takes look-ahead periods this way)
         self._state = value
+
+    def _follow_ahead(self) -> None:
+        """When (t, state) is a period of the last :meth:`run_ahead`, bring the air (the
+        turbulence's samples) to the end of that period."""
         ahead = self._ahead
         if ahead is not None:
             times, states, runs, cursor = ahead
+            state = list(self._state)
             for k in range(cursor, len(times)):
-                if times[k] == self.t and states[k] == list(value):
+                if times[k] == self.t and states[k] == state:
                     self.air.restore(runs[k])
                     ahead[3] = k + 1
                     return
@@ -131,15 +134,13 @@ class Simulator:
 
     def take(self, t: float, state, settle: bool = True) -> None:
         """Take a period that :meth:`run_ahead` computed: time ``t`` (s) and ``state`` (its
-        values); the turbulence follows that period (the same as setting ``t`` then ``state``).
-        ``settle=False`` defers bringing the air to that period (a few us) until :meth:`settle`:
-        the node takes a period every tick and settles only before anything else uses the
-        simulator."""
-        self.t = t
+        values); the turbulence follows that period. ``settle=False`` defers bringing the air to
+        that period (a few us) until :meth:`settle`: the node takes a period every tick and settles
+        only before anything else uses the simulator."""
+        self.t, self._state = t, state
         if settle:
-            self.state = state
+            self._follow_ahead()
         else:
-            self._state = state
             self._unsettled = True
 
     def settle(self) -> None:
@@ -147,7 +148,7 @@ class Simulator:
         ``take(settle=False)``; nothing when there is none."""
         if self._unsettled:
             self._unsettled = False
-            self.state = self._state
+            self._follow_ahead()
 
     def snapshot(self) -> tuple:
         """(t, state, ground_contact): what :meth:`restore` puts back (e.g. the last good state
