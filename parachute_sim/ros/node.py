@@ -58,7 +58,7 @@ from parachute_sim.ros.pacing import RunThread
 from parachute_sim.ros.parameters import ParameterCallbacks
 from parachute_sim.ros.run import Request, SimulationRun
 from parachute_sim.ros.settings import Settings
-from parachute_sim.ros.topics import NODE_TOPICS, TOPIC_QOS, message_class, qos_profile
+from parachute_sim.ros.topics import NODE_TOPICS, SERVICE_QOS, TOPIC_QOS, message_class, qos_profile
 
 
 def _guarded(method):
@@ -103,13 +103,11 @@ class ParachuteSimNode(Node):
                                  frame_prefix=f"{namespace}/" if namespace else "")
         self._thread = RunThread(self.run)
 
-        group = ReentrantCallbackGroup()
-        self.create_service(Trigger, "~/apply_gust", self._srv_apply_gust, callback_group=group)
-        self.create_service(Trigger, "~/apply_wind_gust", self._srv_apply_wind_gust,
-                            callback_group=group)
-        self.create_service(Trigger, "~/reset", self._srv_reset, callback_group=group)
-        self.create_service(Trigger, "~/step", self._srv_step, callback_group=group)
-        self.create_service(SetBool, "~/set_paused", self._srv_set_paused, callback_group=group)
+        group, service_qos = ReentrantCallbackGroup(), qos_profile(SERVICE_QOS)
+        for name in ("apply_gust", "apply_wind_gust", "reset", "step", "set_paused"):
+            self.create_service(SetBool if name == "set_paused" else Trigger, f"~/{name}",
+                                getattr(self, f"_srv_{name}"), qos_profile=service_qos,
+                                callback_group=group)
         self.create_subscription(Float64, "~/gust", self._on_gust, 10,
                                  callback_group=MutuallyExclusiveCallbackGroup())
         self.create_subscription(Vector3Stamped, "~/wind_input", self._on_wind_input, 10,

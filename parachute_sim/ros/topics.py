@@ -42,6 +42,14 @@ TOPIC_QOS["/clock"] = QosDescription(depth=1)
 TOPIC_QOS["~/events"] = QosDescription(durability="transient_local", depth=1000)
 TOPIC_QOS["/tf"] = QosDescription(depth=100)
 
+#: QoS of the node's own services (apply_gust, reset, set_paused, ...): reliable, volatile, the
+#: history 1000 deep, as rclpy gives its parameter services (``qos_profile_parameters``). A service
+#: has one response writer for all its clients; a response lost in transport (a full shared-memory
+#: segment on a loaded machine) is repaired after the next heartbeat (Fast DDS: every 3 s), and
+#: only while it is still in that history: with the services' default depth of 10, ten clients
+#: calling at random overwrite it before, and its caller never gets an answer.
+SERVICE_QOS = QosDescription(depth=1000)
+
 
 def qos_profile(qos: QosDescription):
     """The rclpy QoS profile (rclpy.qos.QoSProfile) of a topic's QoS description (TOPIC_QOS)."""
