@@ -50,14 +50,15 @@ class StateMessages:
         self._twist = cdr.twist_stamped(frame_id)
         self._wind = cdr.vector3_stamped(frame_id)
 
-    def fill(self, t_ns: int, row, model) -> list[tuple[str, bytes, int]]:
+    def fill(self, t_ns: int, row, model, motion=None) -> list[tuple[str, bytes, int]]:
         """(topic, serialized message, ``t_ns``) for one output row of ``model`` (its
         ``output_names``), stamped ``t_ns``, in the order of
         :data:`~parachute_sim.ros.topics.STATE_TOPICS` and then /clock; the poses and
-        twists are the model's :meth:`~parachute_sim.physics.model.ParachuteModel.world_motion`,
-        the wind the row's (w_y, 0, w_up)."""
+        twists are the model's :meth:`~parachute_sim.physics.model.ParachuteModel.world_motion`
+        (``motion`` when the caller has it already), the wind the row's (w_y, 0, w_up)."""
         sec, nanosec = divmod(t_ns, 1_000_000_000)
-        load_pose, load_twist, canopy_pose, canopy_twist = model.world_motion(row)
+        load_pose, load_twist, canopy_pose, canopy_twist = (
+            model.world_motion(row) if motion is None else motion)
         pose, twist = self._pose, self._twist
         return [("~/load/pose", pose(sec, nanosec, *load_pose), t_ns),
                 ("~/canopy/pose", pose(sec, nanosec, *canopy_pose), t_ns),

@@ -160,6 +160,7 @@ class SimulationRun:
         self._messages = StateMessages(settings.frame_id)
         self.frame_prefix = frame_prefix
         self._visualization: VisualizationMessages | None = None
+        self._visualization_settings: Settings | None = None    # the settings it was made for
         self._next_visualization_ns = 0
         self.timeline = list(scenario.events) if scenario is not None else []
         self.on_parameters = on_parameters
@@ -364,9 +365,11 @@ class SimulationRun:
             if total - total != 0.0:                    # never publish a non-finite value
                 raise ArithmeticError(f"non-finite output at t = {self.t_ns * 1e-9:.6f} s")
         self.last_row = row
-        batch = self._messages.fill(self.t_ns, row, self.sim.model)
+        model = self.sim.model
+        motion = model.world_motion(row)
+        batch = self._messages.fill(self.t_ns, row, model, motion)
         if self.t_ns >= self._next_visualization_ns and self.settings.visualization_period_ns:
-            batch += self._visualization_messages().fill(self.t_ns, row, self.sim.model)
+            batch += self._visualization_messages().fill(self.t_ns, row, model, motion)
             period = self.settings.visualization_period_ns        # on the grid of its period
             due = self._next_visualization_ns + period
             self._next_visualization_ns = due if due > self.t_ns else self.t_ns + period
@@ -375,11 +378,15 @@ class SimulationRun:
     def _visualization_messages(self) -> VisualizationMessages:
         """The visualization serializers of the current settings (made again, with new trails,
         when a frame, the canopy radius, the line length, the trail length or the rate changed)."""
-        s, p = self.settings, self.settings.physics
+        s = self.settings
+        if s is self._visualization_settings:      # the usual case: the settings of the last tick
+            return self._visualization
+        p = s.physics
         key = (s.frame_id, self.frame_prefix + s.load_frame, self.frame_prefix + s.canopy_frame,
                p.canopy_radius, p.line_length, s.trail_length, s.visualization_period_ns)
         if self._visualization is None or self._visualization.key != key:
             self._visualization = VisualizationMessages(*key)
+        self._visualization_settings = s
         return self._visualization
 
     def event(self, kind: str, message: str, level: str = "OK", **values) -> None:

@@ -247,12 +247,13 @@ class VisualizationMessages:
         for trail in self.trails:
             trail.clear()
 
-    def fill(self, t_ns: int, row, model) -> list[tuple[str, bytes, int]]:
+    def fill(self, t_ns: int, row, model, motion=None) -> list[tuple[str, bytes, int]]:
         """(topic, serialized message, ``t_ns``) of the visualization topics for one output row of
-        ``model`` (:meth:`~parachute_sim.physics.model.ParachuteModel.world_motion`'s poses): the
-        markers, the transforms and /tf, then the two Paths when a pose joins the trails."""
+        ``model`` (the poses of its :meth:`~parachute_sim.physics.model.ParachuteModel.world_motion`,
+        ``motion`` when the caller has it already): the markers, the transforms and /tf, then the
+        two Paths when a pose joins the trails."""
         sec, nanosec = divmod(t_ns, 1_000_000_000)
-        load_pose, _, canopy_pose, _ = model.world_motion(row)
+        load_pose, _, canopy_pose, _ = model.world_motion(row) if motion is None else motion
         markers = self._markers(sec, nanosec, *canopy_pose, *load_pose, *arrows(row, model))
         batch = [("~/markers", markers, t_ns),
                  ("~/load/transform", self._load_transform(sec, nanosec, *load_pose), t_ns),
