@@ -4,7 +4,9 @@ Each figure function takes a run's output columns (a dict name -> array, see
 :data:`~parachute_sim.physics.model.OUTPUT_NAMES`; :func:`trajectories` a dict label -> such a run,
 :func:`period_and_damping` a dict label -> :class:`~parachute_sim.analysis.oscillations.Oscillations`)
 and a file name, writes one PNG and returns its path; :func:`run_figures` writes the four figures of
-one run into a folder and returns their paths.
+one run into a folder and returns their paths. The spatial model's runs (issue 17; the columns of
+:data:`~parachute_sim.physics.spatial.OUTPUT_NAMES`) have :func:`ground_track`, :func:`coning_path`
+and :func:`gamma_and_azimuth` (each a dict label -> run) and :func:`spatial_run_figures`.
 Angles are drawn in degrees, the unit a reader of the report expects; every axis names its unit.
 """
 
@@ -165,3 +167,88 @@ def run_figures(run: dict, out_dir, label: str = "run") -> list[Path]:
              period_and_damping({label: osc}, out_dir / "period_damping.png")]
     return paths
 
+
+
+# -- spatial runs (issue 17): the columns of the spatial model's OUTPUT_NAMES --------------------------
+
+def ground_track(runs: dict, filename, title: str = "") -> Path:
+    """The ground track: north against east (m) of the load (and, dotted, of the canopy centre),
+    equal scales, the start marked. ``runs`` maps a label to a spatial run's columns."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 6.5))
+    for k, (label, run) in enumerate(runs.items()):
+        ax.plot(run["east"], run["north"], lw=1, color=f"C{k}", label=f"{label}: load")
+        ax.plot(run["east_c"], run["north_c"], ":", lw=0.7, color=f"C{k}", label=f"{label}: canopy centre")
+        ax.plot(run["east"][:1], run["north"][:1], "o", ms=4, color=f"C{k}")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel("north [m]")
+    ax.legend(loc="upper right", fontsize=7)
+    ax.grid(alpha=0.3)
+    ax.set_title(title or "Ground track (seen from above; o: start)", fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, filename)
+
+
+def coning_path(runs: dict, filename, title: str = "") -> Path:
+    """The coning plot: the tip of the unit body axis seen from above, (sin gamma cos azimuth,
+    sin gamma sin azimuth) (1, from the quaternion), with circles of constant gamma every 5 deg.
+    ``runs`` maps a label to a spatial run's columns."""
+    from parachute_sim.analysis.coning import axis_tip
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 7))
+    largest = 0.0
+    for k, (label, run) in enumerate(runs.items()):
+        east, north = axis_tip(run)
+        ax.plot(east, north, lw=0.8, color=f"C{k}", label=label)
+        ax.plot(east[:1], north[:1], "o", ms=4, color=f"C{k}")
+        largest = max(largest, float(np.max(run["gamma"])))
+    phi = np.linspace(0.0, 2.0 * np.pi, 181)
+    for g in np.radians(np.arange(5.0, np.degrees(largest) + 5.0, 5.0)):
+        ax.plot(np.sin(g) * np.cos(phi), np.sin(g) * np.sin(phi), color="0.7", lw=0.5)
+        corner = np.sin(g) * np.sqrt(0.5)          # the circle at 45 deg
+        ax.annotate(f"{np.degrees(g):.0f} deg", (corner, corner), fontsize=7, color="0.4")
+    ax.plot([0], [0], "k+")
+    ax.set_aspect("equal")
+    ax.set_xlabel("east part of the axis e3: sin gamma cos azimuth [1]")
+    ax.set_ylabel("north part of the axis e3: sin gamma sin azimuth [1]")
+    ax.legend(loc="upper right", fontsize=7)
+    ax.grid(alpha=0.3)
+    ax.set_title(title or "Coning: the axis tip seen from above (grey: gamma every 5 deg; o: start)",
+                 fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, filename)
+
+
+def gamma_and_azimuth(runs: dict, filename, title: str = "") -> Path:
+    """gamma (deg) and the azimuth of the axis (deg, counter-clockwise from east, unwrapped) against
+    t (s). ``runs`` maps a label to a spatial run's columns."""
+    from parachute_sim.analysis.coning import unwrapped_azimuth
+    plt = pyplot()
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    for label, run in runs.items():
+        ax1.plot(run["t"], np.degrees(run["gamma"]), lw=1, label=label)
+        ax2.plot(run["t"], np.degrees(unwrapped_azimuth(run)), lw=1, label=label)
+    ax1.set_ylabel("gamma (axis from vertical) [deg]")
+    ax2.set_ylabel("azimuth of the tilt (unwrapped) [deg]")
+    ax2.set_xlabel("time t [s]")
+    for ax in (ax1, ax2):
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left", fontsize=7)
+    fig.suptitle(title or "Axis angle from the vertical and direction of its tilt", fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, filename)
+
+
+def spatial_run_figures(run: dict, out_dir, label: str = "run") -> list[Path]:
+    """The four figures of one spatial run: ground track, coning plot, gamma and azimuth against
+    time, T and k per oscillation of the swing angle
+    (:func:`~parachute_sim.analysis.coning.swing_oscillations`)."""
+    from parachute_sim.analysis.coning import swing_oscillations
+    out_dir = Path(out_dir)
+    runs = {label: run}
+    return [ground_track(runs, out_dir / "ground_track.png", f"Ground track: {label}"),
+            coning_path(runs, out_dir / "coning.png"),
+            gamma_and_azimuth(runs, out_dir / "gamma_azimuth.png", f"gamma and azimuth: {label}"),
+            period_and_damping({label: swing_oscillations(run)}, out_dir / "period_damping.png",
+                               "Period and damping per oscillation of the swing angle")]

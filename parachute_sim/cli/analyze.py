@@ -1,16 +1,28 @@
-"""``parachute-sim analyze RUN.mcap [--json] [--plots DIR] [--node NAME] [--animate OUT.gif|OUT.mp4
-[--fps N] [--speed X]]``: the report's figures and an animation from a recording.
+"""``parachute-sim analyze RUN [--json] [--plots DIR] [--node NAME] [--animate OUT.gif|OUT.mp4
+[--fps N] [--speed X]]``: the report's figures and an animation from a recording, or the analysis of a
+table that ``simulate --csv`` wrote.
 
-Reads the run from the recording (:func:`parachute_sim.recording.runs.read_run`), summarises it
-(:func:`parachute_sim.analysis.oscillations.summarize`) and prints, per oscillation of gamma, the
-mean time t_m, the period T, the damping k and the amplitude; the ratio of the velocity to the angle
-oscillation frequency (the report finds 2:1); the largest |beta| and |beta_c| and their ratio; the
-mean lateral drift velocity; touchdown; the events. ``--plots DIR`` writes the run's figures
-(:func:`parachute_sim.analysis.plots.run_figures`). ``--animate OUT`` draws the parachute to scale,
+``RUN`` is an MCAP recording, read with :func:`parachute_sim.recording.runs.read_run`, or a CSV file
+whose header is the planar model's 18 columns or the spatial model's 24 (``simulate -p model=spatial
+--csv RUN.csv``; told apart by the header, the file's first line). A planar run is summarised by
+:func:`parachute_sim.analysis.oscillations.summarize`, which gives, per oscillation of gamma, the mean
+time t_m, the period T, the damping k and the amplitude; the ratio of the velocity to the angle
+oscillation frequency (the report finds 2:1); the largest |beta| and |beta_c| and their ratio; the mean
+lateral drift velocity; touchdown; the events. A spatial run is summarised by
+:func:`parachute_sim.analysis.coning.summarize_spatial`: per oscillation of the swing angle (gamma signed
+in its swing plane) the same t_m, T, k and amplitude; the swing direction; the largest gamma and
+alpha_c; the horizontal drift; the ground track's end, distance and length; a coning motion with its
+cone angle (deg and rad), rate (deg/s and rad/s, counter-clockwise or clockwise seen from above) and
+cone damping, or why there is none.
+``--plots DIR`` writes the run's figures (:func:`parachute_sim.analysis.plots.run_figures`; a spatial
+run's :func:`parachute_sim.analysis.plots.spatial_run_figures`: ground track, coning plot, gamma and
+azimuth against time, T and k). ``--animate OUT`` draws the planar parachute to scale,
 frame by frame (:mod:`parachute_sim.analysis.animation`), ``--fps`` frames per video second, ``--speed``
 simulation seconds per video second, as a GIF (pillow) or an MP4 (through ``ffmpeg``, which must be
-on PATH); the altitude, canopy radius and line length come from the recording's start event.
-``--json`` prints the same as one JSON object (keys carry their units: *_s, *_rad, *_mps, *_per_s).
+on PATH); the altitude, canopy radius and line length come from the recording's start event (a CSV
+has none: the defaults).
+``--json`` prints the same as one JSON object (keys carry their units: *_s, *_rad, *_deg, *_mps,
+*_per_s, *_m).
 """
 
 from __future__ import annotations
@@ -18,18 +30,24 @@ from __future__ import annotations
 import json
 import shutil
 import sys
+import warnings
 
+import numpy as np
+
+from parachute_sim.analysis import coning
 from parachute_sim.analysis.oscillations import summarize
 from parachute_sim.cli.options import UsageError, positive
 from parachute_sim.cli.output import strict_json, user_path
 from parachute_sim.physics.model import OUTPUT_NAMES
 from parachute_sim.physics.parameters import Parameters
+from parachute_sim.physics.spatial import OUTPUT_NAMES as SPATIAL_NAMES
 from parachute_sim.recording.runs import RecordedRun, read_run
 
 
 def add_arguments(parser) -> None:
     """Options of ``parachute-sim analyze``."""
-    parser.add_argument("recording", help="MCAP file recorded by the node or by simulate --mcap")
+    parser.add_argument("recording", help="MCAP file recorded by the node or by simulate --mcap, or a "
+                        "CSV file written by simulate --csv (planar or spatial)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--plots", metavar="DIR", help="write PNG figures into DIR")
     parser.add_argument("--node", metavar="NAME", help="which node's topics, if several")
@@ -66,9 +84,15 @@ def check_animation_output(path, fps: float) -> str:
 
 def write_animation(path, fmt: str, recorded: RecordedRun, fps: float, speed: float) -> int:
     """Write the animation of ``recorded`` to ``path`` in the format ``fmt``; the frame count."""
+    return write_run_animation(path, fmt, recorded.columns(), recorded.events, fps, speed)
+
+
+def write_run_animation(path, fmt: str, run: dict, events: list, fps: float, speed: float) -> int:
+    """Write the animation of the planar run ``run`` (its columns) to ``path`` in the format ``fmt``,
+    the parameters from its ``events`` (:func:`run_parameters`); the frame count."""
     from parachute_sim.analysis.animation import frames, write_gif, write_mp4
-    p = run_parameters(recorded.events)
-    count_and_frames = frames(recorded.columns(), p["altitude"], p["canopy_radius"], p["line_length"],
+    p = run_parameters(events)
+    count_and_frames = frames(run, p["altitude"], p["canopy_radius"], p["line_length"],
                               fps=fps, speed=speed)
     with user_path("--animate", path):
         if fmt == "gif":
@@ -87,6 +111,56 @@ def summarize_recording(path, node_name=None) -> tuple[dict, RecordedRun]:
     return summary, recorded
 
 
+#: The first bytes of an MCAP file.
+MCAP_MAGIC = b"\x89MCAP"
+
+
+def csv_header(path) -> list[str] | None:
+    """The column names of ``path`` when it is a file whose first line is a CSV header starting with
+    ``t`` (the output of ``simulate --csv``), else None (a recording, or no such file)."""
+    try:
+        with open(path, "rb") as f:
+            first = f.readline(4096)
+    except OSError:
+        return None
+    if first.startswith(MCAP_MAGIC) or not first.startswith(b"t,"):
+        return None
+    return first.decode("utf-8", "replace").strip().split(",")
+
+
+def read_csv_run(path, header: list[str]) -> tuple[tuple, np.ndarray]:
+    """(column names, table) of a CSV run with the planar or the spatial model's header; another
+    header, no rows or a value that is not a number raise :class:`UsageError`."""
+    known = {OUTPUT_NAMES: "planar", SPATIAL_NAMES: "spatial"}
+    names = tuple(header)
+    if names not in known:
+        raise UsageError(f"{path}: not a run table: its header must be the planar model's "
+                         f"({','.join(OUTPUT_NAMES[:4])},...) or the spatial model's "
+                         f"({','.join(SPATIAL_NAMES[:4])},...), as simulate --csv writes them")
+    with user_path("RUN", path, "read"):
+        try:
+            with warnings.catch_warnings():      # no rows: told below
+                warnings.simplefilter("ignore", UserWarning)
+                table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        except ValueError as exc:
+            raise UsageError(f"{path}: a value of the {known[names]} run table is not a number "
+                             f"({exc})") from None
+    if table.shape[0] == 0 or table.shape[1] != len(names):
+        raise UsageError(f"{path}: the {known[names]} run table has no rows of {len(names)} values")
+    return names, table
+
+
+def summarize_csv(path, header: list[str]) -> tuple[dict, dict]:
+    """The summary (as :func:`summarize_recording`'s, with the source and ``format`` 'csv'; a
+    spatial run's :func:`~parachute_sim.analysis.coning.summarize_spatial`) and the columns of the
+    CSV run ``path``."""
+    names, table = read_csv_run(path, header)
+    summary = (coning.summarize_spatial(table) if coning.is_spatial(names)
+               else summarize(table, OUTPUT_NAMES))
+    summary.update({"source": str(path), "format": "csv"})
+    return summary, {n: table[:, i] for i, n in enumerate(names)}
+
+
 def print_oscillations(summary: dict) -> None:
     """The per-oscillation table of a summary (t_m, T, k, amplitude), one row an oscillation."""
     print("   t_m [s]    T [s]   k [1/s]  amplitude [rad]")
@@ -95,31 +169,28 @@ def print_oscillations(summary: dict) -> None:
               f"{o['amplitude_rad']:12.4f}")
 
 
-def run(args) -> int:
-    """``parachute-sim analyze``: print the summary (or one JSON object), write the figures; exit
-    status. A recording that cannot be used raises
-    :class:`~parachute_sim.recording.reader.RecordingReadError` (exit status 2)."""
-    animation_format = check_animation_output(args.animate, args.fps) if args.animate else None
-    summary, recorded = summarize_recording(args.recording, args.node)
-    if recorded.truncated:
-        print(f"parachute-sim: warning: {args.recording} is truncated (the writer did not finish "
-              f"it); analysed up to t = {recorded.table[-1, 0]:.3f} s", file=sys.stderr)
-    if args.plots:
-        from parachute_sim.analysis.plots import run_figures
-        with user_path("--plots", args.plots):
-            paths = run_figures(recorded.columns(), args.plots, label=str(args.recording))
-        summary["plots"] = [str(p) for p in paths]
-    if args.animate:
-        count = write_animation(args.animate, animation_format, recorded, args.fps, args.speed)
-        summary["animation"] = {"path": str(args.animate), "frames": count, "fps": args.fps,
-                                "speed": args.speed}
-    if args.json:
-        print(json.dumps(strict_json(summary), indent=2))
-        return 0
-    print(f"recording {summary['source']}: {summary['samples']} states over "
-          f"{summary['duration_s']:.2f} s" + (" (truncated)" if recorded.truncated else ""))
-    print("oscillations of gamma:")
-    print_oscillations(summary)
+def print_spatial(summary: dict) -> None:
+    """The text output of a spatial run's summary after its oscillation table."""
+    print(f"swing direction: {np.degrees(summary['swing_direction_rad']):.1f} deg counter-clockwise "
+          "from east")
+    print(f"velocity / angle frequency ratio: {summary['velocity_to_angle_frequency_ratio']:.3f}")
+    print(f"max gamma = {summary['gamma_max_rad']:.4f} rad, max alpha_c = "
+          f"{summary['alpha_c_max_rad']:.4f} rad")
+    print(f"mean horizontal drift velocity: {summary['drift_velocity_mps']:.4f} m/s (east "
+          f"{summary['drift_east_mps']:.4f}, north {summary['drift_north_mps']:.4f})")
+    g = summary["ground_track"]
+    print(f"ground track: ends at east {g['east_end_m']:.2f} m, north {g['north_end_m']:.2f} m, "
+          f"{g['distance_m']:.2f} m from the start; {g['path_length_m']:.2f} m over the ground")
+    print(coning.describe(summary["coning"]))
+    td = summary["touchdown"]
+    if td:
+        print(f"touchdown at t = {td['t_s']:.3f} s at east {td['east_m']:.2f} m, north "
+              f"{td['north_m']:.2f} m: v = ({td['v_east_mps']:.3f}, {td['v_north_mps']:.3f}, "
+              f"{td['v_up_mps']:.3f}) m/s (east, north, up)")
+
+
+def print_planar(summary: dict) -> None:
+    """The text output of a planar run's summary after its oscillation table."""
     print(f"velocity / angle frequency ratio: {summary['velocity_to_angle_frequency_ratio']:.3f}")
     print(f"max |beta| = {summary['beta_max_rad']:.4f} rad, max |beta_c| = "
           f"{summary['beta_c_max_rad']:.4f} rad, ratio {summary['beta_c_to_beta_ratio']:.3f}")
@@ -128,6 +199,50 @@ def run(args) -> int:
     if td:
         print(f"touchdown at t = {td['t_s']:.3f} s: v = {td['v_mps']:.3f} m/s "
               f"(v_x = {td['v_x_mps']:.3f}, v_y = {td['v_y_mps']:.3f})")
+
+
+def run(args) -> int:
+    """``parachute-sim analyze``: print the summary (or one JSON object), write the figures; exit
+    status. A recording that cannot be used raises
+    :class:`~parachute_sim.recording.reader.RecordingReadError` (exit status 2), a CSV that is not a
+    run table :class:`UsageError`."""
+    animation_format = check_animation_output(args.animate, args.fps) if args.animate else None
+    header = csv_header(args.recording)
+    truncated = False
+    if header is not None:
+        summary, run_columns = summarize_csv(args.recording, header)
+        events = []
+    else:
+        summary, recorded = summarize_recording(args.recording, args.node)
+        run_columns, events, truncated = recorded.columns(), recorded.events, recorded.truncated
+        if truncated:
+            print(f"parachute-sim: warning: {args.recording} is truncated (the writer did not finish "
+                  f"it); analysed up to t = {recorded.table[-1, 0]:.3f} s", file=sys.stderr)
+    spatial = summary.get("model") == "spatial"
+    if args.animate and spatial:
+        raise UsageError("--animate: the animation draws the planar model; a spatial run has --plots "
+                         "(ground track, coning plot) instead")
+    if args.plots:
+        from parachute_sim.analysis.plots import run_figures, spatial_run_figures
+        figures = spatial_run_figures if spatial else run_figures
+        with user_path("--plots", args.plots):
+            paths = figures(run_columns, args.plots, label=str(args.recording))
+        summary["plots"] = [str(p) for p in paths]
+    if args.animate:
+        count = write_run_animation(args.animate, animation_format, run_columns, events, args.fps,
+                                    args.speed)
+        summary["animation"] = {"path": str(args.animate), "frames": count, "fps": args.fps,
+                                "speed": args.speed}
+    if args.json:
+        print(json.dumps(strict_json(summary), indent=2))
+        return 0
+    kind = "table" if header is not None else "recording"
+    print(f"{kind} {summary['source']}: {summary['samples']} states over "
+          f"{summary['duration_s']:.2f} s" + (" (truncated)" if truncated else ""))
+    print("oscillations of the swing angle (gamma signed in its swing plane):" if spatial
+          else "oscillations of gamma:")
+    print_oscillations(summary)
+    (print_spatial if spatial else print_planar)(summary)
     print(f"events: {len(summary['events'])}")
     for e in summary["events"]:
         print(f"  t = {e['t_s']:10.3f} s  {e['level']:5s} {e['kind']}: {e['message']}")
@@ -136,4 +251,3 @@ def run(args) -> int:
     if args.animate:
         print(f"wrote {args.animate} ({summary['animation']['frames']} frames at {args.fps:g} fps)")
     return 0
-
