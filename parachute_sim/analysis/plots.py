@@ -192,29 +192,31 @@ def ground_track(runs: dict, filename, title: str = "") -> Path:
 
 def coning_path(runs: dict, filename, title: str = "") -> Path:
     """The coning plot: the tip of the unit body axis seen from above, (sin gamma cos azimuth,
-    sin gamma sin azimuth) (1, from the quaternion), with circles of constant gamma every 5 deg.
-    ``runs`` maps a label to a spatial run's columns."""
+    sin gamma sin azimuth) (1, from the quaternion), with circles of constant gamma every 5 deg; one
+    panel per run, on the same scale. ``runs`` maps a label to a spatial run's columns."""
     from parachute_sim.analysis.coning import axis_tip
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7, 7))
-    largest = 0.0
-    for k, (label, run) in enumerate(runs.items()):
-        east, north = axis_tip(run)
-        ax.plot(east, north, lw=0.8, color=f"C{k}", label=label)
-        ax.plot(east[:1], north[:1], "o", ms=4, color=f"C{k}")
-        largest = max(largest, float(np.max(run["gamma"])))
+    fig, axes = plt.subplots(1, len(runs), figsize=(5.2 * len(runs) + 0.5, 5.6), squeeze=False)
+    largest = max(float(np.max(run["gamma"])) for run in runs.values())
+    half = 1.1 * np.sin(min(largest, 0.5 * np.pi))
     phi = np.linspace(0.0, 2.0 * np.pi, 181)
-    for g in np.radians(np.arange(5.0, np.degrees(largest) + 5.0, 5.0)):
-        ax.plot(np.sin(g) * np.cos(phi), np.sin(g) * np.sin(phi), color="0.7", lw=0.5)
-        corner = np.sin(g) * np.sqrt(0.5)          # the circle at 45 deg
-        ax.annotate(f"{np.degrees(g):.0f} deg", (corner, corner), fontsize=7, color="0.4")
-    ax.plot([0], [0], "k+")
-    ax.set_aspect("equal")
-    ax.set_xlabel("east part of the axis e3: sin gamma cos azimuth [1]")
-    ax.set_ylabel("north part of the axis e3: sin gamma sin azimuth [1]")
-    ax.legend(loc="upper right", fontsize=7)
-    ax.grid(alpha=0.3)
-    ax.set_title(title or "Coning: the axis tip seen from above (grey: gamma every 5 deg; o: start)",
+    for ax, (label, run) in zip(axes[0], runs.items()):
+        east, north = axis_tip(run)
+        ax.plot(east, north, lw=0.8)
+        ax.plot(east[:1], north[:1], "o", ms=4, color="C0")
+        for g in np.radians(np.arange(5.0, np.degrees(largest) + 5.0, 5.0)):
+            ax.plot(np.sin(g) * np.cos(phi), np.sin(g) * np.sin(phi), color="0.7", lw=0.5)
+            corner = np.sin(g) * np.sqrt(0.5)          # the circle at 45 deg
+            ax.annotate(f"{np.degrees(g):.0f} deg", (corner, corner), fontsize=7, color="0.4")
+        ax.plot([0], [0], "k+")
+        ax.set_xlim(-half, half)
+        ax.set_ylim(-half, half)
+        ax.set_aspect("equal")
+        ax.set_title(label, fontsize=9)
+        ax.set_xlabel("east part of e3: sin gamma cos azimuth [1]")
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("north part of e3: sin gamma sin azimuth [1]")
+    fig.suptitle(title or "Coning: the axis tip seen from above (grey: gamma every 5 deg; o: start)",
                  fontsize=10)
     fig.tight_layout()
     return save_figure(fig, filename)

@@ -21,6 +21,16 @@ density (mu_c = 1), s = 9.1 m, eta = 0.096, gamma0 = 0.25 rad, rho = 1.225 kg/m^
 places the ground, which no 60 s run reaches (the altitude study sets the density from the ISA
 instead, held constant).
 
+The coning study (not in the report; the spatial model) flies each case by itself too (:func:`fly`):
+
+* ``coning``: a coning start (gamma0 = 0.25 rad, omega0_vertical = 1.1 rad/s, no wind, no turbulence;
+  :func:`_cases_coning`) on the three porosities, 120 s. Its tables are taken on the swing angle
+  (:func:`spatial_case_figures`); ``summary.csv`` adds the ground track's end, the largest gamma over
+  the first and the last 10 s and their ratio, the mean alpha_c over the last 10 s, the coning motion
+  of the second half (coning 1/0, cone angle, rate, damping) and the table's trim angle
+  (:func:`trim_angle`). Figures: the coning plot, gamma and azimuth against t, the ground tracks, T
+  and k per oscillation.
+
 Two wind studies (not in the report) fly each case by itself with the node's fixed-step stepper
 (:func:`fly`: rk4 at 0.02 s, the case's scenario played), from the steady descent (gamma0 = 0):
 
@@ -46,6 +56,8 @@ from pathlib import Path
 
 import numpy as np
 
+from parachute_sim.analysis import coning
+from parachute_sim.analysis.coning import is_spatial
 from parachute_sim.analysis.oscillations import frequency_ratio, oscillations
 from parachute_sim.physics.atmosphere import isa_density
 from parachute_sim.physics.errors import InputError
@@ -110,23 +122,13 @@ def drift_velocity(t, y) -> float:
     return float(np.polyfit(t[sel], y[sel], 1)[0])
 
 
-def case_figures(run) -> dict:
-    """The figures of one run (columns of ``summary.csv``), units in the names:
-
-    v0_mps (steady descent rate), n_osc (full oscillations of gamma), T1_s, k1_per_s, A1_rad
-    (period, damping, amplitude of the first full oscillation), Tlast_s, klast_per_s, Alast_rad (the
-    last one), T_spread (max - min of T over the run, relative to min), k_spread (max - min of k,
-    relative to max), max_gamma_rad, max_beta_rad, max_beta_c_rad, max_alpha_c_rad (largest |.|
-    over the run), beta_c_to_beta (max |beta_c| / max |beta|), f_v_to_f_gamma (frequency of v over
-    that of gamma), drift_mps (:func:`drift_velocity`), y_end_m (lateral position at the end).
-    """
-    t, g = run["t"], run["gamma"]
-    osc = oscillations(t, g)
+def oscillation_figures(osc) -> dict:
+    """The per-oscillation columns of ``summary.csv`` from a run's
+    :class:`~parachute_sim.analysis.oscillations.Oscillations`: n_osc, T1_s, k1_per_s, A1_rad,
+    Tlast_s, klast_per_s, Alast_rad, T_spread, k_spread (see :func:`case_figures`)."""
     nan = math.nan
     n = len(osc)
-    mb, mbc = float(np.max(np.abs(run["beta"]))), float(np.max(np.abs(run["beta_c"])))
     return {
-        "v0_mps": float(run["v"][0]),
         "n_osc": n,
         "T1_s": float(osc.period[0]) if n else nan,
         "k1_per_s": float(osc.damping[0]) if n else nan,
@@ -136,6 +138,29 @@ def case_figures(run) -> dict:
         "Alast_rad": float(osc.amplitude[-1]) if n else nan,
         "T_spread": float((osc.period.max() - osc.period.min()) / osc.period.min()) if n else nan,
         "k_spread": float((osc.damping.max() - osc.damping.min()) / osc.damping.max()) if n else nan,
+    }
+
+
+def case_figures(run) -> dict:
+    """The figures of one run (columns of ``summary.csv``), units in the names:
+
+    v0_mps (steady descent rate), n_osc (full oscillations of gamma), T1_s, k1_per_s, A1_rad
+    (period, damping, amplitude of the first full oscillation), Tlast_s, klast_per_s, Alast_rad (the
+    last one), T_spread (max - min of T over the run, relative to min), k_spread (max - min of k,
+    relative to max), max_gamma_rad, max_beta_rad, max_beta_c_rad, max_alpha_c_rad (largest |.|
+    over the run), beta_c_to_beta (max |beta_c| / max |beta|), f_v_to_f_gamma (frequency of v over
+    that of gamma), drift_mps (:func:`drift_velocity`), y_end_m (lateral position at the end).
+    A spatial run's are :func:`spatial_case_figures`.
+    """
+    if is_spatial(run.output_names):
+        return spatial_case_figures(run)
+    t, g = run["t"], run["gamma"]
+    osc = oscillations(t, g)
+    nan = math.nan
+    mb, mbc = float(np.max(np.abs(run["beta"]))), float(np.max(np.abs(run["beta_c"])))
+    return {
+        "v0_mps": float(run["v"][0]),
+        **oscillation_figures(osc),
         "max_gamma_rad": float(np.max(np.abs(g))),
         "max_beta_rad": mb,
         "max_beta_c_rad": mbc,
@@ -145,6 +170,65 @@ def case_figures(run) -> dict:
         "drift_mps": drift_velocity(t, run["y"]),
         "y_end_m": float(run["y"][-1]),
     }
+
+
+#: Length (s) of the spans at the start and at the end of a spatial run over which the cone's
+#: amplitude (largest gamma) is taken.
+CONE_SPAN = 10.0
+
+
+def spatial_case_figures(run) -> dict:
+    """The figures of one spatial run (columns of ``summary.csv``), units in the names: those of
+    :func:`case_figures`, taken per oscillation of the swing angle
+    (:func:`~parachute_sim.analysis.coning.swing_oscillations`; f_v_to_f_gamma of the load's speed
+    relative to the air against it) and with beta, beta_c the angles of the load's and the canopy's
+    velocities relative to the air from the downward vertical; drift_mps the load's horizontal speed
+    over the ground over the second half (:func:`drift_velocity` of east and north, combined);
+    east_end_m, north_end_m (the load at the end) instead of y_end_m; and
+
+    gamma_start_rad, gamma_end_rad (largest gamma over the first and the last :data:`CONE_SPAN` s),
+    gamma_end_to_start (their ratio), alpha_c_end_rad (mean alpha_c over the last :data:`CONE_SPAN`
+    s), coning (1 when :func:`~parachute_sim.analysis.coning.coning_motion` finds a coning motion in the
+    second half, else 0), cone_angle_rad, cone_rate_rad_per_s (positive counter-clockwise seen from
+    above), cone_damping_per_s (nan without coning).
+    """
+    t, g = run["t"], run["gamma"]
+    osc = coning.swing_oscillations(run)
+    load, canopy = coning.relative_velocities(run)
+    beta, beta_c = coning.from_vertical(load), coning.from_vertical(canopy)
+    mb, mbc = float(np.max(beta)), float(np.max(beta_c))
+    cone = coning.coning_motion(t, g, run["azimuth"])
+    first, last = t <= t[0] + CONE_SPAN, t >= t[-1] - CONE_SPAN
+    nan = math.nan
+    return {
+        "v0_mps": float(np.linalg.norm(load[0])),
+        **oscillation_figures(osc),
+        "max_gamma_rad": float(np.max(g)),
+        "max_beta_rad": mb,
+        "max_beta_c_rad": mbc,
+        "max_alpha_c_rad": float(np.max(run["alpha_c"])),
+        "beta_c_to_beta": mbc / mb if mb > 0 else nan,
+        "f_v_to_f_gamma": frequency_ratio(t, np.linalg.norm(load, axis=1), coning.swing_angle(run)),
+        "drift_mps": float(math.hypot(drift_velocity(t, run["east"]), drift_velocity(t, run["north"]))),
+        "east_end_m": float(run["east"][-1]),
+        "north_end_m": float(run["north"][-1]),
+        "gamma_start_rad": float(np.max(g[first])),
+        "gamma_end_rad": float(np.max(g[last])),
+        "gamma_end_to_start": float(np.max(g[last]) / np.max(g[first])),
+        "alpha_c_end_rad": float(np.mean(run["alpha_c"][last])),
+        "coning": int(cone.found),
+        "cone_angle_rad": cone.cone_angle if cone.found else nan,
+        "cone_rate_rad_per_s": cone.rate if cone.found else nan,
+        "cone_damping_per_s": cone.cone_damping if cone.found else nan,
+    }
+
+
+def run_oscillations(run):
+    """The oscillations of a run: of gamma (planar), of the swing angle (spatial,
+    :func:`~parachute_sim.analysis.coning.swing_oscillations`)."""
+    if is_spatial(run.output_names):
+        return coning.swing_oscillations(run)
+    return oscillations(run["t"], run["gamma"])
 
 
 # -- the studies: cases ---------------------------------------------------------------------------
@@ -608,6 +692,74 @@ def _fig_turbulence(data: StudyData, out: Path) -> list[Path]:
     return paths
 
 
+# -- the coning study (the spatial model, issue 17) -------------------------------------------------
+
+#: Coning study: the start deflection gamma0 (rad), the start angular velocity about the vertical
+#: omega0_vertical (rad/s) and the runs' length (s); see :func:`_cases_coning`.
+CONING_GAMMA0 = 0.25
+CONING_OMEGA0_VERTICAL = 1.1
+CONING_RUN_DURATION = 120.0
+
+
+def _cases_coning(porosities=POROSITIES):
+    """A coning start on each porosity, the spatial model, no wind, no turbulence.
+
+    gamma0 = 0.25 rad (14 deg) is the report's standard deflection (that of the planar studies), in
+    the middle of the range the tables cover well and near the trim angle of eta = 0 (about 0.245
+    rad), so that one start shows both outcomes. omega0_vertical = 1.1 rad/s turns the tilted axis
+    about the vertical at about the cone rate: the linearised swing mode of the stable canopy has
+    2 pi / T = 1.09 rad/s (T = 5.75 s) and the cones the runs end on turn at 1.04-1.11 rad/s, so the
+    start is nearly a circular cone (gamma between about 7.5 and 14 deg in the first revolution),
+    where a start without omega0_vertical is a planar swing through the vertical. 120 s (about 20
+    revolutions) make the outcome plain: the stable canopy (eta = 0.096) closes its cone to about an
+    eighth of the start (1.8 deg at the end, cone damping 0.012 1/s); eta = 0 keeps a steady cone of
+    about 13 deg (damping ~0), near its trim angle of 14 deg; eta = 0.042 has narrowed to a cone of
+    about 6 deg (trim angle about 4 deg), still closing slowly (0.003 1/s).
+    """
+    return [Case(f"eta = {e:g}", base(model="spatial", porosity=e, gamma0=CONING_GAMMA0,
+                                      omega0_vertical=CONING_OMEGA0_VERTICAL),
+                 {"porosity": e, "gamma0_rad": CONING_GAMMA0,
+                  "omega0_vertical_rad_per_s": CONING_OMEGA0_VERTICAL})
+            for e in porosities]
+
+
+def trim_angle(params: Parameters) -> float:
+    """The trim angle (rad) of the coefficient table of ``params``: the least alpha_c > 0 at which
+    C_M,L about the load point (line length s, radius R) turns from negative to positive (linear
+    interpolation on a 0.05 deg grid); nan for a table restoring from alpha_c = 0 (none)."""
+    from parachute_sim.physics.aerodynamics import moment_about_load_point
+    from parachute_sim.physics.model import ParachuteModel
+    table = ParachuteModel(params).table
+    alpha = np.radians(np.arange(0.05, np.degrees(min(table.alpha_max, 0.5 * np.pi)), 0.05))
+    c_m = moment_about_load_point(*table.evaluate(alpha), alpha, params.line_length, params.canopy_radius)
+    up = np.nonzero((c_m[:-1] < 0) & (c_m[1:] >= 0))[0]
+    if not len(up):
+        return math.nan
+    k = up[0]
+    return float(alpha[k] - c_m[k] * (alpha[k + 1] - alpha[k]) / (c_m[k + 1] - c_m[k]))
+
+
+def _extra_coning(data: StudyData) -> None:
+    for row, case in zip(data.tables["summary"], data.cases):
+        row["trim_alpha_rad"] = trim_angle(case.params)
+
+
+def _fig_coning(data: StudyData, out: Path) -> list[Path]:
+    p = _plots()
+    runs = {c.label: r for c, r in zip(data.cases, data.runs)}
+    start = (f"gamma0 = {CONING_GAMMA0:g} rad, omega0_vertical = {CONING_OMEGA0_VERTICAL:g} rad/s, "
+             "no wind, W_l = 100 kp, s = 9.1 m")
+    return [p.coning_path(runs, out / "coning.png",
+                          _t(f"Coning (the spatial Fig. 14): the axis tip seen from above; {start}; "
+                             "grey: gamma every 5 deg, o: start", 110)),
+            p.gamma_and_azimuth(runs, out / "gamma_azimuth.png",
+                                _t(f"Cone angle gamma and azimuth of the axis; {start}")),
+            p.ground_track(runs, out / "ground_track.png", _t(f"Ground tracks; {start}", 70)),
+            p.period_and_damping({k: coning.swing_oscillations(r) for k, r in runs.items()},
+                                 out / "period_damping.png",
+                                 _t(f"Period and damping per oscillation of the swing angle; {start}"))]
+
+
 @dataclass(frozen=True)
 class Study:
     """A study: its report figure, what it shows, its cases, extra tables and figures.
@@ -651,9 +803,14 @@ STUDIES = {s.name: s for s in (
     Study("turbulence", "wind", "Dryden light, moderate, severe, 10 seeds each, 120 s: RMS and max "
           "|gamma|, max |alpha_c|, lateral drift",
           _cases_turbulence, _fig_turbulence, _extra_turbulence, TURBULENCE_RUN_DURATION, True),
+    Study("coning", "spatial", f"a coning start (gamma0 = {CONING_GAMMA0:g} rad, omega0_vertical = "
+          f"{CONING_OMEGA0_VERTICAL:g} rad/s) on the three porosities, {CONING_RUN_DURATION:g} s, spatial "
+          "model: the cone closes or settles (the spatial Fig. 14)",
+          _cases_coning, _fig_coning, _extra_coning, CONING_RUN_DURATION, True),
 )}
 NAMES = tuple(STUDIES) + ("all",)
-#: The studies of the report (integrated together in one batch), without the wind studies.
+#: The studies of the report (integrated together in one batch), without the wind studies and the
+#: coning study (flown one by one).
 REPORT_STUDIES = tuple(n for n, s in STUDIES.items() if not s.flown_alone)
 
 
@@ -717,7 +874,7 @@ def compute(names=None, progress=None, timings=None) -> dict[str, StudyData]:
         summary, osc_rows = [], []
         for c, r in zip(cases, data.runs):
             summary.append({"case": c.label, **c.values, **case_figures(r)})
-            osc = oscillations(r["t"], r["gamma"])
+            osc = run_oscillations(r)
             for i in range(len(osc)):
                 osc_rows.append({"case": c.label, **c.values, "n": i + 1, "t_m_s": float(osc.t_m[i]),
                                  "T_s": float(osc.period[i]), "k_per_s": float(osc.damping[i]),

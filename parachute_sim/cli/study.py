@@ -2,11 +2,11 @@
 
 The options, the progress bar and the files of the studies of
 :mod:`parachute_sim.analysis.studies`: ``NAME`` writes into DIR (default ``out/studies/NAME``),
-``all`` integrates the cases of the report's studies in one batch (the wind studies' runs one by
-one) and writes one folder per study under DIR
+``all`` integrates the cases of the report's studies in one batch (the runs of the wind studies and
+of the coning study one by one) and writes one folder per study under DIR
 (default ``out/studies``), with a progress bar on stderr. Prints what each study shows, its number of
-cases and the time taken (the cases integrated together in one batch, the wind studies' runs flown one
-by one, and in all).
+cases and the time taken (the cases integrated together in one batch, the runs flown one by one, and
+in all).
 """
 
 from __future__ import annotations
@@ -85,7 +85,7 @@ def run(args) -> int:
         done.append(f"{timings['batch_cases']} cases of {DURATION:g} s integrated together in "
                     f"{timings['batch_s']:.2f} s")
     if timings["alone_cases"]:
-        done.append(f"{timings['alone_cases']} wind runs flown one by one (rk4 at {OUTPUT_DT:g} s) in "
+        done.append(f"{timings['alone_cases']} runs flown one by one (rk4 at {OUTPUT_DT:g} s) in "
                     f"{timings['alone_s']:.2f} s")
     print(f"{'; '.join(done)}; wrote {n_files} files to {root} in {elapsed:.2f} s in all")
     return 0
