@@ -612,7 +612,7 @@ def test_ten_clients_at_random_against_a_node_at_100x(start_node, ros_client, tm
     total = sum(r["calls"] for r in results)
     assert total >= 100, results
     unanswered = [(k, r["unanswered"]) for k, r in enumerate(results) if r["answered"] != r["calls"]]
-    assert not unanswered, f"unanswered calls (client, kinds): {unanswered}; {results}"
+    assert not unanswered, f"unanswered calls (client, kinds): {unanswered}; {results}\n{node.log[-4000:]}"
     assert sum(r["timeouts"] for r in results) == 0, results
     assert node.proc.poll() is None, node.log
     assert c.call(SetBool, f"{NS}/set_paused", SetBool.Request(data=False)).success
