@@ -534,17 +534,24 @@ import json, os, random, sys, time
 import rclpy
 from rclpy.parameter import Parameter
 from rcl_interfaces.srv import SetParameters, SetParametersAtomically
+from rclpy.qos import qos_profile_parameters
 from std_srvs.srv import SetBool, Trigger
 seed, seconds = int(sys.argv[1]), float(sys.argv[2])
 random.seed(seed)
 rclpy.init()
 node = rclpy.create_node(f"hammer_{seed}")
 ns = "/parachute_sim"
-clients = {"gust": node.create_client(Trigger, ns + "/apply_gust"),
-           "reset": node.create_client(Trigger, ns + "/reset"),
-           "pause": node.create_client(SetBool, ns + "/set_paused"),
-           "params": node.create_client(SetParameters, ns + "/set_parameters"),
-           "atomic": node.create_client(SetParametersAtomically, ns + "/set_parameters_atomically")}
+# Fast DDS sends every response of a service to every client of it, and each client takes them one
+# at a time, dropping the others': with the services' default history (10 deep) a client that is
+# slow to take on a loaded machine loses its own response to ten of the other clients' (see
+# test_fastdds_service_response_goes_to_every_client). History 1000, as rclpy's parameter client.
+qos = qos_profile_parameters
+clients = {"gust": node.create_client(Trigger, ns + "/apply_gust", qos_profile=qos),
+           "reset": node.create_client(Trigger, ns + "/reset", qos_profile=qos),
+           "pause": node.create_client(SetBool, ns + "/set_paused", qos_profile=qos),
+           "params": node.create_client(SetParameters, ns + "/set_parameters", qos_profile=qos),
+           "atomic": node.create_client(SetParametersAtomically, ns + "/set_parameters_atomically",
+                                        qos_profile=qos)}
 for c in clients.values():
     assert c.wait_for_service(timeout_sec=30), "no service"
 # wait_for_service sees the server's request reader; give discovery a moment to match the
@@ -585,6 +592,85 @@ print(json.dumps({"calls": calls, "answered": answered, "timeouts": timeouts, "k
 node.destroy_node()
 rclpy.shutdown()
 """
+
+
+SERVICE_SERVER = r"""
+import rclpy
+from std_srvs.srv import Trigger
+rclpy.init()
+node = rclpy.create_node("response_server")
+def answer(request, response):
+    response.success = True
+    return response
+node.create_service(Trigger, "answer", answer)
+try:
+    rclpy.spin(node)
+except Exception:
+    pass
+"""
+
+SERVICE_CLIENT = r"""
+import json, sys, time
+import rclpy
+from rclpy.qos import QoSProfile, qos_profile_services_default
+from std_srvs.srv import Trigger
+depth, take_delay, seconds = int(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3])
+rclpy.init()
+node = rclpy.create_node("response_client")
+d = qos_profile_services_default
+client = node.create_client(Trigger, "answer", qos_profile=QoSProfile(
+    depth=depth, history=d.history, reliability=d.reliability, durability=d.durability))
+assert client.wait_for_service(timeout_sec=30), "no service"
+end = time.monotonic() + 1.0
+while time.monotonic() < end:
+    rclpy.spin_once(node, timeout_sec=0.05)
+calls = lost = 0
+end = time.monotonic() + seconds
+while time.monotonic() < end:
+    future = client.call_async(Trigger.Request())
+    calls += 1
+    time.sleep(take_delay)         # slow to take its response (as on a loaded machine)
+    rclpy.spin_until_future_complete(node, future, timeout_sec=2)
+    lost += not future.done()
+print(json.dumps({"calls": calls, "lost": lost}))
+"""
+
+
+def test_fastdds_service_response_goes_to_every_client(tmp_path):
+    """Why the hammer's clients have a deep history: under Fast DDS a service's response reaches
+    every client of that service, each client takes one at a time and drops the others'. A client
+    that waits 0.2 s before taking, while six others call as fast as they can, finds its own
+    response pushed out of a history of 10 by theirs (most of its calls unanswered), and keeps it
+    with a history of 1000 (every call answered). A fact of the middleware, not of the node."""
+    (tmp_path / "server.py").write_text(SERVICE_SERVER)
+    (tmp_path / "client.py").write_text(SERVICE_CLIENT)
+    env = {**os.environ, **ROS_ENV}
+
+    def client(depth, take_delay, seconds):
+        return subprocess.Popen([sys.executable, str(tmp_path / "client.py"), str(depth),
+                                 str(take_delay), str(seconds)], cwd=tmp_path, env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    server = subprocess.Popen([sys.executable, str(tmp_path / "server.py")], cwd=tmp_path, env=env)
+    procs = []
+    try:
+        results = {}
+        for depth in (10, 1000):
+            others = [client(10, 0.0, 10.0) for _ in range(6)]
+            procs += others
+            slow = client(depth, 0.2, 8.0)
+            procs.append(slow)
+            out, err = slow.communicate(timeout=60)
+            assert slow.returncode == 0, err[-2000:]
+            results[depth] = json.loads(out.strip().splitlines()[-1])
+            for p in others:
+                p.communicate(timeout=60)
+        assert results[10]["calls"] >= 3 and results[10]["lost"] >= results[10]["calls"] // 2, results
+        assert results[1000]["calls"] >= 10 and results[1000]["lost"] == 0, results
+    finally:
+        for p in [server, *procs]:
+            if p.poll() is None:
+                p.kill()
+                p.wait(10)
 
 
 def test_ten_clients_at_random_against_a_node_at_100x(start_node, ros_client, tmp_path):

@@ -43,11 +43,10 @@ TOPIC_QOS["~/events"] = QosDescription(durability="transient_local", depth=1000)
 TOPIC_QOS["/tf"] = QosDescription(depth=100)
 
 #: QoS of the node's own services (apply_gust, reset, set_paused, ...): reliable, volatile, the
-#: history 1000 deep, as rclpy gives its parameter services (``qos_profile_parameters``). A service
-#: has one response writer for all its clients; a response lost in transport (a full shared-memory
-#: segment on a loaded machine) is repaired after the next heartbeat (Fast DDS: every 3 s), and
-#: only while it is still in that history: with the services' default depth of 10, ten clients
-#: calling at random overwrite it before, and its caller never gets an answer.
+#: history 1000 deep, as rclpy gives its parameter services (``qos_profile_parameters``), so that a
+#: response lost in transport is still there for its repair while many clients call. (The clients'
+#: own history matters more: Fast DDS sends each response to every client of the service; see
+#: test_reliability.py::test_fastdds_service_response_goes_to_every_client.)
 SERVICE_QOS = QosDescription(depth=1000)
 
 
