@@ -34,7 +34,8 @@ PROG = "parachute-sim"
 #: subcommand -> (module, help); each module has add_arguments(parser) and run(args) -> exit status
 #: and imports its heavy dependencies (matplotlib) inside run().
 MODULE_COMMANDS = {
-    "analyze": ("parachute_sim.cli.analyze", "analyse a recording (MCAP): period, damping, figures"),
+    "analyze": ("parachute_sim.cli.analyze", "analyse a recording (MCAP) or a simulate CSV (planar or "
+                "spatial): period, damping, coning, figures"),
     "study": ("parachute_sim.cli.study", "reproduce the report's parameter studies (CSV tables and figures)"),
     "linearize": ("parachute_sim.cli.linearize",
                   "linearised equations at steady descent against the non-linear ones"),
