@@ -25,6 +25,8 @@ def main():
     runs = [["bench_accuracy.py"], ["bench_recorder.py"], ["bench_batch.py"], ["bench_identify.py"],
             ["bench_montecarlo.py"],
             ["bench_costs.py"] + (["--pairs", "2", "--duration", "60"] if args.quick else []),
+            ["bench_visualization_parts.py"] + (["--pairs", "2", "--duration", "60"] if args.quick
+                                                else []),
             ["bench_throughput.py"] + (["--duration", "120"] if args.quick else []),
             ["bench_realtime.py"] + (["--duration", "15", "--gusts", "50"] if args.quick else [])]
     rows = []
