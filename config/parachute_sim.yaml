@@ -21,6 +21,7 @@
     wind_profile: "uniform"
     wind_exponent: 0.14285714285714285  # [1]
     wind_vertical: 0.0  # [m/s]
+    wind_direction: 90.0  # [deg]
     turbulence: "none"
     turbulence_seed: 0  # [1]
     model: "planar"
@@ -41,6 +42,7 @@
     diagnostics_rate: 1.0  # [Hz]
     gust.delta_gamma: 0.25  # [rad]
     gust.delta_omega: 0.0  # [rad/s]
+    gust.azimuth: 0.0  # [rad]
     record: true
     record_path: ""
     wind_gust.amplitude: 3.0  # [m/s]

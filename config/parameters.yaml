@@ -129,6 +129,16 @@ physics:
     min: -20.0
     max: 20.0
     description: "Steady vertical wind, positive upward (w_x' = -w_up in the report's axes)."
+  wind_direction:
+    default: 90.0
+    unit: deg
+    min: -360.0
+    max: 360.0
+    description: >-
+      Model 'spatial': the direction the steady wind and the horizontal gusts blow toward, degrees
+      clockwise from north (east = w sin psi, north = w cos psi; 90: toward east); the turbulence's
+      longitudinal component is along it, its lateral one perpendicular. The planar model's dynamics
+      ignore it (the planar flight lies in the wind's vertical plane).
   turbulence:
     default: none
     unit: ""
@@ -267,6 +277,16 @@ node:
     min: -10.0
     max: 10.0
     description: "Angular velocity kick Delta omega applied by the ~/apply_gust service."
+  gust.azimuth:
+    default: 0.0
+    unit: rad
+    min: -6.283185307179586
+    max: 6.283185307179586
+    description: >-
+      Model 'spatial': the direction of the ~/apply_gust kick, counter-clockwise from east (as REP
+      103 measures yaw): the system turns about the load point around the horizontal axis
+      perpendicular to it, tilting the axis toward it by Delta gamma. The planar model kicks in its
+      plane and ignores it.
   record:
     default: true
     unit: ""

@@ -207,10 +207,12 @@ def test_a_spinning_steady_descent_stays_a_spinning_steady_descent():
         np.testing.assert_allclose(body_axis(*state[6:10]), (0.0, 0.0, 1.0), atol=1e-9)
 
 
-def test_spatial_rejects_what_it_does_not_model_yet():
+def test_the_model_cannot_change_during_a_run():
     from parachute_sim.physics.errors import InputError
-    with pytest.raises(InputError, match="turbulence"):
-        run(1.0, model="spatial", turbulence="light")
+    from parachute_sim.physics.simulator import Simulator
+    sim = Simulator(Parameters.create(model="spatial"))
+    with pytest.raises(InputError, match="parameter 'model' cannot change during a run"):
+        sim.set_params(Parameters.create())
 
 
 def test_the_command_line_writes_the_spatial_header(tmp_path):

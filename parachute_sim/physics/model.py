@@ -10,10 +10,9 @@ A spatial (3-D) model plugs in by subclassing :class:`Model`: its own state (pos
 quaternion, rates) and output columns in ``state_names`` / ``output_names``, its derivative in
 ``rhs``, its rows in ``output_row`` / ``outputs`` and its poses and twists in ``world_motion``; the
 node and the recorder read only these members. The spatial model (:mod:`parachute_sim.physics.
-spatial`) does so; what is still planar: :class:`~parachute_sim.physics.simulator.Simulator` (its RK4
-step and contact search unpack six state values, ``set_params`` builds a ParachuteModel,
-``apply_gust`` uses gamma's index) and :class:`~parachute_sim.physics.air.AirState` (turbulence
-samples read the planar state), so ``simulate`` flies the spatial model with its own loop for now.
+spatial`) does so; the :class:`~parachute_sim.physics.simulator.Simulator` reaches a model's own
+parts through :meth:`ParachuteModel.make_air` (its run's air), :meth:`ParachuteModel.fixed_step`
+(its RK4 step) and :meth:`ParachuteModel.kicked` (the kick).
 """
 
 from __future__ import annotations
@@ -24,6 +23,7 @@ import math
 import numpy as np
 
 from parachute_sim.physics.aerodynamics import CoefficientTable, CoefficientTableError
+from parachute_sim.physics.air import AirState
 from parachute_sim.physics.atmosphere import isa_density_scalar
 from parachute_sim.physics.equations import (
     HALF_PI,
@@ -42,6 +42,7 @@ from parachute_sim.physics.equations import (
     state_derivative,
     within_limits,
 )
+from parachute_sim.physics.integrators import rk4
 from parachute_sim.physics.parameters import RHO0, ParameterError, Parameters
 from parachute_sim.physics.wind import NO_GUSTS, air_velocity_scalar, profile_shear, steady_wind
 
@@ -132,6 +133,8 @@ class ParachuteModel(Model):
     state_names = STATE_NAMES
     output_names = OUTPUT_NAMES
     depth_index = X
+    #: The air velocity's components that :meth:`wind` starts with: (w_y, w_up).
+    air_components = 2
 
     def __init__(self, params: Parameters, table: CoefficientTable | None = None):
         self.params = params
@@ -171,6 +174,21 @@ class ParachuteModel(Model):
                 self._compiled.advance(0.0, state, 0.02, 0)
                 self._compiled.run_ahead(0.0, state, 0.02, 1, 1, 1.0, 1.0)
         return self._compiled
+
+    def make_air(self, dt: float) -> AirState:
+        """The air of a run of this model with the turbulence sampled every ``dt`` s."""
+        return AirState(self.params, dt, self.altitude0, self.s)
+
+    def fixed_step(self):
+        """The fixed step ``step(y, h, args, t)`` of the Simulator: classic RK4
+        (:func:`~parachute_sim.physics.integrators.rk4`) on :attr:`rhs`."""
+        return rk4(self.rhs)
+
+    def kicked(self, state, delta_gamma: float, delta_omega: float = 0.0,
+               azimuth: float = 0.0) -> tuple:
+        """(state, gamma): the gamma kick of :func:`~parachute_sim.physics.equations.kick` and
+        gamma after it (rad). ``azimuth`` is ignored: the planar kick turns the system in its plane."""
+        return kick(state, delta_gamma, delta_omega), state[3] + delta_gamma
 
     # -- atmosphere -------------------------------------------------------------------------------
 

@@ -190,6 +190,8 @@ class Parameters:
     azimuth0                           rad     direction of gamma0, counter-clockwise from east
                                                (spatial)
     omega0_vertical                    rad/s   initial angular velocity about the vertical (spatial)
+    wind_direction            psi      deg     where the wind blows toward, clockwise from north
+                                               (spatial; the planar dynamics ignore it)
     ========================  =========  ======  ===================================================
     """
 
@@ -217,6 +219,7 @@ class Parameters:
     axial_inertia_radius_sq: float
     azimuth0: float
     omega0_vertical: float
+    wind_direction: float
 
     @classmethod
     def create(cls, values: Mapping[str, Any] | None = None, **kwargs: Any) -> Parameters:

@@ -14,10 +14,12 @@ A scenario is a YAML mapping::
   physics ones also together, as :meth:`Parameters.create` does).
 - ``events``: each a mapping of ``t`` (s, finite, >= 0, greater than the previous event's) and one
   kind: ``kick`` (the gamma kick: ``delta_gamma`` rad, ``delta_omega`` rad/s, in the ranges of
-  ``gust.delta_gamma`` and ``gust.delta_omega``), ``wind_gust`` (a 1-cosine gust: ``amplitude``
-  m/s signed, ``duration`` s > 0, ``direction`` horizontal or vertical; in the ranges of the
-  ``wind_gust.*`` parameters), ``set`` (new values of live-changeable, i.e. not read-only,
-  parameters) or ``reset`` (``{}``: back to the initial state).
+  ``gust.delta_gamma`` and ``gust.delta_omega``, and optionally ``azimuth`` rad, the kick's
+  direction in the spatial model, in the range of ``gust.azimuth``, default 0), ``wind_gust`` (a
+  1-cosine gust: ``amplitude`` m/s signed, ``duration`` s > 0, ``direction`` horizontal or
+  vertical; in the ranges of the ``wind_gust.*`` parameters), ``set`` (new values of
+  live-changeable, i.e. not read-only, parameters) or ``reset`` (``{}``: back to the initial
+  state).
 
 A bad file raises :class:`ScenarioError` with one line naming the file, the event's index and line
 (or the line) and the problem with what is allowed.
@@ -44,6 +46,9 @@ EVENT_FIELDS: dict[str, dict[str, str] | None] = {
     "set": None,                                         # NAME: VALUE of live parameters
     "reset": {},
 }
+#: Fields an event may leave out (then absent from its values), with the parameter whose range each
+#: takes: the kick's direction (model 'spatial'; 0 = toward east, the planar model's plane).
+OPTIONAL_EVENT_FIELDS: dict[str, dict[str, str]] = {"kick": {"azimuth": "gust.azimuth"}}
 TOP_LEVEL_KEYS = ("parameters", "events")
 SCENARIO_PARAMETER = "scenario_file"                     # not settable from a scenario
 
@@ -236,9 +241,11 @@ def _read_event(reader: _Reader, node, index: int, previous: float | None, specs
     if kind == "set":
         return ScenarioEvent(t, kind, _read_set(reader, fields[kind][1], body, index, specs))
     allowed = EVENT_FIELDS[kind]
+    optional = OPTIONAL_EVENT_FIELDS.get(kind, {})
     for key, (key_node, _) in body.items():
-        if key not in allowed:
-            expected = ", ".join(allowed) if allowed else "no fields ({})"
+        if key not in allowed and key not in optional:
+            expected = ", ".join([*allowed, *(f"{n} (optional)" for n in optional)]) if allowed \
+                else "no fields ({})"
             reader.fail(key_node, f"{kind}: unknown field '{key}'; expected {expected}", index)
     values = {}
     for key, pname in allowed.items():
@@ -246,6 +253,9 @@ def _read_event(reader: _Reader, node, index: int, previous: float | None, specs
             reader.fail(fields[kind][1], f"{kind}: missing '{key}'; a {kind} needs "
                         + ", ".join(allowed), index)
         values[key] = _event_field(reader, body[key][1], kind, key, pname, index, specs)
+    for key, pname in optional.items():
+        if key in body:
+            values[key] = _event_field(reader, body[key][1], kind, key, pname, index, specs)
     return ScenarioEvent(t, kind, values)
 
 

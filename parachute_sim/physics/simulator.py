@@ -22,10 +22,10 @@ from scipy.integrate import solve_ivp
 
 from parachute_sim.physics import spatial
 from parachute_sim.physics.air import AirState
-from parachute_sim.physics.equations import GAMMA, HALF_PI, OUTPUT_NAMES
+from parachute_sim.physics.equations import HALF_PI, OUTPUT_NAMES
 from parachute_sim.physics.errors import InputError, ParachuteSimError
 from parachute_sim.physics.integrators import locate_contact, rk4, rk4_step  # noqa: F401 (re-exported)
-from parachute_sim.physics.model import ParachuteModel, kick
+from parachute_sim.physics.model import ParachuteModel
 from parachute_sim.physics.parameters import Parameters
 from parachute_sim.physics.wind import Gust
 
@@ -40,9 +40,17 @@ class GammaLimitError(ParachuteSimError, ValueError):
     """A gamma kick that would take |gamma| to pi/2 or beyond."""
 
 
+def model_of(params: Parameters) -> ParachuteModel:
+    """The model ``params.model`` names for ``params``: the planar :class:`ParachuteModel` or the
+    spatial :class:`~parachute_sim.physics.spatial.SpatialModel`."""
+    return spatial.SpatialModel(params) if params.model == "spatial" else ParachuteModel(params)
+
+
 @dataclass
 class Simulator:
-    """Fixed-step stepper: ``t`` (s), ``state`` (tuple, see :data:`~parachute_sim.physics.model.STATE_NAMES`).
+    """Fixed-step stepper: ``t`` (s), ``state`` (tuple, the model's ``state_names``: the planar
+    :data:`~parachute_sim.physics.model.STATE_NAMES` or the spatial
+    :data:`~parachute_sim.physics.spatial.STATE_NAMES`, by ``params.model``).
 
     ``step(duration)`` advances by whole integration steps; ``ground_contact`` holds the contact
     time once the load has reached the ground (the state is then at contact and stepping stops).
@@ -50,7 +58,8 @@ class Simulator:
     The air (:class:`~parachute_sim.physics.air.AirState`, ``air``) is part of the run's state: the
     parameters' steady wind or a wind input (:meth:`set_wind_input`), the 1-cosine gusts
     (:meth:`add_wind_gust`) and the turbulence samples; the model reads it for its output rows
-    (``model.air``). The state's velocities are relative to the air.
+    (``model.air``; a spatial run's is a :class:`~parachute_sim.physics.spatial.SpatialAirState`).
+    The planar state's velocities are relative to the air, the spatial state's earth-frame.
     """
 
     params: Parameters
@@ -71,15 +80,16 @@ class Simulator:
             raise InputError(f"integration_step must be a positive number of seconds, "
                              f"got {self.integration_step}")
         if self.model is None:
-            self.model = ParachuteModel(self.params)
-        self.air = AirState(self.params, self.integration_step, self.model.altitude0, self.model.s)
+            self.model = model_of(self.params)
+        self.air = self.model.make_air(self.integration_step)
         self.model.air = self.air
         self._state = self.model.initial_state()
 
     @property
     def state(self) -> tuple:
-        """The state (v_x, v_y, omega, gamma, x, y): velocities relative to the air (m/s, rad/s),
-        gamma (rad), the load's earth-fixed position (m)."""
+        """The state: planar (v_x, v_y, omega, gamma, x, y), velocities relative to the air (m/s,
+        rad/s), gamma (rad), the load's earth-fixed position (m); spatial the 13 values of
+        :data:`~parachute_sim.physics.spatial.STATE_NAMES`."""
         return self._state
 
     @state.setter
@@ -114,8 +124,12 @@ class Simulator:
     def set_params(self, params: Parameters, model: ParachuteModel | None = None) -> None:
         """Change the parameters, keeping the current state (applies from the next step); the
         steady wind and turbulence follow the new values. ``model``: the model of ``params``
-        when it is already loaded (else it is built)."""
-        self.model = ParachuteModel(params) if model is None else model
+        when it is already loaded (else it is built). ``params.model`` cannot change (the state
+        is the model's): InputError."""
+        if params.model != self.params.model:
+            raise InputError(f"parameter 'model' cannot change during a run (it is "
+                             f"{self.params.model!r}); it is set at the start only")
+        self.model = model_of(params) if model is None else model
         self.params = params
         self.air.set_params(params, self.t, self.model.altitude0, self.model.s)
         self.model.air = self.air
@@ -160,36 +174,42 @@ class Simulator:
         self.t, self._state, self.ground_contact = snapshot
         self._ahead = None
 
-    def apply_gust(self, delta_gamma: float, delta_omega: float = 0.0) -> None:
-        """A gamma kick about the load point (see :func:`~parachute_sim.physics.model.kick`): the
-        load's earth velocity is kept and w is unchanged, so the relative velocity turns.
+    def apply_gust(self, delta_gamma: float, delta_omega: float = 0.0, azimuth: float = 0.0) -> None:
+        """A gamma kick about the load point (the model's ``kicked``): the load's earth velocity is
+        kept and w is unchanged. Planar (:func:`~parachute_sim.physics.model.kick`): in its plane,
+        the relative velocity turns, ``azimuth`` is ignored; spatial
+        (:meth:`~parachute_sim.physics.spatial.SpatialModel.kicked`): around the horizontal axis
+        perpendicular to ``azimuth`` (rad, counter-clockwise from east), tilting the axis toward it.
 
-        Raises :class:`GammaLimitError` and changes nothing when |gamma + delta_gamma| >= pi/2.
+        Raises :class:`GammaLimitError` and changes nothing when |gamma| after it >= pi/2.
         """
-        new_gamma = self.state[GAMMA] + delta_gamma
+        state, new_gamma = self.model.kicked(self.state, delta_gamma, delta_omega, azimuth)
         if not (abs(new_gamma) < HALF_PI):
             raise GammaLimitError(
                 f"kick of {delta_gamma:g} rad would take gamma to {new_gamma:g} rad; "
                 f"|gamma| must stay below pi/2 = {0.5 * math.pi:.6f} rad")
-        self.state = kick(self.state, delta_gamma, delta_omega)
+        self.state = state
 
     def add_wind_gust(self, amplitude: float, duration: float, direction: str = "horizontal") -> float:
         """Start a 1-cosine gust now (at ``t``, the next step boundary): signed ``amplitude`` (m/s),
-        ``duration`` (s, > 0), ``direction`` 'horizontal' (along y') or 'vertical' (up); overlapping
+        ``duration`` (s, > 0), ``direction`` 'horizontal' (along y'; spatial: toward
+        ``wind_direction``) or 'vertical' (up); overlapping
         gusts add. Returns its start time (s). Bad values raise InputError."""
         self.air.add_gust(Gust(self.t, float(duration), float(amplitude), direction))
         return self.t
 
     def set_wind_input(self, w_y: float | None, w_up: float = 0.0) -> None:
-        """Replace the steady wind by a uniform air velocity (``w_y`` along y', ``w_up`` up, m/s)
+        """Replace the steady wind by a uniform air velocity (``w_y`` along y' (spatial: toward
+        ``wind_direction``), ``w_up`` up, m/s)
         until called again (a step: no inertial term); ``w_y`` None restores the parameters'
         steady wind."""
         self.air.set_wind_input(w_y, w_up)
 
     @property
-    def wind(self) -> tuple[float, float]:
-        """(w_y, w_up) in m/s: the air velocity at the canopy centre now."""
-        return self.model.wind(self.t, self.state)[:2]
+    def wind(self) -> tuple:
+        """The air velocity at the canopy centre now, m/s: planar (w_y, w_up), spatial (w_east,
+        w_north, w_up)."""
+        return self.model.wind(self.t, self.state)[:self.model.air_components]
 
     @property
     def altitude(self) -> float:
@@ -224,7 +244,7 @@ class Simulator:
             return k
         rk4_model, rk4_step_ = self._rk4
         if rk4_model is not model:               # the RK4 step of this model, made once
-            rk4_step_ = rk4(model.rhs)
+            rk4_step_ = model.fixed_step()
             self._rk4 = model, rk4_step_
         y, t = self.state, self.t
         for i in range(n):
@@ -271,7 +291,7 @@ class Simulator:
 
     def _locate_contact(self, y0, t0: float, h: float, args):
         """(time, state) of ground contact within the RK4 step of ``h`` s from (t0, y0)."""
-        step, altitude0, depth = rk4(self.model.rhs), self.model.altitude0, self.model.depth_index
+        step, altitude0, depth = self.model.fixed_step(), self.model.altitude0, self.model.depth_index
 
         def height(dt):
             return altitude0 - step(y0, dt, args, t0)[depth]
@@ -306,12 +326,12 @@ def output_times(duration: float, output_dt: float) -> np.ndarray:
 
 def apply_event(sim: Simulator, event) -> None:
     """Apply one scenario event (:class:`~parachute_sim.physics.scenario.ScenarioEvent`) to ``sim``
-    now: kick (:meth:`Simulator.apply_gust`), wind_gust (:meth:`Simulator.add_wind_gust`), set (the
-    physics parameters among its values, keeping the state; others are the node's and ignored
-    here) or reset (:meth:`Simulator.reset` at the current time)."""
+    now: kick (:meth:`Simulator.apply_gust`, its ``azimuth`` 0 when left out), wind_gust
+    (:meth:`Simulator.add_wind_gust`), set (the physics parameters among its values, keeping the
+    state; others are the node's and ignored here) or reset (:meth:`Simulator.reset` at the current time)."""
     v = event.values
     if event.kind == "kick":
-        sim.apply_gust(v["delta_gamma"], v["delta_omega"])
+        sim.apply_gust(v["delta_gamma"], v["delta_omega"], v.get("azimuth", 0.0))
     elif event.kind == "wind_gust":
         sim.add_wind_gust(v["amplitude"], v["duration"], v["direction"])
     elif event.kind == "set":
@@ -340,7 +360,8 @@ def simulate(params: Parameters, duration: float = 60.0, output_dt: float = 0.1,
     sample from its own state at the grid point; without it one solve_ivp call between events.
 
     ``params.model`` 'spatial' integrates the spatial model (:mod:`~parachute_sim.physics.spatial`;
-    its columns in the result's ``output_names``), without a scenario or turbulence for now.
+    its columns in the result's ``output_names``; its fixed step renormalises the quaternion), with
+    the same events; a kick's ``azimuth`` other than 0 needs it (InputError for the planar model).
     """
     if not (duration > 0 and math.isfinite(duration)):
         raise InputError(f"duration must be a positive number of seconds, got {duration}")
@@ -348,36 +369,48 @@ def simulate(params: Parameters, duration: float = 60.0, output_dt: float = 0.1,
         raise InputError(f"output_dt must be a positive number of seconds, got {output_dt}")
     times = output_times(duration, output_dt)
     events = list(scenario.events) if scenario is not None else []
-    if params.model == "spatial":
-        return _simulate_spatial(params, times, output_dt, method, integration_step, rtol, atol, events)
+    model = spatial.SpatialModel(params) if params.model == "spatial" else None
+    if model is None:
+        for event in events:
+            if event.kind == "kick" and event.values.get("azimuth", 0.0) != 0.0:
+                raise InputError(f"the kick at t = {event.t:g} s has azimuth {event.values['azimuth']:g} "
+                                 "rad: a kick's azimuth needs model 'spatial' (the planar model "
+                                 "kicks in its plane; use azimuth 0 or leave it out)")
     if method == "adaptive":
-        return _simulate_adaptive(params, times, integration_step, rtol, atol, events)
+        return _simulate_adaptive(params, times, integration_step, rtol, atol, events, model)
     if method == "rk4":
-        sim = Simulator(params, integration_step)
-        per_output = output_dt / integration_step
-        if abs(per_output - round(per_output)) > 1e-9 * per_output:
-            raise InputError(f"output_dt ({output_dt}) must be a multiple of integration_step "
-                             f"({integration_step}) for method 'rk4'")
-        rows = [sim.model.output_row(0.0, sim.state)]
-        for k in range(1, len(times)):
-            target = k * output_dt
-            # one integration step at a time, as the node steps at its default publish rate:
-            # the same steps of exactly integration_step, so the same states bit for bit
-            while sim.t < target - 1e-9 and sim.ground_contact is None:
-                while events and events[0].t <= sim.t + 1e-9:
-                    apply_event(sim, events.pop(0))
-                sim.step()
-            rows.append(sim.model.output_row(sim.t, sim.state))
-            if sim.ground_contact is not None:
-                break
-        return SimulationResult(np.array(rows), params, sim.ground_contact, method)
+        return _simulate_rk4(params, times, output_dt, integration_step, events, model)
     raise InputError(f"method must be 'adaptive' or 'rk4', got {method!r}")
+
+
+def _simulate_rk4(params, times, output_dt, integration_step, events, model=None) -> SimulationResult:
+    """:func:`simulate`'s fixed-step method: the Simulator's steps of ``integration_step``, the
+    events at the first step boundary at or after their t; ``model``: the model to fly (None: the
+    one of ``params``)."""
+    sim = Simulator(params, integration_step, model=model)
+    per_output = output_dt / integration_step
+    if abs(per_output - round(per_output)) > 1e-9 * per_output:
+        raise InputError(f"output_dt ({output_dt}) must be a multiple of integration_step "
+                         f"({integration_step}) for method 'rk4'")
+    rows = [sim.model.output_row(0.0, sim.state)]
+    for k in range(1, len(times)):
+        target = k * output_dt
+        # one integration step at a time, as the node steps at its default publish rate:
+        # the same steps of exactly integration_step, so the same states bit for bit
+        while sim.t < target - 1e-9 and sim.ground_contact is None:
+            while events and events[0].t <= sim.t + 1e-9:
+                apply_event(sim, events.pop(0))
+            sim.step()
+        rows.append(sim.model.output_row(sim.t, sim.state))
+        if sim.ground_contact is not None:
+            break
+    return SimulationResult(np.array(rows), params, sim.ground_contact, "rk4", sim.model.output_names)
 
 
 def _simulate_adaptive(params, times, integration_step, rtol, atol, events,
                        model=None) -> SimulationResult:
     """:func:`simulate`'s adaptive method: DOP853 between event times (and turbulence grid points);
-    ``model``: the model to integrate (None: the planar model of ``params``)."""
+    ``model``: the model to integrate (None: the one of ``params``)."""
     sim = Simulator(params, integration_step, model=model)
     end = float(times[-1])
     rows_t, rows = [0.0], [sim.model.output_row(0.0, sim.state)]
@@ -419,43 +452,3 @@ def _simulate_adaptive(params, times, integration_step, rtol, atol, events,
             rows.append(model.output_row(contact, sim.state))
             break
     return SimulationResult(np.array(rows), params, contact, "adaptive", sim.model.output_names)
-
-
-def _simulate_spatial(params, times, output_dt, method, integration_step, rtol, atol,
-                      events) -> SimulationResult:
-    """:func:`simulate` of the spatial model: 'adaptive' as the planar model's, 'rk4' fixed steps
-    of ``integration_step`` with the spatial model's RK4 (any state length), the quaternion
-    renormalised after every step."""
-    if events:
-        raise InputError("a scenario is not yet supported with model 'spatial'")
-    if params.turbulence != "none":
-        raise InputError("turbulence is not yet supported with model 'spatial' (set turbulence:=none)")
-    model = spatial.SpatialModel(params)
-    if method == "adaptive":
-        return _simulate_adaptive(params, times, integration_step, rtol, atol, [], model)
-    if method != "rk4":
-        raise InputError(f"method must be 'adaptive' or 'rk4', got {method!r}")
-    per_output = output_dt / integration_step
-    if abs(per_output - round(per_output)) > 1e-9 * per_output:
-        raise InputError(f"output_dt ({output_dt}) must be a multiple of integration_step "
-                         f"({integration_step}) for method 'rk4'")
-    sim = Simulator(params, integration_step, model=model)
-    air, step, h = sim.air, spatial.rk4(model.rhs), integration_step
-    altitude0, depth = model.altitude0, model.depth_index
-    y, t, contact = sim.state, 0.0, None
-    rows = [model.output_row(0.0, y)]
-    for k in range(1, len(times)):
-        while t < k * output_dt - 1e-9:
-            args = (air.steady, air.gust_table, air.prepare_step(t, h, y))
-            y_new = step(y, h, args, t)
-            if altitude0 - y_new[depth] <= 0.0 < altitude0 - y[depth]:
-                y0, t0 = y, t
-                dt = locate_contact(lambda dt: altitude0 - step(y0, dt, args, t0)[depth], h,
-                                    altitude0 - y0[depth])
-                t, y, contact = t0 + dt, spatial.normalised(step(y0, dt, args, t0)), t0 + dt
-                break
-            y, t = spatial.normalised(y_new), t + h
-        rows.append(model.output_row(t, y))
-        if contact is not None:
-            break
-    return SimulationResult(np.array(rows), params, contact, "rk4", model.output_names)

@@ -45,15 +45,20 @@ with G = -m_l g z (gravity at L) and F_C = D + L + m_c Dw/Dt. Eliminating a_L:
 whose matrix is diagonal in body axes, m_c diag(i_c^2 + (m_l/M) s^2, i_c^2 + (m_l/M) s^2, i_a^2)
 (in the plane: the planar model's m_c m_l N / M, (A.29)). Then a_L follows from the linear momentum.
 
-Wind. The planar air (:mod:`~parachute_sim.physics.wind`, :class:`~parachute_sim.physics.air.AirState`)
-at the canopy centre's height: its horizontal component w_y (steady wind, horizontal gusts) blows
-toward :data:`WIND_HEADING` (east: the parameter ``wind_direction`` of issue 17 does not exist yet),
-its vertical one is w_up; Dw/Dt is its time derivative. The state is earth-frame, so the steady
-profile needs no shear term (the planar model's term comes from writing its state relative to the
-air at the canopy); the aerodynamics use u = v_C - w(t, h_C). Turbulence is not modelled here yet
-(:class:`~parachute_sim.physics.air.AirState` generates its samples from a planar state).
+Wind. The planar air (:mod:`~parachute_sim.physics.wind`) at the canopy centre's height, turned
+toward ``wind_direction`` psi (degrees clockwise from north, :func:`wind_axes`): its horizontal
+component w_y (steady wind, horizontal gusts, the turbulence's longitudinal u) blows along the
+heading (east = sin psi, north = cos psi), its vertical one is w_up, and the turbulence's lateral
+component v (:class:`~parachute_sim.physics.turbulence.DrydenLateral`) along the horizontal
+lateral axis up x heading (90 deg counter-clockwise from the heading, seen from above); Dw/Dt is
+their time derivative. :class:`SpatialAirState` is the run's air: the planar one's samples (u, w)
+plus v, each new sample generated from the spatial state (the canopy's airspeed |v_C - w| and
+height). The state is earth-frame, so the steady profile needs no shear term (the planar model's
+term comes from writing its state relative to the air at the canopy); the aerodynamics use
+u = v_C - w(t, h_C).
 
 Everything is plain Python on floats (no compiled backend yet: :attr:`SpatialModel.compiled` is None).
+The fixed step (:meth:`SpatialModel.fixed_step`) is classic RK4 with the quaternion renormalised.
 """
 
 from __future__ import annotations
@@ -62,10 +67,12 @@ import math
 
 import numpy as np
 
+from parachute_sim.physics.air import AirState
 from parachute_sim.physics.atmosphere import isa_density_scalar
 from parachute_sim.physics.equations import HALF_PI, MAX_OMEGA, MAX_SPEED
 from parachute_sim.physics.model import ParachuteModel
 from parachute_sim.physics.parameters import RHO0
+from parachute_sim.physics.turbulence import DrydenLateral, advance_to_kernel
 from parachute_sim.physics.wind import NO_GUSTS, air_velocity_scalar
 
 sqrt, atan2, sin, cos = math.sqrt, math.atan2, math.sin, math.cos
@@ -90,9 +97,37 @@ OUTPUT_UNITS = {"t": "s", "east": "m", "north": "m", "up": "m", "v_east": "m/s",
 #: Index of each output column by name.
 COL = {name: i for i, name in enumerate(OUTPUT_NAMES)}
 
-#: Unit vector (east, north) toward which the planar air's horizontal component blows.
-WIND_HEADING = (1.0, 0.0)
-_NO_TURBULENCE = (0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+#: The still-air turbulence arguments of the spatial model: (t0, dt, u0, u1, w0, w1, v0, v1), the
+#: planar model's six (:data:`~parachute_sim.physics.air.NO_TURBULENCE`) and the lateral v0, v1.
+NO_TURBULENCE = (0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+_QUARTERS = ((0.0, 1.0), (1.0, 0.0), (0.0, -1.0), (-1.0, 0.0))
+
+
+def wind_axes(direction_deg: float) -> tuple:
+    """((east, north) of the heading, (east, north) of the lateral axis): the unit vectors of the
+    wind blowing toward ``direction_deg`` (degrees clockwise from north: east = sin psi, north =
+    cos psi) and of up x heading (90 deg counter-clockwise from it). Exact for multiples of 90 deg
+    (90: toward east, (1, 0) and (0, 1))."""
+    quarter, rest = divmod(float(direction_deg), 90.0)
+    if rest == 0.0:
+        e, n = _QUARTERS[int(quarter) % 4]
+    else:
+        psi = math.radians(direction_deg)
+        e, n = sin(psi), cos(psi)
+    return (e, n), (-n, e)
+
+
+def air_at(t, h, steady, gusts, turbulence, heading, lateral) -> tuple:
+    """(w_east, w_north, w_up, Dw_east/Dt, Dw_north/Dt, Dw_up/Dt) in m/s and m/s^2 at time ``t``
+    (s) and canopy height ``h`` (m): the planar air (steady wind, gust table, the turbulence
+    interval's u and w) along ``heading``, plus the interval's lateral v along ``lateral``
+    (:func:`wind_axes`); ``turbulence`` = (t0, dt, u0, u1, w0, w1, v0, v1)."""
+    t0, dt, u0, u1, w0, w1, v0, v1 = turbulence
+    w_h, w_up, dw_h, dw_up = air_velocity_scalar(t, h, *steady, gusts, t0, dt, u0, u1, w0, w1)
+    dv = (v1 - v0) / dt
+    v = v0 + (t - t0) * dv
+    return (w_h * heading[0] + v * lateral[0], w_h * heading[1] + v * lateral[1], w_up,
+            dw_h * heading[0] + dv * lateral[0], dw_h * heading[1] + dv * lateral[1], dw_up)
 
 
 def body_axis(qx, qy, qz, qw):
@@ -155,11 +190,58 @@ class SpatialModel(ParachuteModel):
     state_names = STATE_NAMES
     output_names = OUTPUT_NAMES
     depth_index = DEPTH
+    air_components = 3
+
+    def __init__(self, params, table=None):
+        #: (east, north) unit vectors of the wind's heading and lateral axis (:func:`wind_axes`).
+        self.heading, self.lateral = wind_axes(params.wind_direction)
+        super().__init__(params, table)
 
     @property
     def compiled(self):
         """None: the spatial model has no compiled backend yet (its ``rhs`` runs in Python)."""
         return None
+
+    def make_air(self, dt: float) -> SpatialAirState:
+        """The air of a run of this model with the turbulence sampled every ``dt`` s."""
+        return SpatialAirState(self.params, dt, self.altitude0, self.s)
+
+    def air_args(self) -> tuple:
+        """The :attr:`rhs` argument of the air as it is now: (steady, gust table, turbulence as
+        :data:`NO_TURBULENCE`)."""
+        air = self.air
+        if air is None:
+            return (self.steady_wind, NO_GUSTS, NO_TURBULENCE)
+        return (air.steady, air.gust_table, air.segment())
+
+    def fixed_step(self):
+        """The fixed step ``step(y, h, args, t)``: classic RK4 (:func:`rk4`) with the quaternion
+        renormalised (:func:`normalised`)."""
+        step = rk4(self.rhs)
+
+        def normalised_step(y, h, args=None, t=0.0):
+            return normalised(step(y, h, args, t))
+        return normalised_step
+
+    def kicked(self, state, delta_gamma: float, delta_omega: float = 0.0,
+               azimuth: float = 0.0) -> tuple:
+        """(state, gamma): the kick and the axis' angle from the vertical (rad) after it. The
+        system turns about the load point by ``delta_gamma`` (rad) around the horizontal axis
+        a = (-sin azimuth, cos azimuth, 0), perpendicular to ``azimuth`` (rad, counter-clockwise
+        from east), which tilts the axis toward ``azimuth`` for delta_gamma > 0; the load's
+        position and earth-frame velocity and the angular velocity are kept, and ``delta_omega``
+        (rad/s) is added about a (the planar kick of :func:`~parachute_sim.physics.equations.kick`
+        for azimuth 0)."""
+        rx, ry, rz, rw = deflection(delta_gamma, azimuth)
+        qx, qy, qz, qw = kinematics(state, self.s)[0]
+        # r (x) q: w = rw qw - r.q, vector = rw q + qw r + r x q (rz = 0)
+        q = (rw * qx + qw * rx + ry * qz, rw * qy + qw * ry - rx * qz,
+             rw * qz + rx * qy - ry * qx, rw * qw - rx * qx - ry * qy)
+        ax, ay = -sin(azimuth), cos(azimuth)
+        kicked = (tuple(state[:6]) + q
+                  + (state[10] + delta_omega * ax, state[11] + delta_omega * ay, state[12]))
+        e3 = body_axis(*q)
+        return kicked, atan2(sqrt(e3[0] * e3[0] + e3[1] * e3[1]), e3[2])
 
     # -- the equations ----------------------------------------------------------------------------
 
@@ -170,7 +252,7 @@ class SpatialModel(ParachuteModel):
         table, isa = self.table, self.isa
         rho_const, altitude0 = self.params.air_density, self.altitude0
         m_c_per_rho = self.params.apparent_mass / RHO0
-        head_e, head_n = WIND_HEADING
+        heading, lateral = self.heading, self.lateral
         steady0 = self.steady_wind
 
         def rhs(state, args=None, t=0.0) -> tuple:
@@ -181,10 +263,10 @@ class SpatialModel(ParachuteModel):
             depth = state[2]
             rho = isa_density_scalar(altitude0 - depth) if isa else rho_const
             m_c = m_c_per_rho * rho
-            steady, gusts, turbulence = (steady0, NO_GUSTS, _NO_TURBULENCE) if args is None else args
-            w_h, w_up, dw_h, dw_up = air_velocity_scalar(t, altitude0 - depth + rz, *steady, gusts,
-                                                         *turbulence)
-            ux, uy, uz = vcx - w_h * head_e, vcy - w_h * head_n, vcz - w_up
+            steady, gusts, turbulence = (steady0, NO_GUSTS, NO_TURBULENCE) if args is None else args
+            w_e, w_n, w_up, dw_e, dw_n, dw_up = air_at(t, altitude0 - depth + rz, steady, gusts,
+                                                       turbulence, heading, lateral)
+            ux, uy, uz = vcx - w_e, vcy - w_n, vcz - w_up
             alpha_c, u, (px, py, pz), p = angle_of_attack(ux, uy, uz, e3)
             C_D, C_L, C_M_C = table(alpha_c)
             k_L = C_L * u / p if p > 0.0 else 0.0           # C / sin(alpha_c)
@@ -193,8 +275,8 @@ class SpatialModel(ParachuteModel):
             # (u x e3) x u
             lx, ly, lz = py * uz - pz * uy, pz * ux - px * uz, px * uy - py * ux
             # the force at C: drag, lift, the fluid's inertia m_c Dw/Dt
-            Fx = -half_rho_S * (C_D * u * ux - k_L * lx) + m_c * dw_h * head_e
-            Fy = -half_rho_S * (C_D * u * uy - k_L * ly) + m_c * dw_h * head_n
+            Fx = -half_rho_S * (C_D * u * ux - k_L * lx) + m_c * dw_e
+            Fy = -half_rho_S * (C_D * u * uy - k_L * ly) + m_c * dw_n
             Fz = -half_rho_S * (C_D * u * uz - k_L * lz) + m_c * dw_up
             c_M = half_rho_S * two_R * u * k_M
             M = m_l + m_c
@@ -237,9 +319,8 @@ class SpatialModel(ParachuteModel):
         """(w_east, w_north, w_up) in m/s at the canopy centre of ``state`` at time ``t`` (s) in
         the air (steady, gust table, turbulence interval)."""
         e3z = body_axis(*kinematics(state, self.s)[0])[2]
-        w_h, w_up = air_velocity_scalar(t, self.altitude0 - state[DEPTH] + self.s * e3z, *steady,
-                                        gusts, *turbulence)[:2]
-        return (w_h * WIND_HEADING[0], w_h * WIND_HEADING[1], w_up)
+        return air_at(t, self.altitude0 - state[DEPTH] + self.s * e3z, steady, gusts, turbulence,
+                      self.heading, self.lateral)[:3]
 
     # -- equilibrium and initial state ------------------------------------------------------------
 
@@ -279,7 +360,7 @@ class SpatialModel(ParachuteModel):
             return (f"the integration diverged (speed {speed:.6g} m/s, |omega| = {omega:.6g} rad/s; "
                     f"limits {MAX_SPEED:g} m/s, {MAX_OMEGA:g} rad/s)")
         steady = self.steady_wind if self.air is None else self.air.steady
-        row = self._row(0.0, state, self._air_velocity(0.0, state, steady, NO_GUSTS, _NO_TURBULENCE))
+        row = self._row(0.0, state, self._air_velocity(0.0, state, steady, NO_GUSTS, NO_TURBULENCE))
         gamma, alpha_c = row[COL["gamma"]], row[COL["alpha_c"]]
         if gamma >= HALF_PI:
             return (f"gamma = {gamma:.6g} rad reached pi/2 (the canopy is level with or below the "
@@ -314,7 +395,7 @@ class SpatialModel(ParachuteModel):
         t = np.atleast_1d(np.asarray(t, float))
         y = np.atleast_2d(np.asarray(states, float))
         if wind is None:
-            wind = [self._air_velocity(0.0, tuple(row), self.steady_wind, NO_GUSTS, _NO_TURBULENCE)
+            wind = [self._air_velocity(0.0, tuple(row), self.steady_wind, NO_GUSTS, NO_TURBULENCE)
                     for row in y.tolist()]
         wind = np.asarray(wind, float).reshape(-1, 3)
         return np.array([self._row(float(ti), tuple(row), tuple(w))
@@ -356,3 +437,61 @@ def normalised(state) -> tuple:
     q = state[6:10]
     n = 1.0 / sqrt(sum(v * v for v in q))
     return tuple(state[:6]) + tuple(v * n for v in q) + tuple(state[10:])
+
+
+class SpatialAirState(AirState):
+    """The air of a spatial run: :class:`~parachute_sim.physics.air.AirState` (steady wind, wind
+    input, gusts, the turbulence's u and w on the same grid and from the same stream) plus the
+    lateral component v (:class:`~parachute_sim.physics.turbulence.DrydenLateral`), each new
+    sample generated from the spatial state: V = |v_C - w| the canopy's airspeed, h its height.
+    The horizontal parts blow along the axes of ``wind_direction`` (:func:`wind_axes`).
+
+    ``lateral_turbulence`` False leaves v out (v = 0: the planar model's turbulence, u and w only).
+    """
+
+    #: Whether the turbulence has its lateral component (False: u and w only, as the planar model's).
+    lateral_turbulence = True
+
+    def set_params(self, params, t: float, altitude0: float, s: float) -> None:
+        """As :meth:`AirState.set_params`, and the wind's axes of ``params.wind_direction``."""
+        self.heading, self.lateral = wind_axes(params.wind_direction)
+        super().set_params(params, t, altitude0, s)
+
+    def _start_turbulence(self, t: float, h: float) -> None:
+        super()._start_turbulence(t, h)
+        if self.turbulence is None:
+            self.lateral_stream, self.run_v = None, [0.0, 0.0]
+            return
+        level, seed = self._level_seed
+        self.lateral_stream = DrydenLateral(level, seed, self.dt, h)
+        v = self.lateral_stream.sample if self.lateral_turbulence else 0.0
+        self.run_v = [v, v]
+
+    def prepare_step(self, t: float, h: float, state) -> tuple:
+        """Generate the samples the step from ``t`` over ``h`` s needs, each new one from the
+        spatial ``state`` at ``t`` (airspeed and height of its canopy, in the air as it is at
+        ``t``), and return that step's turbulence arguments (:data:`NO_TURBULENCE`'s form)."""
+        if self.turbulence is None:
+            return NO_TURBULENCE
+        j = max(self.segment_index(t, h), 0)
+        count = int(j + 1 - self.run[0])
+        if count > 0:
+            _, e3, r, v_c, _ = kinematics(state, self.s)
+            height = self.altitude0 - state[DEPTH] + r[2]
+            w = air_at(t, height, self.steady, self.gust_table, self.segment(), self.heading,
+                       self.lateral)
+            airspeed = angle_of_attack(v_c[0] - w[0], v_c[1] - w[1], v_c[2] - w[2], e3)[1]
+            run, z, coef, noise, dt, w20, poe, table = self.kernel_args(count)
+            advance_to_kernel(run, z, coef, noise, float(j + 1), airspeed, height, dt, w20, poe,
+                              table, np.zeros((2, 1)))
+            for _ in range(count):
+                v = self.lateral_stream.advance(airspeed, height)
+                self.run_v = [self.run_v[1], v if self.lateral_turbulence else 0.0]
+        return self.segment()
+
+    def segment(self) -> tuple:
+        """(t0, dt, u0, u1, w0, w1, v0, v1): the newest interval of the turbulence
+        (:data:`NO_TURBULENCE` without)."""
+        if self.turbulence is None:
+            return NO_TURBULENCE
+        return super().segment() + tuple(self.run_v)

@@ -1,4 +1,5 @@
-"""Dryden turbulence after MIL-HDBK-1797 (= MIL-F-8785C, section 3.7), longitudinal and vertical.
+"""Dryden turbulence after MIL-HDBK-1797 (= MIL-F-8785C, section 3.7): longitudinal and vertical
+(:class:`DrydenTurbulence`), and lateral for the spatial model (:class:`DrydenLateral`).
 
 The canopy flies at the airspeed V through turbulence frozen in the air (Taylor's hypothesis), so a
 spatial spectrum Phi(Omega) becomes the temporal one Phi(omega) = Phi(Omega = omega / V) / V. In the
@@ -147,6 +148,18 @@ def dryden_psd(omega, airspeed: float, h: float, level: str):
     return phi_u, phi_w
 
 
+def dryden_lateral_psd(omega, airspeed: float, h: float, level: str):
+    """One-sided Dryden spectrum Phi_v of the lateral component in (m/s)^2 / (rad/s) at the
+    circular frequencies ``omega`` (rad/s) for the airspeed ``airspeed`` (m/s, > 0) at height ``h``
+    (m): MIL-F-8785C's Phi_v(omega) = sigma_v^2 (L_v / (pi V)) (1 + 3 (L_v omega / V)^2) /
+    (1 + (L_v omega / V)^2)^2 with sigma_v = sigma_u and L_v = L_u (MIL-HDBK-1797 writes it with
+    L_v / 2, 1 + 12 (...)^2 and 1 + 4 (...)^2 and halves L_v: the same spectrum)."""
+    sigma_v, _, L_v, _ = dryden_intensities(h, level)
+    omega = np.asarray(omega, float)
+    k = (L_v * omega / airspeed) ** 2
+    return sigma_v ** 2 * (L_v / (math.pi * airspeed)) * (1.0 + 3.0 * k) / (1.0 + k) ** 2
+
+
 def _noise_covariance(b):
     """(Q11, Q12, Q22) of the w filter's unit-scale states for b = b_w dt (exact; see the module).
 
@@ -179,16 +192,20 @@ def filter_coefficients(coef, airspeed, h, dt, w20, poe_altitude_ft, poe_sigma_f
     b_u = v * dt / L_u
     coef[3] = math.exp(-b_u)
     coef[4] = math.sqrt(-math.expm1(-2.0 * b_u))
-    b = v * dt / L_w
+    coef[6], coef[7], coef[8], coef[9], coef[10] = second_order_filter(v * dt / L_w)
+
+
+def second_order_filter(b):
+    """(e, e b, L11, L21, L22): the exact discrete step of the second-order filter (the w form)
+    for b = V dt / L, e = exp(-b) and L the Cholesky factor of its noise covariance Q (zero when
+    b = 0: the filter frozen). Plain arithmetic (numba-compilable)."""
     e = math.exp(-b)
-    coef[6], coef[7] = e, e * b
     q11, q12, q22 = _noise_covariance(b)
     if q11 > 0.0:
         l11 = math.sqrt(q11)
         l21 = q12 / l11
-        coef[8], coef[9], coef[10] = l11, l21, math.sqrt(max(q22 - l21 * l21, 0.0))
-    else:
-        coef[8] = coef[9] = coef[10] = 0.0
+        return e, e * b, l11, l21, math.sqrt(max(q22 - l21 * l21, 0.0))
+    return e, e * b, 0.0, 0.0, 0.0
 
 
 def advance_kernel(state, coef, noise, row, n, airspeed, h, dt, w20, poe_altitude_ft,
@@ -248,6 +265,7 @@ if numba is not None:
     _low_altitude = _jit(_low_altitude)
     intensities_kernel = _jit(intensities_kernel)
     _noise_covariance = _jit(_noise_covariance)
+    second_order_filter = _jit(second_order_filter)
     filter_coefficients = _jit(filter_coefficients)
     advance_kernel = _jit(advance_kernel)
     advance_to_kernel = _jit(advance_to_kernel)
@@ -349,3 +367,57 @@ class DrydenTurbulence:
         u, du = interpolate(t, t0, self.dt, self.previous[0], self.sample[0])
         w, dw = interpolate(t, t0, self.dt, self.previous[1], self.sample[1])
         return u, w, du, dw
+
+
+class DrydenLateral:
+    """Seeded Dryden turbulence of the lateral component v (m/s), sampled every ``dt`` s: the
+    spectrum of :func:`dryden_lateral_psd` (sigma_v = sigma_u, L_v = L_u), the w filter's form
+    (z_1' = -b z_1 + sqrt(2 b) n, z_2' = -b z_2 + b z_1, v = (sigma_v / sqrt(2)) (sqrt(3) z_1 +
+    (1 - sqrt(3)) z_2), b = V / L_v), discretised exactly for ``dt`` as the w filter is.
+
+    Its white noise is a stream of its own, numpy's Generator seeded with the child
+    ``SeedSequence(seed, spawn_key=(1,))`` of ``turbulence_seed`` (independent of the
+    :class:`DrydenTurbulence` stream of the same seed, which stays as it is), drawn in blocks of
+    ``block`` rows. Sample 0 is drawn at construction from the stationary distribution at the
+    height ``h`` (m); each :meth:`advance` gives the next one.
+    """
+
+    def __init__(self, level: str, seed: int, dt: float, h: float = 1000.0, block: int = 4096):
+        i = _level_index(level)
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise InputError(f"turbulence seed {seed!r}; expected a non-negative integer")
+        self.dt = float(dt)
+        self._w20, self._table = W20_KT[i] * KT, POE_SIGMA_FTPS[i].copy()
+        self._rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(1,)))
+        self._block = int(block)
+        n0, n1 = self._rng.standard_normal(2).tolist()
+        self._z = (n0, 0.5 * (n0 + n1))             # stationary: P = [[1, 1/2], [1/2, 1/2]]
+        self._noise, self._row = self._rng.standard_normal((self._block, 2)), 0
+        self._key, self._coef = None, None
+        self._sigma = float(intensities_kernel(float(h), self._w20, POE_ALTITUDE_FT, self._table)[0])
+        self.sample = self._output()
+
+    def _output(self) -> float:
+        return self._sigma / math.sqrt(2.0) * (_SQRT3 * self._z[0] + (1.0 - _SQRT3) * self._z[1])
+
+    def advance(self, airspeed: float, h: float) -> float:
+        """The next sample (m/s), one step dt on, for the canopy's airspeed ``airspeed`` (m/s) and
+        height ``h`` (m) over that step (an airspeed <= 0 freezes the filter)."""
+        if self._key != (airspeed, h):
+            sigma_v, _, L_v, _ = intensities_kernel(h, self._w20, POE_ALTITUDE_FT, self._table)
+            self._key, self._sigma = (airspeed, h), float(sigma_v)
+            self._coef = second_order_filter(max(airspeed, 0.0) * self.dt / L_v)
+        if self._row == self._block:
+            self._noise, self._row = self._rng.standard_normal((self._block, 2)), 0
+        n1, n2 = self._noise[self._row].tolist()
+        self._row += 1
+        e, eb, l11, l21, l22 = self._coef
+        z_1, z_2 = self._z
+        self._z = (e * z_1 + l11 * n1, eb * z_1 + e * z_2 + l21 * n1 + l22 * n2)
+        self.sample = self._output()
+        return self.sample
+
+    def block(self, airspeed: float, h: float, n: int) -> np.ndarray:
+        """The next ``n`` samples at constant airspeed (m/s) and height (m), m/s: ``n`` calls of
+        :meth:`advance`."""
+        return np.array([self.advance(airspeed, h) for _ in range(n)])
