@@ -103,7 +103,8 @@ physics:
     min: -50.0
     max: 50.0
     description: >-
-      Steady horizontal wind toward +y' (world x) at wind_reference_height; negative: toward -y'.
+      Steady horizontal wind toward +y' (world x) at wind_reference_height; negative: toward -y'
+      (model 'spatial': toward wind_direction).
   wind_reference_height:
     default: 10.0
     unit: m
@@ -144,8 +145,9 @@ physics:
     unit: ""
     choices: [none, light, moderate, severe]
     description: >-
-      Dryden turbulence (MIL-HDBK-1797 / MIL-F-8785C), longitudinal along y' and vertical: W20 = 15,
-      30 and 45 kt for light, moderate and severe; 'none': no turbulence.
+      Dryden turbulence (MIL-HDBK-1797 / MIL-F-8785C), longitudinal along y' and vertical (model
+      'spatial': longitudinal toward wind_direction, lateral across it, horizontal, and vertical):
+      W20 = 15, 30 and 45 kt for light, moderate and severe; 'none': no turbulence.
   turbulence_seed:
     default: 0
     unit: "1"
@@ -319,7 +321,7 @@ node:
     choices: [horizontal, vertical]
     description: >-
       Direction of the 1-cosine gust started by the ~/apply_wind_gust service: 'horizontal' (along
-      y', world x) or 'vertical' (up).
+      y', world x; model 'spatial': toward wind_direction) or 'vertical' (up).
   scenario_file:
     default: ""
     unit: ""

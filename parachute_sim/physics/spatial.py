@@ -202,9 +202,13 @@ class SpatialModel(ParachuteModel):
         """None: the spatial model has no compiled backend yet (its ``rhs`` runs in Python)."""
         return None
 
+    #: Whether the run's turbulence has its lateral component (False: u and w only, the planar
+    #: model's turbulence; :attr:`SpatialAirState.lateral_turbulence`).
+    lateral_turbulence = True
+
     def make_air(self, dt: float) -> SpatialAirState:
         """The air of a run of this model with the turbulence sampled every ``dt`` s."""
-        return SpatialAirState(self.params, dt, self.altitude0, self.s)
+        return SpatialAirState(self.params, dt, self.altitude0, self.s, self.lateral_turbulence)
 
     def air_args(self) -> tuple:
         """The :attr:`rhs` argument of the air as it is now: (steady, gust table, turbulence as
@@ -449,8 +453,9 @@ class SpatialAirState(AirState):
     ``lateral_turbulence`` False leaves v out (v = 0: the planar model's turbulence, u and w only).
     """
 
-    #: Whether the turbulence has its lateral component (False: u and w only, as the planar model's).
-    lateral_turbulence = True
+    def __init__(self, params, dt: float, altitude0: float, s: float, lateral_turbulence: bool = True):
+        self.lateral_turbulence = lateral_turbulence
+        super().__init__(params, dt, altitude0, s)
 
     def set_params(self, params, t: float, altitude0: float, s: float) -> None:
         """As :meth:`AirState.set_params`, and the wind's axes of ``params.wind_direction``."""
