@@ -157,3 +157,26 @@ def test_the_command_line_plays_a_scenario_on_the_spatial_model(tmp_path, capsys
     assert main(["simulate", "--scenario", str(path), "--duration", "3"]) == 2
     error = capsys.readouterr().err.strip().splitlines()
     assert len(error) == 1 and "kick of 1.5 rad would take gamma to" in error[0]
+
+
+def test_a_batch_flies_spatial_cases_as_simulate_does():
+    from parachute_sim.physics.batch import simulate_batch
+    cases = [Parameters.create(model="spatial", altitude=40.0, wind_speed=w, wind_direction=d,
+                               turbulence="light", turbulence_seed=i)
+             for i, (w, d) in enumerate(((2.0, 0.0), (4.0, 135.0)))]
+    scenario = parse_scenario("events:\n  - {t: 1.0, kick: {delta_gamma: 0.2, delta_omega: 0.0, "
+                              "azimuth: 0.5}}\n")
+    batch = simulate_batch(cases, 20.0, 0.1, method="rk4", scenarios=scenario)
+    for params, result in zip(cases, batch.results(), strict=True):
+        reference = simulate(params, 20.0, 0.1, method="rk4", scenario=scenario)
+        assert result.output_names == reference.output_names
+        assert result.ground_contact == reference.ground_contact is not None
+        np.testing.assert_array_equal(result.table, reference.table)
+    assert batch.array().shape[2] == len(COL)
+    north, flown = batch.column("north")[1], batch.results()[1]["north"][:-1]   # before contact
+    np.testing.assert_array_equal(north[:len(flown)], flown)
+    assert np.all(np.isnan(north[len(flown):]))
+    with pytest.raises(InputError, match="a batch flies one model"):
+        simulate_batch([cases[0], Parameters.create()], 1.0, 0.1, method="rk4")
+    with pytest.raises(InputError, match="model 'spatial' in a batch needs method 'rk4'"):
+        simulate_batch(cases, 1.0, 0.1)

@@ -27,6 +27,9 @@ Methods (one time step shared by all cases):
   same steps, times, turbulence samples and output rows, bit for bit), the cases shared among
   :data:`FLY_WORKERS` threads; without it the cases are integrated together on numpy arrays
   (:func:`~parachute_sim.physics.integrators.rk4`, the same function) at the same fixed steps.
+* model 'spatial' (:mod:`~parachute_sim.physics.spatial`): method 'rk4' only, every case flown
+  as ``simulate(method='rk4')`` flies it (the Simulator, in Python), its rows the spatial model's
+  columns; a batch flies one model.
 * ``'dopri5'``: the embedded Dormand-Prince 5(4) pair with one adaptive step for the whole batch, the
   error norm being the largest over the active cases (scipy's RMS norm with ``rtol``/``atol``); steps
   end on the output instants.
@@ -66,13 +69,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from parachute_sim.physics import compiled
+from parachute_sim.physics import compiled, spatial
 from parachute_sim.physics.aerodynamics import CoefficientTable
 from parachute_sim.physics.air import NO_TURBULENCE, AirState
 from parachute_sim.physics.atmosphere import isa_density
 from parachute_sim.physics.equations import (
-    COL,
-    OUTPUT_NAMES,
     X,
     canopy_height,
     canopy_kinematics,
@@ -249,9 +250,9 @@ def _rk4_step(cases: _Cases, Y: np.ndarray, h, t: float = 0.0) -> np.ndarray:
 class BatchResult:
     """N runs integrated together; ``results()`` gives one :class:`SimulationResult` per case.
 
-    ``t`` (n_t,) output instants in s; ``states`` (N, n_t, 6) integrated states at ``t`` (NaN after
-    ground contact); ``ground_contact`` (N,) contact time in s (NaN: none); ``contact_states`` (N, 6)
-    state at contact (NaN: none).
+    ``t`` (n_t,) output instants in s; ``states`` (N, n_t, 6; 13 for the spatial model) integrated
+    states at ``t`` (NaN after ground contact); ``ground_contact`` (N,) contact time in s (NaN:
+    none); ``contact_states`` (N, 6 or 13) state at contact (NaN: none).
     """
 
     params: list[Parameters]
@@ -305,18 +306,19 @@ class BatchResult:
         return self._results
 
     def array(self) -> np.ndarray:
-        """All outputs as one array (N, n_rows, 18), NaN-padded after each case's last row."""
+        """All outputs as one array (N, n_rows, the model's columns), NaN-padded after each case's
+        last row."""
         res = self.results()
         n = max(len(r.table) for r in res)
-        out = np.full((len(res), n, len(OUTPUT_NAMES)), np.nan)
+        out = np.full((len(res), n, len(res[0].output_names)), np.nan)
         for i, r in enumerate(res):
             out[i, :len(r.table)] = r.table
         return out
 
     def column(self, name: str) -> np.ndarray:
         """One output quantity of every case at ``t``: (N, n_t), NaN after ground contact."""
-        k = COL[name]
         res = self.results()
+        k = res[0].output_names.index(name)
         out = np.full((len(res), len(self.t)), np.nan)
         for i, r in enumerate(res):
             n = min(len(r.table), len(self.t))
@@ -365,6 +367,12 @@ def simulate_batch(params_list, duration: float = 60.0, output_dt: float = 0.1,
                          f"got {len(tables)}")
     scenarios = _scenario_per_case(scenarios, len(params_list))
     events = [list(sc.events) if sc is not None else [] for sc in scenarios]
+    kinds = {p.model for p in params_list}
+    if len(kinds) > 1:
+        raise InputError("a batch flies one model: its cases have model " + " and ".join(sorted(kinds)))
+    flies_spatial = kinds == {"spatial"}
+    if flies_spatial and method != "rk4":
+        raise InputError(f"model 'spatial' in a batch needs method 'rk4', not {method!r}")
     if any(events):
         if method != "rk4":
             raise InputError(f"scenario events in a batch need method 'rk4' (applied at the first "
@@ -389,7 +397,7 @@ def simulate_batch(params_list, duration: float = 60.0, output_dt: float = 0.1,
         resolved.append(cache[key])
 
     times = output_times(duration, output_dt)
-    if method == "rk4" and (any(events) or _compiled_enabled()):
+    if method == "rk4" and (any(events) or _compiled_enabled() or flies_spatial):
         return _fly_batch(params_list, resolved, events, times, integration_step, progress)
     if (method == "abm6" and _compiled_enabled()
             and all(p.turbulence == "none" for p in params_list)):
@@ -456,17 +464,21 @@ def _fly_batch(params_list, resolved, events, times, h_max, progress) -> BatchRe
     """'rk4': every case flown as :func:`~parachute_sim.physics.simulator.simulate` flies it with
     method='rk4' (:func:`_fly_case`), on the compiled kernel when there is one, the cases shared
     among :data:`FLY_WORKERS` threads. ``steps`` and ``evaluations`` of the result are those of
-    the longest case (as the shared count of the vectorised methods)."""
+    the longest case (as the shared count of the vectorised methods). The cases' model is that of
+    the first (a batch flies one model); its rows end with the air velocity's components."""
     n_cases, n_t = len(params_list), len(times)
-    rows = np.full((n_cases, n_t, len(OUTPUT_NAMES)), np.nan)
-    states = np.full((n_cases, n_t, 6), np.nan)
+    model_class = spatial.SpatialModel if params_list[0].model == "spatial" else ParachuteModel
+    names, n_state, n_air = (model_class.output_names, len(model_class.state_names),
+                             model_class.air_components)
+    rows = np.full((n_cases, n_t, len(names)), np.nan)
+    states = np.full((n_cases, n_t, n_state), np.nan)
     contact_rows = [None] * n_cases
-    contact_y = np.full((n_cases, 6), np.nan)
+    contact_y = np.full((n_cases, n_state), np.nan)
     steps = np.zeros(n_cases, int)
 
     def fly(i):
         # the case's table as resolved above (its override, or the shared loaded table)
-        sim = Simulator(params_list[i], h_max, model=ParachuteModel(params_list[i], resolved[i]))
+        sim = Simulator(params_list[i], h_max, model=model_class(params_list[i], resolved[i]))
         steps[i], contact_rows[i] = _fly_case(sim, times, list(events[i]), h_max, rows[i], states[i])
         if contact_rows[i] is not None:
             contact_y[i] = sim.state
@@ -485,17 +497,17 @@ def _fly_batch(params_list, resolved, events, times, h_max, progress) -> BatchRe
                 progress((i + 1) / n_cases)
     results = []
     contact_t = np.full(n_cases, np.nan)
-    contact_w = np.zeros((n_cases, 2))
+    contact_w = np.zeros((n_cases, n_air))
     for i, p in enumerate(params_list):
         table = rows[i][~np.isnan(rows[i][:, 0])]
         gc = None
         if contact_rows[i] is not None:
             table = np.vstack([table, contact_rows[i]])
             gc = contact_t[i] = float(contact_rows[i][0])
-            contact_w[i] = contact_rows[i][16:18]
-        results.append(SimulationResult(table, p, gc, "batch-rk4"))
+            contact_w[i] = contact_rows[i][-n_air:]
+        results.append(SimulationResult(table, p, gc, "batch-rk4", names))
     return BatchResult(params_list, times, states, contact_t, contact_y, "rk4", resolved,
-                       int(steps.max()), 4 * int(steps.max()), winds=rows[:, :, 16:18].copy(),
+                       int(steps.max()), 4 * int(steps.max()), winds=rows[:, :, -n_air:].copy(),
                        contact_winds=contact_w, _results=results)
 
 
@@ -548,9 +560,9 @@ def _fly_case(sim: Simulator, times: np.ndarray, events: list, h_max: float, row
     their t) and a row once the time is within 1e-9 s of an output instant.
     The compiled kernel (:meth:`~parachute_sim.physics.compiled.CompiledModel.fly`) takes the
     steps between events and away from the ground; the Simulator itself applies the events and
-    takes the step (or interval) that reaches the ground. Writes the output rows (n_t, 18) and
-    states (n_t, 6) up to contact; returns (the RK4 steps taken, the row at ground contact or
-    None)."""
+    takes the step (or interval) that reaches the ground. Writes the output rows (n_t, the model's
+    columns) and states (n_t, its state's length) up to contact; returns (the RK4 steps taken,
+    the row at ground contact or None)."""
     n_t = len(times)
     rows[0], states[0] = sim.model.output_row(0.0, sim.state), sim.state
     # simulate(method='rk4') takes one integration step at a time (as the node at its default
