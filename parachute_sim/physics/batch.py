@@ -569,9 +569,9 @@ def _fly_case(sim: Simulator, times: np.ndarray, events: list, h_max: float, row
     # publish rate), so every interval is flown in step mode
     k, step_mode, taken = 1, True, 0
     while k < n_t:
-        kernel, status = sim.model.compiled, None
-        if kernel is not None:
-            t, state, k, step_mode, status, n = kernel.fly(
+        fly, status = getattr(sim.model.compiled, "fly", None), None   # the planar kernel's
+        if fly is not None:
+            t, state, k, step_mode, status, n = fly(
                 sim.t, sim.state, times, k, h_max, step_mode, events[0].t if events else math.inf,
                 sim.air, rows, states)
             sim.take(t, state)

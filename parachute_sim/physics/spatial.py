@@ -57,8 +57,10 @@ height). The state is earth-frame, so the steady profile needs no shear term (th
 term comes from writing its state relative to the air at the canopy); the aerodynamics use
 u = v_C - w(t, h_C).
 
-Everything is plain Python on floats (no compiled backend yet: :attr:`SpatialModel.compiled` is None).
-The fixed step (:meth:`SpatialModel.fixed_step`) is classic RK4 with the quaternion renormalised.
+The derivative (:func:`canopy_air`, :func:`motion`) and the output row (:func:`output_row`) are
+plain arithmetic on floats; the fixed step (:meth:`SpatialModel.fixed_step`) is classic RK4 with the
+quaternion renormalised. Without turbulence the Simulator takes it compiled
+(:mod:`~parachute_sim.physics.compiled_spatial`, the same source under numba).
 """
 
 from __future__ import annotations
@@ -123,7 +125,8 @@ def air_at(t, h, steady, gusts, turbulence, heading, lateral) -> tuple:
     interval's u and w) along ``heading``, plus the interval's lateral v along ``lateral``
     (:func:`wind_axes`); ``turbulence`` = (t0, dt, u0, u1, w0, w1, v0, v1)."""
     t0, dt, u0, u1, w0, w1, v0, v1 = turbulence
-    w_h, w_up, dw_h, dw_up = air_velocity_scalar(t, h, *steady, gusts, t0, dt, u0, u1, w0, w1)
+    w_h, w_up, dw_h, dw_up = air_velocity_scalar(t, h, steady[0], steady[1], steady[2], steady[3],
+                                                 steady[4], gusts, t0, dt, u0, u1, w0, w1)
     dv = (v1 - v0) / dt
     v = v0 + (t - t0) * dv
     return (w_h * heading[0] + v * lateral[0], w_h * heading[1] + v * lateral[1], w_up,
@@ -177,6 +180,91 @@ def angle_of_attack(ux, uy, uz, e3):
         (px, py, pz), p
 
 
+#: The constants of the derivative, in the order of :meth:`SpatialModel.constants`: s (m), S (m^2),
+#: 2R (m), g (m/s^2), m_l (kg), i_c^2, i_a^2 (m^2), m_c0 / rho0 (m^3), the constant density (kg/m^3),
+#: the start's altitude (m) and 1.0 for the ISA density (else 0.0).
+CONSTANT_NAMES = ("s", "S", "two_R", "g", "m_l", "i_c2", "i_a2", "m_c_per_rho", "rho", "altitude0",
+                  "isa")
+
+
+def canopy_air(state, t, c, steady, gusts, turbulence, heading, lateral) -> tuple:
+    """What the aerodynamics of ``state`` at time ``t`` (s) need, for the constants ``c``
+    (:data:`CONSTANT_NAMES`) and the air (steady wind, gust table, turbulence interval, the wind's
+    axes): (alpha_c (rad), the kinematics of :func:`kinematics`, u = v_C - w (m/s), |u|, u x e3,
+    |u x e3|, rho (kg/m^3), m_c (kg), Dw/Dt (m/s^2)). Plain arithmetic on floats (numba)."""
+    q, e3, r, v_c, omega = kinematics(state, c[0])
+    depth = state[2]
+    rho = isa_density_scalar(c[9] - depth) if c[10] != 0.0 else c[8]
+    w_e, w_n, w_up, dw_e, dw_n, dw_up = air_at(t, c[9] - depth + r[2], steady, gusts, turbulence,
+                                               heading, lateral)
+    u = (v_c[0] - w_e, v_c[1] - w_n, v_c[2] - w_up)
+    alpha_c, speed, p_vec, p = angle_of_attack(u[0], u[1], u[2], e3)
+    return (alpha_c, q, r, omega, u, speed, p_vec, p, rho, c[7] * rho, (dw_e, dw_n, dw_up))
+
+
+def motion(state, air, coefficients, c) -> tuple:
+    """The time derivative of ``state`` (:data:`STATE_NAMES`): Newton-Euler about L (the module
+    docstring) with the canopy's air ``air`` (:func:`canopy_air`), the coefficients (C_D, C_L,
+    C_M_C) at its alpha_c and the constants ``c`` (:data:`CONSTANT_NAMES`). Plain arithmetic."""
+    (_, (qx, qy, qz, qw), (rx, ry, rz), (wx, wy, wz), (ux, uy, uz), u, (px, py, pz), p, rho, m_c,
+     (dw_e, dw_n, dw_up)) = air
+    C_D, C_L, C_M_C = coefficients
+    s, S, two_R, g, m_l, i_c2, i_a2 = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
+    k_L = C_L * u / p if p > 0.0 else 0.0           # C / sin(alpha_c)
+    k_M = C_M_C * u / p if p > 0.0 else 0.0
+    half_rho_S = 0.5 * rho * S
+    # (u x e3) x u
+    lx, ly, lz = py * uz - pz * uy, pz * ux - px * uz, px * uy - py * ux
+    # the force at C: drag, lift, the fluid's inertia m_c Dw/Dt
+    Fx = -half_rho_S * (C_D * u * ux - k_L * lx) + m_c * dw_e
+    Fy = -half_rho_S * (C_D * u * uy - k_L * ly) + m_c * dw_n
+    Fz = -half_rho_S * (C_D * u * uz - k_L * lz) + m_c * dw_up
+    c_M = half_rho_S * two_R * u * k_M
+    M = m_l + m_c
+    f_l, f_c = m_l / M, m_c / M
+    mu = m_c * f_l
+    # the moments about L: r x ((m_l/M) F_C - (m_c/M) G) + M_C - mu (omega.r)(r x omega)
+    ax, ay, az = f_l * Fx, f_l * Fy, f_l * Fz + f_c * m_l * g
+    w_r = mu * (wx * rx + wy * ry + wz * rz)
+    tx = ry * az - rz * ay + c_M * px - w_r * (ry * wz - rz * wy)
+    ty = rz * ax - rx * az + c_M * py - w_r * (rz * wx - rx * wz)
+    tz = rx * ay - ry * ax + c_M * pz - w_r * (rx * wy - ry * wx)
+    # in body axes, minus omega x J_C omega, divided by the diagonal inertia
+    bx, by, bz = to_body(qx, qy, qz, qw, tx, ty, tz)
+    ox, oy, oz = to_body(qx, qy, qz, qw, wx, wy, wz)
+    j_t, j_a = m_c * i_c2, m_c * i_a2
+    bx -= (j_a - j_t) * oy * oz
+    by -= (j_t - j_a) * oz * ox
+    j_tL = j_t + mu * s * s
+    dox, doy, doz = to_world(qx, qy, qz, qw, bx / j_tL, by / j_tL, bz / j_a if j_a > 0.0 else 0.0)
+    # linear momentum: M a_L = G + F_C - m_c (domega x r + omega x (omega x r))
+    w_r = wx * rx + wy * ry + wz * rz
+    w2 = wx * wx + wy * wy + wz * wz
+    a_e = (Fx - m_c * (doy * rz - doz * ry + wx * w_r - rx * w2)) / M
+    a_n = (Fy - m_c * (doz * rx - dox * rz + wy * w_r - ry * w2)) / M
+    a_u = (Fz - m_l * g - m_c * (dox * ry - doy * rx + wz * w_r - rz * w2)) / M
+    # dq/dt = 1/2 (omega, 0) (x) q, omega in the world frame
+    qx_, qy_, qz_, qw_ = state[6], state[7], state[8], state[9]
+    return (state[3], state[4], -state[5], a_e, a_n, a_u,
+            0.5 * (qw_ * wx + wy * qz_ - wz * qy_), 0.5 * (qw_ * wy + wz * qx_ - wx * qz_),
+            0.5 * (qw_ * wz + wx * qy_ - wy * qx_), -0.5 * (wx * qx_ + wy * qy_ + wz * qz_),
+            dox, doy, doz)
+
+
+def output_row(t, state, w, s) -> tuple:
+    """The values of :data:`OUTPUT_NAMES` for ``state`` at time ``t`` (s) with the air velocity
+    ``w`` = (w_east, w_north, w_up) (m/s) at the canopy centre and the line length ``s`` (m).
+    Plain arithmetic on floats (numba)."""
+    q, e3, r, v_c, omega = kinematics(state, s)
+    east, north, depth, ve, vn, vu = state[0], state[1], state[2], state[3], state[4], state[5]
+    alpha_c, u, _, _ = angle_of_attack(v_c[0] - w[0], v_c[1] - w[1], v_c[2] - w[2], e3)
+    up = 0.0 - depth
+    # azimuth in (-pi, pi]: + 0.0 turns a north part of -0.0 into +0.0 (west is +pi)
+    return ((t, east, north, up, ve, vn, vu) + q + omega
+            + (atan2(sqrt(e3[0] * e3[0] + e3[1] * e3[1]), e3[2]), atan2(e3[1] + 0.0, e3[0]), alpha_c,
+               u, east + r[0], north + r[1], up + r[2], w[0], w[1], w[2]))
+
+
 class SpatialModel(ParachuteModel):
     """The spatial model for one parameter set (see the module docstring): derivative, outputs,
     initial and steady states, domain and world motion.
@@ -199,8 +287,21 @@ class SpatialModel(ParachuteModel):
 
     @property
     def compiled(self):
-        """None: the spatial model has no compiled backend yet (its ``rhs`` runs in Python)."""
-        return None
+        """The compiled integrator (:class:`~parachute_sim.physics.compiled_spatial.CompiledSpatial`:
+        its RK4 steps and look-ahead), or None with turbulence (its samples are generated in
+        Python), without numba or with ``PARACHUTE_SIM_COMPILED=0``: ``rhs`` then runs in Python."""
+        if self._compiled is False:
+            import os
+
+            from parachute_sim.physics import compiled_spatial
+            enabled = (os.environ.get("PARACHUTE_SIM_COMPILED", "1") != "0"
+                       and self.params.turbulence == "none")
+            self._compiled = compiled_spatial.make_compiled(self) if enabled else None
+            if self._compiled is not None:   # compile (or load from numba's cache) now
+                state = self.steady_state()
+                self._compiled.advance(0.0, state, 0.02, 0)
+                self._compiled.run_ahead(0.0, state, 0.02, 1, 1, 1.0, 1.0)
+        return self._compiled
 
     #: Whether the run's turbulence has its lateral component (False: u and w only, the planar
     #: model's turbulence; :attr:`SpatialAirState.lateral_turbulence`).
@@ -250,69 +351,25 @@ class SpatialModel(ParachuteModel):
     # -- the equations ----------------------------------------------------------------------------
 
     def _make_rhs(self):
-        """Build :attr:`rhs` as a closure over this model's constants."""
-        s, S, two_R, g, m_l = self.s, self.S, self.two_R, self.g, self.m_l
-        i_c2, i_a2 = self.params.inertia_radius_sq, self.params.axial_inertia_radius_sq
-        table, isa = self.table, self.isa
-        rho_const, altitude0 = self.params.air_density, self.altitude0
-        m_c_per_rho = self.params.apparent_mass / RHO0
-        heading, lateral = self.heading, self.lateral
+        """Build :attr:`rhs` as a closure over this model's constants (:meth:`constants`)."""
+        c, table, heading, lateral = self.constants(), self.table, self.heading, self.lateral
         steady0 = self.steady_wind
 
         def rhs(state, args=None, t=0.0) -> tuple:
             """Time derivative of the state (:data:`STATE_NAMES`) at time ``t`` (s); ``args``: the
-            air (steady wind, gust table, turbulence interval) as the planar model takes it, or None:
+            air (steady wind, gust table, turbulence interval as :data:`NO_TURBULENCE`), or None:
             the parameters' steady wind only."""
-            (qx, qy, qz, qw), e3, (rx, ry, rz), (vcx, vcy, vcz), (wx, wy, wz) = kinematics(state, s)
-            depth = state[2]
-            rho = isa_density_scalar(altitude0 - depth) if isa else rho_const
-            m_c = m_c_per_rho * rho
             steady, gusts, turbulence = (steady0, NO_GUSTS, NO_TURBULENCE) if args is None else args
-            w_e, w_n, w_up, dw_e, dw_n, dw_up = air_at(t, altitude0 - depth + rz, steady, gusts,
-                                                       turbulence, heading, lateral)
-            ux, uy, uz = vcx - w_e, vcy - w_n, vcz - w_up
-            alpha_c, u, (px, py, pz), p = angle_of_attack(ux, uy, uz, e3)
-            C_D, C_L, C_M_C = table(alpha_c)
-            k_L = C_L * u / p if p > 0.0 else 0.0           # C / sin(alpha_c)
-            k_M = C_M_C * u / p if p > 0.0 else 0.0
-            half_rho_S = 0.5 * rho * S
-            # (u x e3) x u
-            lx, ly, lz = py * uz - pz * uy, pz * ux - px * uz, px * uy - py * ux
-            # the force at C: drag, lift, the fluid's inertia m_c Dw/Dt
-            Fx = -half_rho_S * (C_D * u * ux - k_L * lx) + m_c * dw_e
-            Fy = -half_rho_S * (C_D * u * uy - k_L * ly) + m_c * dw_n
-            Fz = -half_rho_S * (C_D * u * uz - k_L * lz) + m_c * dw_up
-            c_M = half_rho_S * two_R * u * k_M
-            M = m_l + m_c
-            f_l, f_c = m_l / M, m_c / M
-            mu = m_c * f_l
-            # the moments about L: r x ((m_l/M) F_C - (m_c/M) G) + M_C - mu (omega.r)(r x omega)
-            ax, ay, az = f_l * Fx, f_l * Fy, f_l * Fz + f_c * m_l * g
-            w_r = mu * (wx * rx + wy * ry + wz * rz)
-            tx = ry * az - rz * ay + c_M * px - w_r * (ry * wz - rz * wy)
-            ty = rz * ax - rx * az + c_M * py - w_r * (rz * wx - rx * wz)
-            tz = rx * ay - ry * ax + c_M * pz - w_r * (rx * wy - ry * wx)
-            # in body axes, minus omega x J_C omega, divided by the diagonal inertia
-            bx, by, bz = to_body(qx, qy, qz, qw, tx, ty, tz)
-            ox, oy, oz = to_body(qx, qy, qz, qw, wx, wy, wz)
-            j_t, j_a = m_c * i_c2, m_c * i_a2
-            bx -= (j_a - j_t) * oy * oz
-            by -= (j_t - j_a) * oz * ox
-            j_tL = j_t + mu * s * s
-            dox, doy, doz = to_world(qx, qy, qz, qw, bx / j_tL, by / j_tL, bz / j_a if j_a > 0.0 else 0.0)
-            # linear momentum: M a_L = G + F_C - m_c (domega x r + omega x (omega x r))
-            w_r = wx * rx + wy * ry + wz * rz
-            w2 = wx * wx + wy * wy + wz * wz
-            a_e = (Fx - m_c * (doy * rz - doz * ry + wx * w_r - rx * w2)) / M
-            a_n = (Fy - m_c * (doz * rx - dox * rz + wy * w_r - ry * w2)) / M
-            a_u = (Fz - m_l * g - m_c * (dox * ry - doy * rx + wz * w_r - rz * w2)) / M
-            # dq/dt = 1/2 (omega, 0) (x) q, omega in the world frame
-            qx_, qy_, qz_, qw_ = state[6:10]
-            return (state[3], state[4], -state[5], a_e, a_n, a_u,
-                    0.5 * (qw_ * wx + wy * qz_ - wz * qy_), 0.5 * (qw_ * wy + wz * qx_ - wx * qz_),
-                    0.5 * (qw_ * wz + wx * qy_ - wy * qx_), -0.5 * (wx * qx_ + wy * qy_ + wz * qz_),
-                    dox, doy, doz)
+            air = canopy_air(state, t, c, steady, gusts, turbulence, heading, lateral)
+            return motion(state, air, table(air[0]), c)
         return rhs
+
+    def constants(self) -> tuple:
+        """The constants of the derivative (:data:`CONSTANT_NAMES`, floats)."""
+        p = self.params
+        return (self.s, self.S, self.two_R, self.g, self.m_l, p.inertia_radius_sq,
+                p.axial_inertia_radius_sq, p.apparent_mass / RHO0, p.air_density, self.altitude0,
+                1.0 if self.isa else 0.0)
 
     def wind(self, t: float, state) -> tuple:
         """(w_east, w_north, w_up) in m/s: the air at the canopy centre at time ``t`` (s) for
@@ -379,14 +436,7 @@ class SpatialModel(ParachuteModel):
     def _row(self, t: float, state, w) -> tuple:
         """The values of :data:`OUTPUT_NAMES` for one state at time ``t`` (s) with the air velocity
         ``w`` = (w_east, w_north, w_up) (m/s) at the canopy centre."""
-        q, e3, r, v_c, omega = kinematics(state, self.s)
-        east, north, depth, ve, vn, vu = state[:6]
-        alpha_c, u = angle_of_attack(v_c[0] - w[0], v_c[1] - w[1], v_c[2] - w[2], e3)[:2]
-        up = 0.0 - depth
-        # azimuth in (-pi, pi]: + 0.0 turns a north part of -0.0 into +0.0 (west is +pi)
-        return ((t, east, north, up, ve, vn, vu) + q + omega
-                + (atan2(sqrt(e3[0] * e3[0] + e3[1] * e3[1]), e3[2]), atan2(e3[1] + 0.0, e3[0]), alpha_c,
-                   u, east + r[0], north + r[1], up + r[2]) + tuple(w))
+        return output_row(t, state, w, self.s)
 
     def output_row(self, t: float, state) -> tuple:
         """The values of :data:`OUTPUT_NAMES` for one state (floats), the air velocity being that of
