@@ -180,3 +180,15 @@ def test_a_batch_flies_spatial_cases_as_simulate_does():
         simulate_batch([cases[0], Parameters.create()], 1.0, 0.1, method="rk4")
     with pytest.raises(InputError, match="model 'spatial' in a batch needs method 'rk4'"):
         simulate_batch(cases, 1.0, 0.1)
+
+
+def test_a_reset_starts_the_spatial_flight_again():
+    """Still air: after a kick and a reset at t = 2 s, the flight is the flight from the start,
+    two seconds later (the reset puts back the initial state at the current time)."""
+    scenario = parse_scenario("events:\n  - {t: 1.0, kick: {delta_gamma: 0.3, delta_omega: 0.0, "
+                              "azimuth: 1.0}}\n  - {t: 2.0, reset: {}}\n")
+    params = Parameters.create(model="spatial", omega0_vertical=0.2)
+    played = simulate(params, 6.0, 0.1, method="rk4", scenario=scenario).table
+    fresh = simulate(params, 4.0, 0.1, method="rk4").table
+    np.testing.assert_allclose(played[20:, 1:], fresh[:, 1:], atol=1e-12)
+    assert np.max(np.abs(played[15, 1:] - fresh[15, 1:])) > 0.01       # the kick was there

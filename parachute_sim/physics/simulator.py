@@ -270,13 +270,14 @@ class Simulator:
                   max_steps: int | None = None):
         """The next ``count`` periods of ``duration`` s (fewer, at least one, when ``max_steps``
         RK4 steps would not cover them), computed in one call without changing the
-        simulator: lists (times, states, rows), each row the 18 values of
-        :data:`~parachute_sim.physics.model.OUTPUT_NAMES`. Each period is what :meth:`step` would
-        take (the same steps, the same results, the same turbulence samples); the lists stop
-        before a period that reaches the ground or ends outside the limits (speeds in m/s, omega
-        in rad/s; v_x > 0, |gamma| < pi/2, finite), which :meth:`step` must then take. Setting
-        ``t`` and then ``state`` to a period's values takes that period (the turbulence's samples
-        follow). None without the compiled integrator.
+        simulator: lists (times, states, rows), each row the model's output row (the 18 values of
+        :data:`~parachute_sim.physics.model.OUTPUT_NAMES`, or the spatial model's 24). Each period
+        is what :meth:`step` would take (the same steps, the same results, the same turbulence
+        samples); the lists stop before a period that reaches the ground or ends outside the
+        limits (speeds in m/s, omega in rad/s; planar v_x > 0, |gamma| < pi/2; spatial gamma and
+        alpha_c < pi/2; finite), which :meth:`step` must then take. Setting ``t`` and then
+        ``state`` to a period's values takes that period (the turbulence's samples follow). None
+        without the compiled integrator (the spatial model: with turbulence).
         """
         compiled = self.model.compiled
         if compiled is None or self.ground_contact is not None:
