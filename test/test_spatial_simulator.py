@@ -190,5 +190,6 @@ def test_a_reset_starts_the_spatial_flight_again():
     params = Parameters.create(model="spatial", omega0_vertical=0.2)
     played = simulate(params, 6.0, 0.1, method="rk4", scenario=scenario).table
     fresh = simulate(params, 4.0, 0.1, method="rk4").table
-    np.testing.assert_allclose(played[20:, 1:], fresh[:, 1:], atol=1e-12)
+    # the row at t = 2 s is before the reset (an event applies before the step after its t)
+    np.testing.assert_allclose(played[21:, 1:], fresh[1:, 1:], atol=1e-12)
     assert np.max(np.abs(played[15, 1:] - fresh[15, 1:])) > 0.01       # the kick was there
