@@ -103,7 +103,8 @@ physics:
     min: -50.0
     max: 50.0
     description: >-
-      Steady horizontal wind toward +y' (world x) at wind_reference_height; negative: toward -y'.
+      Steady horizontal wind toward +y' (world x) at wind_reference_height; negative: toward -y'
+      (model 'spatial': toward wind_direction).
   wind_reference_height:
     default: 10.0
     unit: m
@@ -129,13 +130,24 @@ physics:
     min: -20.0
     max: 20.0
     description: "Steady vertical wind, positive upward (w_x' = -w_up in the report's axes)."
+  wind_direction:
+    default: 90.0
+    unit: deg
+    min: -360.0
+    max: 360.0
+    description: >-
+      Model 'spatial': the direction the steady wind and the horizontal gusts blow toward, degrees
+      clockwise from north (east = w sin psi, north = w cos psi; 90: toward east); the turbulence's
+      longitudinal component is along it, its lateral one perpendicular. The planar model's dynamics
+      ignore it (the planar flight lies in the wind's vertical plane).
   turbulence:
     default: none
     unit: ""
     choices: [none, light, moderate, severe]
     description: >-
-      Dryden turbulence (MIL-HDBK-1797 / MIL-F-8785C), longitudinal along y' and vertical: W20 = 15,
-      30 and 45 kt for light, moderate and severe; 'none': no turbulence.
+      Dryden turbulence (MIL-HDBK-1797 / MIL-F-8785C), longitudinal along y' and vertical (model
+      'spatial': longitudinal toward wind_direction, lateral across it, horizontal, and vertical):
+      W20 = 15, 30 and 45 kt for light, moderate and severe; 'none': no turbulence.
   turbulence_seed:
     default: 0
     unit: "1"
@@ -267,6 +279,16 @@ node:
     min: -10.0
     max: 10.0
     description: "Angular velocity kick Delta omega applied by the ~/apply_gust service."
+  gust.azimuth:
+    default: 0.0
+    unit: rad
+    min: -6.283185307179586
+    max: 6.283185307179586
+    description: >-
+      Model 'spatial': the direction of the ~/apply_gust kick, counter-clockwise from east (as REP
+      103 measures yaw): the system turns about the load point around the horizontal axis
+      perpendicular to it, tilting the axis toward it by Delta gamma. The planar model kicks in its
+      plane and ignores it.
   record:
     default: true
     unit: ""
@@ -299,7 +321,7 @@ node:
     choices: [horizontal, vertical]
     description: >-
       Direction of the 1-cosine gust started by the ~/apply_wind_gust service: 'horizontal' (along
-      y', world x) or 'vertical' (up).
+      y', world x; model 'spatial': toward wind_direction) or 'vertical' (up).
   scenario_file:
     default: ""
     unit: ""

@@ -45,15 +45,22 @@ with G = -m_l g z (gravity at L) and F_C = D + L + m_c Dw/Dt. Eliminating a_L:
 whose matrix is diagonal in body axes, m_c diag(i_c^2 + (m_l/M) s^2, i_c^2 + (m_l/M) s^2, i_a^2)
 (in the plane: the planar model's m_c m_l N / M, (A.29)). Then a_L follows from the linear momentum.
 
-Wind. The planar air (:mod:`~parachute_sim.physics.wind`, :class:`~parachute_sim.physics.air.AirState`)
-at the canopy centre's height: its horizontal component w_y (steady wind, horizontal gusts) blows
-toward :data:`WIND_HEADING` (east: the parameter ``wind_direction`` of issue 17 does not exist yet),
-its vertical one is w_up; Dw/Dt is its time derivative. The state is earth-frame, so the steady
-profile needs no shear term (the planar model's term comes from writing its state relative to the
-air at the canopy); the aerodynamics use u = v_C - w(t, h_C). Turbulence is not modelled here yet
-(:class:`~parachute_sim.physics.air.AirState` generates its samples from a planar state).
+Wind. The planar air (:mod:`~parachute_sim.physics.wind`) at the canopy centre's height, turned
+toward ``wind_direction`` psi (degrees clockwise from north, :func:`wind_axes`): its horizontal
+component w_y (steady wind, horizontal gusts, the turbulence's longitudinal u) blows along the
+heading (east = sin psi, north = cos psi), its vertical one is w_up, and the turbulence's lateral
+component v (:class:`~parachute_sim.physics.turbulence.DrydenLateral`) along the horizontal
+lateral axis up x heading (90 deg counter-clockwise from the heading, seen from above); Dw/Dt is
+their time derivative. :class:`SpatialAirState` is the run's air: the planar one's samples (u, w)
+plus v, each new sample generated from the spatial state (the canopy's airspeed |v_C - w| and
+height). The state is earth-frame, so the steady profile needs no shear term (the planar model's
+term comes from writing its state relative to the air at the canopy); the aerodynamics use
+u = v_C - w(t, h_C).
 
-Everything is plain Python on floats (no compiled backend yet: :attr:`SpatialModel.compiled` is None).
+The derivative (:func:`canopy_air`, :func:`motion`) and the output row (:func:`output_row`) are
+plain arithmetic on floats; the fixed step (:meth:`SpatialModel.fixed_step`) is classic RK4 with the
+quaternion renormalised. Without turbulence the Simulator takes it compiled
+(:mod:`~parachute_sim.physics.compiled_spatial`, the same source under numba).
 """
 
 from __future__ import annotations
@@ -62,10 +69,12 @@ import math
 
 import numpy as np
 
+from parachute_sim.physics.air import AirState
 from parachute_sim.physics.atmosphere import isa_density_scalar
 from parachute_sim.physics.equations import HALF_PI, MAX_OMEGA, MAX_SPEED
 from parachute_sim.physics.model import ParachuteModel
 from parachute_sim.physics.parameters import RHO0
+from parachute_sim.physics.turbulence import DrydenLateral, advance_to_kernel
 from parachute_sim.physics.wind import NO_GUSTS, air_velocity_scalar
 
 sqrt, atan2, sin, cos = math.sqrt, math.atan2, math.sin, math.cos
@@ -90,9 +99,38 @@ OUTPUT_UNITS = {"t": "s", "east": "m", "north": "m", "up": "m", "v_east": "m/s",
 #: Index of each output column by name.
 COL = {name: i for i, name in enumerate(OUTPUT_NAMES)}
 
-#: Unit vector (east, north) toward which the planar air's horizontal component blows.
-WIND_HEADING = (1.0, 0.0)
-_NO_TURBULENCE = (0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+#: The still-air turbulence arguments of the spatial model: (t0, dt, u0, u1, w0, w1, v0, v1), the
+#: planar model's six (:data:`~parachute_sim.physics.air.NO_TURBULENCE`) and the lateral v0, v1.
+NO_TURBULENCE = (0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+_QUARTERS = ((0.0, 1.0), (1.0, 0.0), (0.0, -1.0), (-1.0, 0.0))
+
+
+def wind_axes(direction_deg: float) -> tuple:
+    """((east, north) of the heading, (east, north) of the lateral axis): the unit vectors of the
+    wind blowing toward ``direction_deg`` (degrees clockwise from north: east = sin psi, north =
+    cos psi) and of up x heading (90 deg counter-clockwise from it). Exact for multiples of 90 deg
+    (90: toward east, (1, 0) and (0, 1))."""
+    quarter, rest = divmod(float(direction_deg), 90.0)
+    if rest == 0.0:
+        e, n = _QUARTERS[int(quarter) % 4]
+    else:
+        psi = math.radians(direction_deg)
+        e, n = sin(psi), cos(psi)
+    return (e, n), (-n, e)
+
+
+def air_at(t, h, steady, gusts, turbulence, heading, lateral) -> tuple:
+    """(w_east, w_north, w_up, Dw_east/Dt, Dw_north/Dt, Dw_up/Dt) in m/s and m/s^2 at time ``t``
+    (s) and canopy height ``h`` (m): the planar air (steady wind, gust table, the turbulence
+    interval's u and w) along ``heading``, plus the interval's lateral v along ``lateral``
+    (:func:`wind_axes`); ``turbulence`` = (t0, dt, u0, u1, w0, w1, v0, v1)."""
+    t0, dt, u0, u1, w0, w1, v0, v1 = turbulence
+    w_h, w_up, dw_h, dw_up = air_velocity_scalar(t, h, steady[0], steady[1], steady[2], steady[3],
+                                                 steady[4], gusts, t0, dt, u0, u1, w0, w1)
+    dv = (v1 - v0) / dt
+    v = v0 + (t - t0) * dv
+    return (w_h * heading[0] + v * lateral[0], w_h * heading[1] + v * lateral[1], w_up,
+            dw_h * heading[0] + dv * lateral[0], dw_h * heading[1] + dv * lateral[1], dw_up)
 
 
 def body_axis(qx, qy, qz, qw):
@@ -142,6 +180,91 @@ def angle_of_attack(ux, uy, uz, e3):
         (px, py, pz), p
 
 
+#: The constants of the derivative, in the order of :meth:`SpatialModel.constants`: s (m), S (m^2),
+#: 2R (m), g (m/s^2), m_l (kg), i_c^2, i_a^2 (m^2), m_c0 / rho0 (m^3), the constant density (kg/m^3),
+#: the start's altitude (m) and 1.0 for the ISA density (else 0.0).
+CONSTANT_NAMES = ("s", "S", "two_R", "g", "m_l", "i_c2", "i_a2", "m_c_per_rho", "rho", "altitude0",
+                  "isa")
+
+
+def canopy_air(state, t, c, steady, gusts, turbulence, heading, lateral) -> tuple:
+    """What the aerodynamics of ``state`` at time ``t`` (s) need, for the constants ``c``
+    (:data:`CONSTANT_NAMES`) and the air (steady wind, gust table, turbulence interval, the wind's
+    axes): (alpha_c (rad), the kinematics of :func:`kinematics`, u = v_C - w (m/s), |u|, u x e3,
+    |u x e3|, rho (kg/m^3), m_c (kg), Dw/Dt (m/s^2)). Plain arithmetic on floats (numba)."""
+    q, e3, r, v_c, omega = kinematics(state, c[0])
+    depth = state[2]
+    rho = isa_density_scalar(c[9] - depth) if c[10] != 0.0 else c[8]
+    w_e, w_n, w_up, dw_e, dw_n, dw_up = air_at(t, c[9] - depth + r[2], steady, gusts, turbulence,
+                                               heading, lateral)
+    u = (v_c[0] - w_e, v_c[1] - w_n, v_c[2] - w_up)
+    alpha_c, speed, p_vec, p = angle_of_attack(u[0], u[1], u[2], e3)
+    return (alpha_c, q, r, omega, u, speed, p_vec, p, rho, c[7] * rho, (dw_e, dw_n, dw_up))
+
+
+def motion(state, air, coefficients, c) -> tuple:
+    """The time derivative of ``state`` (:data:`STATE_NAMES`): Newton-Euler about L (the module
+    docstring) with the canopy's air ``air`` (:func:`canopy_air`), the coefficients (C_D, C_L,
+    C_M_C) at its alpha_c and the constants ``c`` (:data:`CONSTANT_NAMES`). Plain arithmetic."""
+    (_, (qx, qy, qz, qw), (rx, ry, rz), (wx, wy, wz), (ux, uy, uz), u, (px, py, pz), p, rho, m_c,
+     (dw_e, dw_n, dw_up)) = air
+    C_D, C_L, C_M_C = coefficients
+    s, S, two_R, g, m_l, i_c2, i_a2 = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
+    k_L = C_L * u / p if p > 0.0 else 0.0           # C / sin(alpha_c)
+    k_M = C_M_C * u / p if p > 0.0 else 0.0
+    half_rho_S = 0.5 * rho * S
+    # (u x e3) x u
+    lx, ly, lz = py * uz - pz * uy, pz * ux - px * uz, px * uy - py * ux
+    # the force at C: drag, lift, the fluid's inertia m_c Dw/Dt
+    Fx = -half_rho_S * (C_D * u * ux - k_L * lx) + m_c * dw_e
+    Fy = -half_rho_S * (C_D * u * uy - k_L * ly) + m_c * dw_n
+    Fz = -half_rho_S * (C_D * u * uz - k_L * lz) + m_c * dw_up
+    c_M = half_rho_S * two_R * u * k_M
+    M = m_l + m_c
+    f_l, f_c = m_l / M, m_c / M
+    mu = m_c * f_l
+    # the moments about L: r x ((m_l/M) F_C - (m_c/M) G) + M_C - mu (omega.r)(r x omega)
+    ax, ay, az = f_l * Fx, f_l * Fy, f_l * Fz + f_c * m_l * g
+    w_r = mu * (wx * rx + wy * ry + wz * rz)
+    tx = ry * az - rz * ay + c_M * px - w_r * (ry * wz - rz * wy)
+    ty = rz * ax - rx * az + c_M * py - w_r * (rz * wx - rx * wz)
+    tz = rx * ay - ry * ax + c_M * pz - w_r * (rx * wy - ry * wx)
+    # in body axes, minus omega x J_C omega, divided by the diagonal inertia
+    bx, by, bz = to_body(qx, qy, qz, qw, tx, ty, tz)
+    ox, oy, oz = to_body(qx, qy, qz, qw, wx, wy, wz)
+    j_t, j_a = m_c * i_c2, m_c * i_a2
+    bx -= (j_a - j_t) * oy * oz
+    by -= (j_t - j_a) * oz * ox
+    j_tL = j_t + mu * s * s
+    dox, doy, doz = to_world(qx, qy, qz, qw, bx / j_tL, by / j_tL, bz / j_a if j_a > 0.0 else 0.0)
+    # linear momentum: M a_L = G + F_C - m_c (domega x r + omega x (omega x r))
+    w_r = wx * rx + wy * ry + wz * rz
+    w2 = wx * wx + wy * wy + wz * wz
+    a_e = (Fx - m_c * (doy * rz - doz * ry + wx * w_r - rx * w2)) / M
+    a_n = (Fy - m_c * (doz * rx - dox * rz + wy * w_r - ry * w2)) / M
+    a_u = (Fz - m_l * g - m_c * (dox * ry - doy * rx + wz * w_r - rz * w2)) / M
+    # dq/dt = 1/2 (omega, 0) (x) q, omega in the world frame
+    qx_, qy_, qz_, qw_ = state[6], state[7], state[8], state[9]
+    return (state[3], state[4], -state[5], a_e, a_n, a_u,
+            0.5 * (qw_ * wx + wy * qz_ - wz * qy_), 0.5 * (qw_ * wy + wz * qx_ - wx * qz_),
+            0.5 * (qw_ * wz + wx * qy_ - wy * qx_), -0.5 * (wx * qx_ + wy * qy_ + wz * qz_),
+            dox, doy, doz)
+
+
+def output_row(t, state, w, s) -> tuple:
+    """The values of :data:`OUTPUT_NAMES` for ``state`` at time ``t`` (s) with the air velocity
+    ``w`` = (w_east, w_north, w_up) (m/s) at the canopy centre and the line length ``s`` (m).
+    Plain arithmetic on floats (numba)."""
+    q, e3, r, v_c, omega = kinematics(state, s)
+    east, north, depth, ve, vn, vu = state[0], state[1], state[2], state[3], state[4], state[5]
+    alpha_c, u, _, _ = angle_of_attack(v_c[0] - w[0], v_c[1] - w[1], v_c[2] - w[2], e3)
+    up = 0.0 - depth
+    # azimuth in (-pi, pi]: + 0.0 turns a north part of -0.0 into +0.0 (west is +pi)
+    return ((t, east, north, up, ve, vn, vu) + q + omega
+            + (atan2(sqrt(e3[0] * e3[0] + e3[1] * e3[1]), e3[2]), atan2(e3[1] + 0.0, e3[0]), alpha_c,
+               u, east + r[0], north + r[1], up + r[2], w[0], w[1], w[2]))
+
+
 class SpatialModel(ParachuteModel):
     """The spatial model for one parameter set (see the module docstring): derivative, outputs,
     initial and steady states, domain and world motion.
@@ -155,78 +278,98 @@ class SpatialModel(ParachuteModel):
     state_names = STATE_NAMES
     output_names = OUTPUT_NAMES
     depth_index = DEPTH
+    air_components = 3
+
+    def __init__(self, params, table=None):
+        #: (east, north) unit vectors of the wind's heading and lateral axis (:func:`wind_axes`).
+        self.heading, self.lateral = wind_axes(params.wind_direction)
+        super().__init__(params, table)
 
     @property
     def compiled(self):
-        """None: the spatial model has no compiled backend yet (its ``rhs`` runs in Python)."""
-        return None
+        """The compiled integrator (:class:`~parachute_sim.physics.compiled_spatial.CompiledSpatial`:
+        its RK4 steps and look-ahead), or None with turbulence (its samples are generated in
+        Python), without numba or with ``PARACHUTE_SIM_COMPILED=0``: ``rhs`` then runs in Python."""
+        if self._compiled is False:
+            import os
+
+            from parachute_sim.physics import compiled_spatial
+            enabled = (os.environ.get("PARACHUTE_SIM_COMPILED", "1") != "0"
+                       and self.params.turbulence == "none")
+            self._compiled = compiled_spatial.make_compiled(self) if enabled else None
+            if self._compiled is not None:   # compile (or load from numba's cache) now
+                state = self.steady_state()
+                self._compiled.advance(0.0, state, 0.02, 0)
+                self._compiled.run_ahead(0.0, state, 0.02, 1, 1, 1.0, 1.0)
+        return self._compiled
+
+    #: Whether the run's turbulence has its lateral component (False: u and w only, the planar
+    #: model's turbulence; :attr:`SpatialAirState.lateral_turbulence`).
+    lateral_turbulence = True
+
+    def make_air(self, dt: float) -> SpatialAirState:
+        """The air of a run of this model with the turbulence sampled every ``dt`` s."""
+        return SpatialAirState(self.params, dt, self.altitude0, self.s, self.lateral_turbulence)
+
+    def air_args(self) -> tuple:
+        """The :attr:`rhs` argument of the air as it is now: (steady, gust table, turbulence as
+        :data:`NO_TURBULENCE`)."""
+        air = self.air
+        if air is None:
+            return (self.steady_wind, NO_GUSTS, NO_TURBULENCE)
+        return (air.steady, air.gust_table, air.segment())
+
+    def fixed_step(self):
+        """The fixed step ``step(y, h, args, t)``: classic RK4 (:func:`rk4`) with the quaternion
+        renormalised (:func:`normalised`)."""
+        step = rk4(self.rhs)
+
+        def normalised_step(y, h, args=None, t=0.0):
+            return normalised(step(y, h, args, t))
+        return normalised_step
+
+    def kicked(self, state, delta_gamma: float, delta_omega: float = 0.0,
+               azimuth: float = 0.0) -> tuple:
+        """(state, gamma): the kick and the axis' angle from the vertical (rad) after it. The
+        system turns about the load point by ``delta_gamma`` (rad) around the horizontal axis
+        a = (-sin azimuth, cos azimuth, 0), perpendicular to ``azimuth`` (rad, counter-clockwise
+        from east), which tilts the axis toward ``azimuth`` for delta_gamma > 0; the load's
+        position and earth-frame velocity and the angular velocity are kept, and ``delta_omega``
+        (rad/s) is added about a (the planar kick of :func:`~parachute_sim.physics.equations.kick`
+        for azimuth 0)."""
+        rx, ry, rz, rw = deflection(delta_gamma, azimuth)
+        qx, qy, qz, qw = kinematics(state, self.s)[0]
+        # r (x) q: w = rw qw - r.q, vector = rw q + qw r + r x q (rz = 0)
+        q = (rw * qx + qw * rx + ry * qz, rw * qy + qw * ry - rx * qz,
+             rw * qz + rx * qy - ry * qx, rw * qw - rx * qx - ry * qy)
+        ax, ay = -sin(azimuth), cos(azimuth)
+        kicked = (tuple(state[:6]) + q
+                  + (state[10] + delta_omega * ax, state[11] + delta_omega * ay, state[12]))
+        e3 = body_axis(*q)
+        return kicked, atan2(sqrt(e3[0] * e3[0] + e3[1] * e3[1]), e3[2])
 
     # -- the equations ----------------------------------------------------------------------------
 
     def _make_rhs(self):
-        """Build :attr:`rhs` as a closure over this model's constants."""
-        s, S, two_R, g, m_l = self.s, self.S, self.two_R, self.g, self.m_l
-        i_c2, i_a2 = self.params.inertia_radius_sq, self.params.axial_inertia_radius_sq
-        table, isa = self.table, self.isa
-        rho_const, altitude0 = self.params.air_density, self.altitude0
-        m_c_per_rho = self.params.apparent_mass / RHO0
-        head_e, head_n = WIND_HEADING
+        """Build :attr:`rhs` as a closure over this model's constants (:meth:`constants`)."""
+        c, table, heading, lateral = self.constants(), self.table, self.heading, self.lateral
         steady0 = self.steady_wind
 
         def rhs(state, args=None, t=0.0) -> tuple:
             """Time derivative of the state (:data:`STATE_NAMES`) at time ``t`` (s); ``args``: the
-            air (steady wind, gust table, turbulence interval) as the planar model takes it, or None:
+            air (steady wind, gust table, turbulence interval as :data:`NO_TURBULENCE`), or None:
             the parameters' steady wind only."""
-            (qx, qy, qz, qw), e3, (rx, ry, rz), (vcx, vcy, vcz), (wx, wy, wz) = kinematics(state, s)
-            depth = state[2]
-            rho = isa_density_scalar(altitude0 - depth) if isa else rho_const
-            m_c = m_c_per_rho * rho
-            steady, gusts, turbulence = (steady0, NO_GUSTS, _NO_TURBULENCE) if args is None else args
-            w_h, w_up, dw_h, dw_up = air_velocity_scalar(t, altitude0 - depth + rz, *steady, gusts,
-                                                         *turbulence)
-            ux, uy, uz = vcx - w_h * head_e, vcy - w_h * head_n, vcz - w_up
-            alpha_c, u, (px, py, pz), p = angle_of_attack(ux, uy, uz, e3)
-            C_D, C_L, C_M_C = table(alpha_c)
-            k_L = C_L * u / p if p > 0.0 else 0.0           # C / sin(alpha_c)
-            k_M = C_M_C * u / p if p > 0.0 else 0.0
-            half_rho_S = 0.5 * rho * S
-            # (u x e3) x u
-            lx, ly, lz = py * uz - pz * uy, pz * ux - px * uz, px * uy - py * ux
-            # the force at C: drag, lift, the fluid's inertia m_c Dw/Dt
-            Fx = -half_rho_S * (C_D * u * ux - k_L * lx) + m_c * dw_h * head_e
-            Fy = -half_rho_S * (C_D * u * uy - k_L * ly) + m_c * dw_h * head_n
-            Fz = -half_rho_S * (C_D * u * uz - k_L * lz) + m_c * dw_up
-            c_M = half_rho_S * two_R * u * k_M
-            M = m_l + m_c
-            f_l, f_c = m_l / M, m_c / M
-            mu = m_c * f_l
-            # the moments about L: r x ((m_l/M) F_C - (m_c/M) G) + M_C - mu (omega.r)(r x omega)
-            ax, ay, az = f_l * Fx, f_l * Fy, f_l * Fz + f_c * m_l * g
-            w_r = mu * (wx * rx + wy * ry + wz * rz)
-            tx = ry * az - rz * ay + c_M * px - w_r * (ry * wz - rz * wy)
-            ty = rz * ax - rx * az + c_M * py - w_r * (rz * wx - rx * wz)
-            tz = rx * ay - ry * ax + c_M * pz - w_r * (rx * wy - ry * wx)
-            # in body axes, minus omega x J_C omega, divided by the diagonal inertia
-            bx, by, bz = to_body(qx, qy, qz, qw, tx, ty, tz)
-            ox, oy, oz = to_body(qx, qy, qz, qw, wx, wy, wz)
-            j_t, j_a = m_c * i_c2, m_c * i_a2
-            bx -= (j_a - j_t) * oy * oz
-            by -= (j_t - j_a) * oz * ox
-            j_tL = j_t + mu * s * s
-            dox, doy, doz = to_world(qx, qy, qz, qw, bx / j_tL, by / j_tL, bz / j_a if j_a > 0.0 else 0.0)
-            # linear momentum: M a_L = G + F_C - m_c (domega x r + omega x (omega x r))
-            w_r = wx * rx + wy * ry + wz * rz
-            w2 = wx * wx + wy * wy + wz * wz
-            a_e = (Fx - m_c * (doy * rz - doz * ry + wx * w_r - rx * w2)) / M
-            a_n = (Fy - m_c * (doz * rx - dox * rz + wy * w_r - ry * w2)) / M
-            a_u = (Fz - m_l * g - m_c * (dox * ry - doy * rx + wz * w_r - rz * w2)) / M
-            # dq/dt = 1/2 (omega, 0) (x) q, omega in the world frame
-            qx_, qy_, qz_, qw_ = state[6:10]
-            return (state[3], state[4], -state[5], a_e, a_n, a_u,
-                    0.5 * (qw_ * wx + wy * qz_ - wz * qy_), 0.5 * (qw_ * wy + wz * qx_ - wx * qz_),
-                    0.5 * (qw_ * wz + wx * qy_ - wy * qx_), -0.5 * (wx * qx_ + wy * qy_ + wz * qz_),
-                    dox, doy, doz)
+            steady, gusts, turbulence = (steady0, NO_GUSTS, NO_TURBULENCE) if args is None else args
+            air = canopy_air(state, t, c, steady, gusts, turbulence, heading, lateral)
+            return motion(state, air, table(air[0]), c)
         return rhs
+
+    def constants(self) -> tuple:
+        """The constants of the derivative (:data:`CONSTANT_NAMES`, floats)."""
+        p = self.params
+        return (self.s, self.S, self.two_R, self.g, self.m_l, p.inertia_radius_sq,
+                p.axial_inertia_radius_sq, p.apparent_mass / RHO0, p.air_density, self.altitude0,
+                1.0 if self.isa else 0.0)
 
     def wind(self, t: float, state) -> tuple:
         """(w_east, w_north, w_up) in m/s: the air at the canopy centre at time ``t`` (s) for
@@ -237,9 +380,8 @@ class SpatialModel(ParachuteModel):
         """(w_east, w_north, w_up) in m/s at the canopy centre of ``state`` at time ``t`` (s) in
         the air (steady, gust table, turbulence interval)."""
         e3z = body_axis(*kinematics(state, self.s)[0])[2]
-        w_h, w_up = air_velocity_scalar(t, self.altitude0 - state[DEPTH] + self.s * e3z, *steady,
-                                        gusts, *turbulence)[:2]
-        return (w_h * WIND_HEADING[0], w_h * WIND_HEADING[1], w_up)
+        return air_at(t, self.altitude0 - state[DEPTH] + self.s * e3z, steady, gusts, turbulence,
+                      self.heading, self.lateral)[:3]
 
     # -- equilibrium and initial state ------------------------------------------------------------
 
@@ -279,7 +421,7 @@ class SpatialModel(ParachuteModel):
             return (f"the integration diverged (speed {speed:.6g} m/s, |omega| = {omega:.6g} rad/s; "
                     f"limits {MAX_SPEED:g} m/s, {MAX_OMEGA:g} rad/s)")
         steady = self.steady_wind if self.air is None else self.air.steady
-        row = self._row(0.0, state, self._air_velocity(0.0, state, steady, NO_GUSTS, _NO_TURBULENCE))
+        row = self._row(0.0, state, self._air_velocity(0.0, state, steady, NO_GUSTS, NO_TURBULENCE))
         gamma, alpha_c = row[COL["gamma"]], row[COL["alpha_c"]]
         if gamma >= HALF_PI:
             return (f"gamma = {gamma:.6g} rad reached pi/2 (the canopy is level with or below the "
@@ -294,14 +436,7 @@ class SpatialModel(ParachuteModel):
     def _row(self, t: float, state, w) -> tuple:
         """The values of :data:`OUTPUT_NAMES` for one state at time ``t`` (s) with the air velocity
         ``w`` = (w_east, w_north, w_up) (m/s) at the canopy centre."""
-        q, e3, r, v_c, omega = kinematics(state, self.s)
-        east, north, depth, ve, vn, vu = state[:6]
-        alpha_c, u = angle_of_attack(v_c[0] - w[0], v_c[1] - w[1], v_c[2] - w[2], e3)[:2]
-        up = 0.0 - depth
-        # azimuth in (-pi, pi]: + 0.0 turns a north part of -0.0 into +0.0 (west is +pi)
-        return ((t, east, north, up, ve, vn, vu) + q + omega
-                + (atan2(sqrt(e3[0] * e3[0] + e3[1] * e3[1]), e3[2]), atan2(e3[1] + 0.0, e3[0]), alpha_c,
-                   u, east + r[0], north + r[1], up + r[2]) + tuple(w))
+        return output_row(t, state, w, self.s)
 
     def output_row(self, t: float, state) -> tuple:
         """The values of :data:`OUTPUT_NAMES` for one state (floats), the air velocity being that of
@@ -314,7 +449,7 @@ class SpatialModel(ParachuteModel):
         t = np.atleast_1d(np.asarray(t, float))
         y = np.atleast_2d(np.asarray(states, float))
         if wind is None:
-            wind = [self._air_velocity(0.0, tuple(row), self.steady_wind, NO_GUSTS, _NO_TURBULENCE)
+            wind = [self._air_velocity(0.0, tuple(row), self.steady_wind, NO_GUSTS, NO_TURBULENCE)
                     for row in y.tolist()]
         wind = np.asarray(wind, float).reshape(-1, 3)
         return np.array([self._row(float(ti), tuple(row), tuple(w))
@@ -356,3 +491,62 @@ def normalised(state) -> tuple:
     q = state[6:10]
     n = 1.0 / sqrt(sum(v * v for v in q))
     return tuple(state[:6]) + tuple(v * n for v in q) + tuple(state[10:])
+
+
+class SpatialAirState(AirState):
+    """The air of a spatial run: :class:`~parachute_sim.physics.air.AirState` (steady wind, wind
+    input, gusts, the turbulence's u and w on the same grid and from the same stream) plus the
+    lateral component v (:class:`~parachute_sim.physics.turbulence.DrydenLateral`), each new
+    sample generated from the spatial state: V = |v_C - w| the canopy's airspeed, h its height.
+    The horizontal parts blow along the axes of ``wind_direction`` (:func:`wind_axes`).
+
+    ``lateral_turbulence`` False leaves v out (v = 0: the planar model's turbulence, u and w only).
+    """
+
+    def __init__(self, params, dt: float, altitude0: float, s: float, lateral_turbulence: bool = True):
+        self.lateral_turbulence = lateral_turbulence
+        super().__init__(params, dt, altitude0, s)
+
+    def set_params(self, params, t: float, altitude0: float, s: float) -> None:
+        """As :meth:`AirState.set_params`, and the wind's axes of ``params.wind_direction``."""
+        self.heading, self.lateral = wind_axes(params.wind_direction)
+        super().set_params(params, t, altitude0, s)
+
+    def _start_turbulence(self, t: float, h: float) -> None:
+        super()._start_turbulence(t, h)
+        if self.turbulence is None:
+            self.lateral_stream, self.run_v = None, [0.0, 0.0]
+            return
+        level, seed = self._level_seed
+        self.lateral_stream = DrydenLateral(level, seed, self.dt, h)
+        v = self.lateral_stream.sample if self.lateral_turbulence else 0.0
+        self.run_v = [v, v]
+
+    def prepare_step(self, t: float, h: float, state) -> tuple:
+        """Generate the samples the step from ``t`` over ``h`` s needs, each new one from the
+        spatial ``state`` at ``t`` (airspeed and height of its canopy, in the air as it is at
+        ``t``), and return that step's turbulence arguments (:data:`NO_TURBULENCE`'s form)."""
+        if self.turbulence is None:
+            return NO_TURBULENCE
+        j = max(self.segment_index(t, h), 0)
+        count = int(j + 1 - self.run[0])
+        if count > 0:
+            _, e3, r, v_c, _ = kinematics(state, self.s)
+            height = self.altitude0 - state[DEPTH] + r[2]
+            w = air_at(t, height, self.steady, self.gust_table, self.segment(), self.heading,
+                       self.lateral)
+            airspeed = angle_of_attack(v_c[0] - w[0], v_c[1] - w[1], v_c[2] - w[2], e3)[1]
+            run, z, coef, noise, dt, w20, poe, table = self.kernel_args(count)
+            advance_to_kernel(run, z, coef, noise, float(j + 1), airspeed, height, dt, w20, poe,
+                              table, np.zeros((2, 1)))
+            for _ in range(count):
+                v = self.lateral_stream.advance(airspeed, height)
+                self.run_v = [self.run_v[1], v if self.lateral_turbulence else 0.0]
+        return self.segment()
+
+    def segment(self) -> tuple:
+        """(t0, dt, u0, u1, w0, w1, v0, v1): the newest interval of the turbulence
+        (:data:`NO_TURBULENCE` without)."""
+        if self.turbulence is None:
+            return NO_TURBULENCE
+        return super().segment() + tuple(self.run_v)
