@@ -8,6 +8,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from parachute_sim.physics.aerodynamics import CoefficientTable
+from parachute_sim.physics.model import ParachuteModel
 from parachute_sim.physics.parameters import RHO0, Parameters
 from parachute_sim.physics.simulator import simulate
 from parachute_sim.physics.spatial import OUTPUT_NAMES, SpatialModel, body_axis, to_world
@@ -224,11 +225,11 @@ def test_the_command_line_writes_the_spatial_header(tmp_path):
     assert len(lines[-1].split(",")) == len(OUTPUT_NAMES)
 
 
-def test_the_node_refuses_the_spatial_model_at_start():
-    from parachute_sim.physics.parameters import ParameterError, parameter_specs
+def test_the_node_settings_build_the_spatial_model():
+    from parachute_sim.physics.parameters import parameter_specs
     from parachute_sim.ros.settings import Settings
     values = {n: s.default for n, s in parameter_specs().items()}
-    Settings.from_values(values)
-    with pytest.raises(ParameterError, match="model 'spatial' is not yet supported by the node; "
-                       "use the command line"):
-        Settings.from_values({**values, "model": "spatial"})
+    assert type(Settings.from_values(values).model) is ParachuteModel
+    settings = Settings.from_values({**values, "model": "spatial", "gust.azimuth": 1.0})
+    assert isinstance(settings.model, SpatialModel) and settings.model.output_names == OUTPUT_NAMES
+    assert settings.gust_azimuth == 1.0

@@ -34,6 +34,7 @@ from parachute_sim.physics.equations import (
     STATE_NAMES,
     X,
     accelerations,
+    aerodynamic_force,
     canopy_height,
     canopy_kinematics,
     kick,
@@ -121,6 +122,13 @@ class Model(abc.ABC):
         """(load_pose, load_twist, canopy_pose, canopy_twist) in the world frame from an output row:
         a pose is (x, y, z, qx, qy, qz, qw) in m, a twist (v_x, v_y, v_z, w_x, w_y, w_z) in m/s
         and rad/s (REP 103, ENU)."""
+
+    @abc.abstractmethod
+    def world_vectors(self, row) -> tuple:
+        """(load position, canopy position, the load's velocity relative to the air, the canopy
+        centre's velocity relative to the air, the air velocity at the canopy centre, the
+        aerodynamic force on the canopy (drag and lift)) from an output row: six (x, y, z) in the
+        world frame (REP 103, ENU, z the altitude), in m, m/s and N, by the model's own equations."""
 
 
 class ParachuteModel(Model):
@@ -308,6 +316,25 @@ class ParachuteModel(Model):
                 (y_c, 0.0, altitude0 - x_c, 0.0, qy, 0.0, qw),
                 (-v_c * math.sin(beta_c) + w_y, 0.0, -v_c * math.cos(beta_c) + w_up, 0.0, omega,
                  0.0))
+
+    def world_vectors(self, row) -> tuple:
+        """The world-frame vectors of :meth:`Model.world_vectors` from an output row, in the x-z
+        plane (y = 0) as :meth:`world_motion`: the velocities relative to the air turn by beta and
+        beta_c from the downward vertical (A.15, A.16 without the air), the air velocity is the
+        row's (w_y, 0, w_up), the force is (A.8), (A.10) (:func:`~parachute_sim.physics.equations.
+        aerodynamic_force`, body axes e_x = (-sin gamma, -cos gamma), e_y = (-cos gamma, sin gamma)
+        in world x-z) at the row's alpha_c and the density at the load's depth."""
+        (_, v, v_x, _, gamma, _, beta, _, x, y, v_c, v_cy, alpha_c, beta_c, x_c, y_c, w_y,
+         w_up) = row
+        altitude0 = self.altitude0
+        C_D, C_L, _ = self.table(alpha_c)
+        F_x, F_y = aerodynamic_force(v_x, v_cy, v_c, C_D, C_L, self.density(x), self.S)
+        sin_g, cos_g = math.sin(gamma), math.cos(gamma)
+        return ((y, 0.0, altitude0 - x), (y_c, 0.0, altitude0 - x_c),
+                (-(v * math.sin(beta)), 0.0, -(v * math.cos(beta))),
+                (-(v_c * math.sin(beta_c)), 0.0, -(v_c * math.cos(beta_c))),
+                (w_y, 0.0, w_up),
+                (-(F_x * sin_g + F_y * cos_g), 0.0, F_y * sin_g - F_x * cos_g))
 
     # -- the 15 quantities and the wind ---------------------------------------------------------------
 

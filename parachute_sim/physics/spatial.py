@@ -470,6 +470,26 @@ class SpatialModel(ParachuteModel):
         return ((east, north, a0 + up) + q, v + omega,
                 (row[c["east_c"]], row[c["north_c"]], a0 + row[c["up_c"]]) + q, v_c + omega)
 
+    def world_vectors(self, row) -> tuple:
+        """The world-frame vectors of :meth:`~parachute_sim.physics.model.Model.world_vectors` from
+        an output row: the positions and earth-frame velocities of :meth:`world_motion` less the
+        row's air velocity w at the canopy centre, and the aerodynamic force of :func:`motion`
+        without the fluid's inertia: D + L = -rho/2 S (C_D |u| u - k_L (u x e3) x u) on
+        u = v_C - w, k_L = C_L / sin alpha_c, the density at the load's depth."""
+        load, load_twist, canopy, canopy_twist = self.world_motion(row)
+        c = COL
+        w = tuple(row[c["w_east"]:c["w_up"] + 1])
+        ux, uy, uz = (canopy_twist[i] - w[i] for i in range(3))
+        alpha_c, speed, (px, py, pz), p = angle_of_attack(ux, uy, uz, body_axis(*load[3:]))
+        C_D, C_L, _ = self.table(alpha_c)
+        k_L = C_L * speed / p if p > 0.0 else 0.0
+        half_rho_S = 0.5 * self.density(-row[c["up"]]) * self.S
+        lx, ly, lz = py * uz - pz * uy, pz * ux - px * uz, px * uy - py * ux      # (u x e3) x u
+        force = (-half_rho_S * (C_D * speed * ux - k_L * lx), -half_rho_S * (C_D * speed * uy - k_L * ly),
+                 -half_rho_S * (C_D * speed * uz - k_L * lz))
+        return (load[:3], canopy[:3], tuple(load_twist[i] - w[i] for i in range(3)), (ux, uy, uz), w,
+                force)
+
 
 def rk4(rhs):
     """The classic Runge-Kutta step for ``dy/dt = rhs(y, args, t)`` on a state of any length:

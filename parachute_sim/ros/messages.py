@@ -1,15 +1,21 @@
 """Conversion of the simulation state to ROS 2 messages (and the world frame convention).
 
-World frame (REP 103, ENU), the motion in the x-z plane:
+World frame (REP 103, ENU): x east, y north, z up (the altitude). The poses and twists are the
+model's :meth:`~parachute_sim.physics.model.Model.world_motion`:
 
-* world x = the report's y' (horizontal), world z = altitude = altitude0 - x' (up), world y = 0;
-* orientation: a rotation about +y by gamma, so that the body +z axis points from the load to the
-  canopy; quaternion (x, y, z, w) = (0, sin(gamma/2), 0, cos(gamma/2));
-* twist: linear velocity in the world frame (x: dy'/dt, z: -dx'/dt), angular.y = omega;
+* the planar model moves in the x-z plane: world x = the report's y' (horizontal), world z =
+  altitude = altitude0 - x', world y = 0; orientation a rotation about +y by gamma, so that the
+  body +z axis points from the load to the canopy, quaternion (x, y, z, w) = (0, sin(gamma/2), 0,
+  cos(gamma/2)); twist: linear velocity in the world frame (x: dy'/dt, z: -dx'/dt), angular.y =
+  omega;
+* the spatial model: the load's position (east, north, altitude), the body quaternion, the
+  earth-frame velocity and the full angular velocity (world frame); the canopy's twist is the
+  load's velocity plus omega x (C - L);
 * wind (``~/wind``, Vector3Stamped): the air velocity at the canopy centre in the world frame,
-  x = w_y (along y'), y = 0, z = w_up (m/s).
+  planar (w_y, 0, w_up), spatial (w_east, w_north, w_up) (m/s).
 
-:meth:`StateMessages.fill` returns the serialized CDR bytes of each topic (precompiled structs, see
+``~/state`` carries the model's output row with its ``output_names`` as the label. :meth:`StateMessages.fill`
+returns the serialized CDR bytes of each topic (precompiled structs, see
 :mod:`parachute_sim.ros.cdr`), so one serialization serves both the publisher and the recorder; it
 imports no rclpy.
 """
@@ -40,9 +46,16 @@ class StateMessages:
     (:mod:`parachute_sim.ros.cdr`): about 1 µs a message instead of rclpy's ~20 µs.
     """
 
-    def __init__(self, frame_id: str):
-        self._state = cdr.Float64MultiArraySerializer(",".join(OUTPUT_NAMES), len(OUTPUT_NAMES))
-        self._w_y, self._w_up = OUTPUT_NAMES.index("w_y"), OUTPUT_NAMES.index("w_up")
+    def __init__(self, frame_id: str, output_names: tuple = OUTPUT_NAMES):
+        """``output_names``: the model's output columns (the ``~/state`` label; the wind is its
+        (w_east, w_north, w_up), or (w_y, 0, w_up) for the planar columns)."""
+        self._state = cdr.Float64MultiArraySerializer(",".join(output_names), len(output_names))
+        if "w_east" in output_names:
+            self._wx, self._wy, self._wz = (
+                output_names.index(n) for n in ("w_east", "w_north", "w_up"))
+        else:
+            self._wx, self._wy, self._wz = (
+                output_names.index("w_y"), None, output_names.index("w_up"))
         self.set_frame_id(frame_id)
 
     def set_frame_id(self, frame_id: str) -> None:
@@ -55,7 +68,8 @@ class StateMessages:
         ``output_names``), stamped ``t_ns``, in the order of
         :data:`~parachute_sim.ros.topics.STATE_TOPICS` and then /clock; the poses and
         twists are the model's :meth:`~parachute_sim.physics.model.ParachuteModel.world_motion`
-        (``motion`` when the caller has it already), the wind the row's (w_y, 0, w_up)."""
+        (``motion`` when the caller has it already), the wind the row's (w_y, 0, w_up) (spatial:
+        (w_east, w_north, w_up))."""
         sec, nanosec = divmod(t_ns, 1_000_000_000)
         load_pose, load_twist, canopy_pose, canopy_twist = (
             model.world_motion(row) if motion is None else motion)
@@ -65,7 +79,8 @@ class StateMessages:
                 ("~/load/twist", twist(sec, nanosec, *load_twist), t_ns),
                 ("~/canopy/twist", twist(sec, nanosec, *canopy_twist), t_ns),
                 ("~/state", self._state(row), t_ns),
-                ("~/wind", self._wind(sec, nanosec, row[self._w_y], 0.0, row[self._w_up]), t_ns),
+                ("~/wind", self._wind(sec, nanosec, row[self._wx], 0.0 if self._wy is None
+                                      else row[self._wy], row[self._wz]), t_ns),
                 ("/clock", cdr.clock(sec, nanosec), t_ns)]
 
 

@@ -39,7 +39,7 @@ from parachute_sim.physics.parameters import ParameterError
 from parachute_sim.physics.simulator import GammaLimitError, Simulator
 from parachute_sim.ros.messages import StateMessages, diagnostics_message, event_message
 from parachute_sim.ros.settings import Settings
-from parachute_sim.ros.visualization import VisualizationMessages
+from parachute_sim.ros.visualization import PLANE_AXES, SPACE_AXES, VisualizationMessages
 
 #: How long the diagnostics report WARN after a refused request (s of wall time).
 REJECTION_WARN_S = 1.0
@@ -50,6 +50,9 @@ EVENT_TIME_TOLERANCE = 1e-9
 #: that a request never waits long for the simulation thread.
 LOOKAHEAD_TICKS = 50
 LOOKAHEAD_STEPS = 2_000
+#: The output columns the ``ground_contact`` event carries, by model.
+CONTACT_VALUES = {"planar": ("v", "v_x", "v_y", "y"),
+                  "spatial": ("east", "north", "v_east", "v_north", "v_up")}
 
 
 class Request:
@@ -138,9 +141,8 @@ class SimulationRun:
         self.record_path = record_path
         self.sim = _new_simulator(settings)
         names = settings.model.output_names
-        self._t, self._alpha_c, self._v, self._v_x, self._v_y, self._y = (
-            names.index(n) for n in ("t", "alpha_c", "v", "v_x", "v_y", "y"))
-        self._gamma = settings.model.state_names.index("gamma")      # in the simulator state
+        self._t, self._alpha_c, self._gamma = (names.index(n) for n in ("t", "alpha_c", "gamma"))
+        self._contact = tuple((n, names.index(n)) for n in CONTACT_VALUES[settings.physics.model])
         self.t_ns = 0
         self.paused = False
         self.paused_by_error = False
@@ -157,7 +159,7 @@ class SimulationRun:
         self._diag_params = (None, {})
         self.last_row = None
         self.ahead: Lookahead | None = None
-        self._messages = StateMessages(settings.frame_id)
+        self._messages = StateMessages(settings.frame_id, names)
         self.frame_prefix = frame_prefix
         self._visualization: VisualizationMessages | None = None
         self._visualization_settings: Settings | None = None    # the settings it was made for
@@ -261,7 +263,7 @@ class SimulationRun:
         if sim.ground_contact is not None:
             row = self.last_row
             self.event("ground_contact", "the load reached the ground", "WARN",
-                       v=row[self._v], v_x=row[self._v_x], v_y=row[self._v_y], y=row[self._y])
+                       **{n: row[i] for n, i in self._contact})
             self.publish_diagnostics()           # WARN: ground contact
             if s.auto_reset:
                 self._reset("auto_reset after ground contact")
@@ -313,7 +315,7 @@ class SimulationRun:
         req = Request("scenario")
         v = event.values
         if event.kind == "kick":
-            self._kick(req, v["delta_gamma"], v["delta_omega"], "scenario")
+            self._kick(req, v["delta_gamma"], v["delta_omega"], "scenario", v.get("azimuth", 0.0))
         elif event.kind == "wind_gust":
             self._wind_gust(req, v["amplitude"], v["duration"], v["direction"], "scenario")
         elif event.kind == "reset":
@@ -383,7 +385,8 @@ class SimulationRun:
             return self._visualization
         p = s.physics
         key = (s.frame_id, self.frame_prefix + s.load_frame, self.frame_prefix + s.canopy_frame,
-               p.canopy_radius, p.line_length, s.trail_length, s.visualization_period_ns)
+               p.canopy_radius, p.line_length, s.trail_length, s.visualization_period_ns,
+               SPACE_AXES if p.model == "spatial" else PLANE_AXES)
         if self._visualization is None or self._visualization.key != key:
             self._visualization = VisualizationMessages(*key)
         self._visualization_settings = s
@@ -498,8 +501,7 @@ class SimulationRun:
         if was_error and self.paused_by_error:
             self.paused = False
         self.paused_by_error = False
-        self.event("reset", why + (" (error cleared)" if was_error else ""),
-                   gamma=self.sim.state[self._gamma])
+        self.event("reset", why + (" (error cleared)" if was_error else ""), gamma=self._gamma_now())
         self.publish_state()
         self.publish_diagnostics()
 
@@ -525,28 +527,42 @@ class SimulationRun:
 
     def _apply_gust(self, req: Request) -> bool:
         """payload None: the gust of the settings (~/apply_gust); else (delta_gamma in rad,
-        delta_omega in rad/s, source)."""
+        delta_omega in rad/s, source). The kick's azimuth is the settings' gust.azimuth."""
+        s = self.settings
         if req.payload is None:
-            s = self.settings
             dg, dw, source = s.delta_gamma, s.delta_omega, "~/apply_gust"
         else:
             dg, dw, source = req.payload
-        return self._kick(req, dg, dw, source)
+        return self._kick(req, dg, dw, source, s.gust_azimuth)
 
-    def _kick(self, req: Request, dg: float, dw: float, source: str) -> bool:
-        """The gamma kick (delta_gamma ``dg`` rad, delta_omega ``dw`` rad/s) of ``source``."""
+    def _gamma_now(self) -> float:
+        """gamma (rad) of the simulator's state: the output row's (the planar state's own gamma;
+        the spatial axis' angle from the vertical)."""
+        sim = self.sim
+        return sim.model.output_row(sim.t, sim.state)[self._gamma]
+
+    def _kick(self, req: Request, dg: float, dw: float, source: str, azimuth: float = 0.0) -> bool:
+        """The gamma kick (delta_gamma ``dg`` rad, delta_omega ``dw`` rad/s) of ``source``
+        toward ``azimuth`` (rad, counter-clockwise from east; the spatial model's, the planar
+        one kicks in its plane: a scenario kick with an azimuth other than 0 is refused there)."""
         if self.error:
             return self._in_error(req, source)
         if not (math.isfinite(dg) and math.isfinite(dw)):
             return self._refuse(req, source, f"refused: delta_gamma = {dg} and delta_omega = "
                                 f"{dw}: the kick must be finite, with |gamma + delta_gamma| < pi/2")
+        spatial = self.settings.physics.model == "spatial"
+        if not spatial and source == "scenario" and azimuth != 0.0:
+            return self._refuse(req, source, f"refused: the kick's azimuth {azimuth:g} rad needs "
+                                "model 'spatial' (the planar model kicks in its plane; use azimuth "
+                                "0 or leave it out)")
         try:
-            self.sim.apply_gust(dg, dw)
+            self.sim.apply_gust(dg, dw, azimuth)
         except GammaLimitError as exc:
             return self._refuse(req, source, f"refused: delta_gamma: {exc}")
-        gamma = self.sim.state[self._gamma]
+        gamma = self._gamma_now()
+        values = {"azimuth": azimuth} if spatial else {}
         self.event("gust", f"gamma kick of {dg:g} rad ({source})", delta_gamma=dg,
-                   delta_omega=dw, gamma=gamma)
+                   delta_omega=dw, gamma=gamma, **values)
         # the kicked state goes out at once, stamped with the same time (as reset and pause
         # do), so the kick is on ~/state within the delivery latency, not a publish period
         self.publish_state()
@@ -605,7 +621,7 @@ class SimulationRun:
         t = self.t_ns * 1e-9
         self._reset("reset requested")
         req.finish(True, f"reset at t = {t:.6f} s: steady descent deflected by gamma0 = "
-                   f"{self.sim.state[self._gamma]:g} rad" + (" (paused)" if self.paused else ""))
+                   f"{self._gamma_now():g} rad" + (" (paused)" if self.paused else ""))
         return True
 
     def _apply_pause(self, req: Request) -> bool:

@@ -9,6 +9,7 @@ from functools import cached_property
 from parachute_sim.physics.model import ParachuteModel
 from parachute_sim.physics.parameters import ParameterError, Parameters, ParameterSpec, parameter_specs
 from parachute_sim.physics.scenario import Scenario, load_scenario
+from parachute_sim.physics.simulator import model_of
 
 
 def typed_value(spec: ParameterSpec, value):
@@ -27,8 +28,11 @@ def typed_value(spec: ParameterSpec, value):
 class Settings:
     """The node's validated configuration: the physics parameters and the node-only parameters
     (rates in Hz, times in s, angles in rad, rates of turn in rad/s, the ~/apply_wind_gust gust's
-    amplitude in m/s and duration in s; ``scenario_file`` the path of the scenario, '' for none;
-    ``load_frame``, ``canopy_frame`` the child frames as given, without the node's namespace)."""
+    amplitude in m/s and duration in s; ``gust_azimuth`` the ~/apply_gust kick's direction in rad,
+    counter-clockwise from east (the spatial model's; the planar one ignores it);
+    ``scenario_file`` the path of the scenario, '' for none; ``load_frame``, ``canopy_frame`` the
+    child frames as given, without the node's namespace; ``model`` the model of ``physics``, the
+    planar :class:`ParachuteModel` or the spatial one, by ``physics.model``)."""
 
     physics: Parameters
     real_time_factor: float
@@ -44,6 +48,7 @@ class Settings:
     canopy_frame: str
     delta_gamma: float
     delta_omega: float
+    gust_azimuth: float
     wind_gust_amplitude: float
     wind_gust_duration: float
     wind_gust_direction: str
@@ -82,11 +87,8 @@ class Settings:
             raise ParameterError("canopy_frame", "must differ from load_frame")
         physics = Parameters.create({n: v for n, v in checked.items()
                                      if specs[n].group == "physics"})
-        if physics.model != "planar":
-            raise ParameterError("model", f"model {physics.model!r} is not yet supported by the node; "
-                                 "use the command line")
         try:
-            model = ParachuteModel(physics)      # loads the coefficient table: refuses bad files
+            model = model_of(physics)            # loads the coefficient table: refuses bad files
         except ParameterError as exc:
             if exc.name == "coefficients_file":
                 raise ParameterError("coefficients_file", f"{str(exc).split(': ', 1)[1]}; expected "
@@ -113,6 +115,7 @@ class Settings:
                    canopy_frame=checked["canopy_frame"],
                    delta_gamma=checked["gust.delta_gamma"],
                    delta_omega=checked["gust.delta_omega"],
+                   gust_azimuth=checked["gust.azimuth"],
                    wind_gust_amplitude=checked["wind_gust.amplitude"],
                    wind_gust_duration=checked["wind_gust.duration"],
                    wind_gust_direction=checked["wind_gust.direction"],

@@ -29,7 +29,8 @@ Published at ``visualization_rate`` (Hz of simulation time; 0 = off) by the run
                                                                defaults, is 9.81 m)
   ==========  ==  ==============  ==========================  =========================================
 
-  The arrows are given by two points in ``frame_id`` (start, end); the dome and the lines by their
+  The arrows are given by two points in ``frame_id`` (start, end), in 3-D (the planar model's at
+  y = 0), from the model's world-frame vectors; the dome and the lines by their
   points in the body frame and the canopy pose, so that only the poses and the arrows change.
 * ``~/trajectory`` and ``~/canopy/trajectory`` (nav_msgs/Path): the load's and the canopy's poses
   over the last ``trail_length`` s, oldest first, one pose every TRAIL_SPACING s of simulation
@@ -52,7 +53,6 @@ from __future__ import annotations
 import math
 from collections import deque
 
-from parachute_sim.physics.equations import COL, aerodynamic_force
 from parachute_sim.ros import cdr
 
 #: Marker types and the action (visualization_msgs/Marker constants).
@@ -77,6 +77,9 @@ MARKERS = (("canopy", 0, TRIANGLE_LIST, (1.0, 0.45, 0.1, 0.9)),
            ("wind", 0, ARROW, (0.95, 0.95, 0.95, 1.0)),
            ("force", 0, ARROW, (0.9, 0.1, 0.1, 1.0)))
 _POSE = ("x", "y", "z", "qx", "qy", "qz", "qw")
+#: The world axes of the arrows' points: all three (the spatial model), or x and z with y = 0
+#: (the planar model moves in the world x-z plane).
+SPACE_AXES, PLANE_AXES = (0, 1, 2), (0, 2)
 
 
 def dome_triangles(radius: float, azimuths: int = DOME_AZIMUTHS, rings: int = DOME_RINGS):
@@ -111,32 +114,21 @@ def suspension_lines(radius: float, line_length: float, count: int = LINES):
     return points
 
 
-_V, _V_X, _GAMMA, _BETA, _X, _Y, _V_C, _V_CY, _ALPHA_C, _BETA_C, _X_C, _Y_C, _W_Y, _W_UP = (
-    COL[n] for n in ("v", "v_x", "gamma", "beta", "x", "y", "v_c", "v_cy", "alpha_c", "beta_c",
-                     "x_c", "y_c", "w_y", "w_up"))
-
-
-def arrows(row, model) -> tuple:
-    """The four arrows of the markers for one output row of ``model``, as 12 floats: for each the
-    world x and z (m) of its start and of its end (y is 0): the load's and the canopy's velocity
+def arrows(row, model, axes=SPACE_AXES) -> tuple:
+    """The four arrows of the markers for one output row of ``model``: for each the world
+    coordinates ``axes`` (m; :data:`SPACE_AXES` x, y, z: 24 floats, :data:`PLANE_AXES` x, z: 12)
+    of its start and then of its end, from the model's
+    :meth:`~parachute_sim.physics.model.Model.world_vectors`: the load's and the canopy's velocity
     relative to the air (VELOCITY_SCALE), the air velocity at the canopy centre (VELOCITY_SCALE)
-    and the aerodynamic force on the canopy (FORCE_SCALE), the last three from the canopy
-    centre."""
-    altitude0 = model.altitude0
-    v, beta, v_c, beta_c = row[_V], row[_BETA], row[_V_C], row[_BETA_C]
-    gamma = row[_GAMMA]
-    lx, lz = row[_Y], altitude0 - row[_X]
-    cx, cz = row[_Y_C], altitude0 - row[_X_C]
-    C_D, C_L, _ = model.table(row[_ALPHA_C])
-    F_x, F_y = aerodynamic_force(row[_V_X], row[_V_CY], v_c, C_D, C_L, model.density(row[_X]),
-                                 model.S)
-    sin_g, cos_g = math.sin(gamma), math.cos(gamma)
-    # body axes in the world frame (x along y', z up): e_x = (-sin g, -cos g), e_y = (-cos g, sin g)
+    and the aerodynamic force on the canopy (FORCE_SCALE), the last three from the canopy centre."""
+    load, canopy, u_load, u_canopy, wind, force = model.world_vectors(row)
     k, f = VELOCITY_SCALE, FORCE_SCALE
-    return (lx, lz, lx - k * v * math.sin(beta), lz - k * v * math.cos(beta),
-            cx, cz, cx - k * v_c * math.sin(beta_c), cz - k * v_c * math.cos(beta_c),
-            cx, cz, cx + k * row[_W_Y], cz + k * row[_W_UP],
-            cx, cz, cx - f * (F_x * sin_g + F_y * cos_g), cz + f * (F_y * sin_g - F_x * cos_g))
+    out = []
+    for start, vector, scale in ((load, u_load, k), (canopy, u_canopy, k), (canopy, wind, k),
+                                 (canopy, force, f)):
+        out += [start[i] for i in axes]
+        out += [start[i] + scale * vector[i] for i in axes]
+    return tuple(out)
 
 
 def _marker(t: cdr.Template, frame_id: str, ns: str, marker_id: int, kind: int, colour,
@@ -177,18 +169,21 @@ def _marker(t: cdr.Template, frame_id: str, ns: str, marker_id: int, kind: int, 
     t.const("?", False)                         # mesh_use_embedded_materials
 
 
-def marker_array_template(frame_id: str, canopy_radius: float, line_length: float) -> cdr.Template:
+def marker_array_template(frame_id: str, canopy_radius: float, line_length: float,
+                          axes=PLANE_AXES) -> cdr.Template:
     """The MarkerArray of :data:`MARKERS` as a template; variables: ``sec``, ``nanosec``, the
     canopy pose ``c_x`` ... ``c_qw``, the load pose ``l_x`` ... ``l_qw`` and the four arrows
-    ``a{k}_x0, a{k}_z0, a{k}_x1, a{k}_z1`` (k = 0..3, in the order of :func:`arrows`; their y is
-    0: the motion is in the x-z plane)."""
+    ``a{k}_x0, a{k}_z0, a{k}_x1, a{k}_z1`` (k = 0..3, in the order of :func:`arrows`) for
+    :data:`PLANE_AXES` (their y is 0: the planar motion is in the x-z plane), ``a{k}_x0, a{k}_y0,
+    a{k}_z0, a{k}_x1, a{k}_y1, a{k}_z1`` for :data:`SPACE_AXES`."""
     t = cdr.Template()
     t.const("I", len(MARKERS))
     canopy, load = tuple("c_" + n for n in _POSE), tuple("l_" + n for n in _POSE)
     shapes = [(canopy, (1.0, 1.0, 1.0), dome_triangles(canopy_radius)),
               (canopy, (LINE_WIDTH, 0.0, 0.0), suspension_lines(canopy_radius, line_length)),
               (load, (LOAD_SIZE,) * 3, [])]
-    shapes += [(None, ARROW_SCALE, [(f"a{k}_x{end}", 0.0, f"a{k}_z{end}") for end in "01"])
+    shapes += [(None, ARROW_SCALE, [tuple(f"a{k}_{c}{end}" if i in axes else 0.0
+                                          for i, c in enumerate("xyz")) for end in "01"])
                for k in range(4)]
     for (ns, marker_id, kind, colour), (pose, scale, points) in zip(MARKERS, shapes):
         _marker(t, frame_id, ns, marker_id, kind, colour, pose, scale, points)
@@ -231,10 +226,13 @@ class VisualizationMessages:
     :meth:`fill` returns their (topic, bytes, stamp) at one time."""
 
     def __init__(self, frame_id: str, load_frame: str, canopy_frame: str, canopy_radius: float,
-                 line_length: float, trail_length: float, period_ns: int):
+                 line_length: float, trail_length: float, period_ns: int, axes=PLANE_AXES):
+        """``axes``: the world axes of the arrows (:data:`PLANE_AXES` for the planar model,
+        :data:`SPACE_AXES` for the spatial one)."""
         self.key = (frame_id, load_frame, canopy_frame, canopy_radius, line_length, trail_length,
-                    period_ns)
-        self._markers = marker_array_template(frame_id, canopy_radius, line_length).compile()
+                    period_ns, axes)
+        self.axes = axes
+        self._markers = marker_array_template(frame_id, canopy_radius, line_length, axes).compile()
         self._load_transform = cdr.transform_stamped(frame_id, load_frame)
         self._canopy_transform = cdr.transform_stamped(frame_id, canopy_frame)
         self._tf = cdr.tf_message(frame_id, (load_frame, canopy_frame))
@@ -254,7 +252,7 @@ class VisualizationMessages:
         two Paths when a pose joins the trails."""
         sec, nanosec = divmod(t_ns, 1_000_000_000)
         load_pose, _, canopy_pose, _ = model.world_motion(row) if motion is None else motion
-        markers = self._markers(sec, nanosec, *canopy_pose, *load_pose, *arrows(row, model))
+        markers = self._markers(sec, nanosec, *canopy_pose, *load_pose, *arrows(row, model, self.axes))
         batch = [("~/markers", markers, t_ns),
                  ("~/load/transform", self._load_transform(sec, nanosec, *load_pose), t_ns),
                  ("~/canopy/transform", self._canopy_transform(sec, nanosec, *canopy_pose), t_ns),
