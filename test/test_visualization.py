@@ -376,3 +376,50 @@ def test_foxglove_layout_names_only_topics_the_node_publishes():
     for column in ("gamma", "omega", "v", "alpha_c"):
         from parachute_sim.physics.model import OUTPUT_NAMES
         assert f"/parachute_sim/state.data[{OUTPUT_NAMES.index(column)}]" in paths
+
+
+def _arrows_before_3d(row, model):
+    """The planar arrows as they were computed before the markers went 3-D (12 floats: x, z of
+    each start and end), kept here as the reference of the planar bytes."""
+    from parachute_sim.physics.equations import aerodynamic_force
+    v, beta, v_c, beta_c, gamma = (row[COL[n]] for n in ("v", "beta", "v_c", "beta_c", "gamma"))
+    lx, lz = row[COL["y"]], model.altitude0 - row[COL["x"]]
+    cx, cz = row[COL["y_c"]], model.altitude0 - row[COL["x_c"]]
+    C_D, C_L, _ = model.table(row[COL["alpha_c"]])
+    F_x, F_y = aerodynamic_force(row[COL["v_x"]], row[COL["v_cy"]], v_c, C_D, C_L,
+                                 model.density(row[COL["x"]]), model.S)
+    sin_g, cos_g = math.sin(gamma), math.cos(gamma)
+    k, f = viz.VELOCITY_SCALE, viz.FORCE_SCALE
+    return (lx, lz, lx - k * v * math.sin(beta), lz - k * v * math.cos(beta),
+            cx, cz, cx - k * v_c * math.sin(beta_c), cz - k * v_c * math.cos(beta_c),
+            cx, cz, cx + k * row[COL["w_y"]], cz + k * row[COL["w_up"]],
+            cx, cz, cx - f * (F_x * sin_g + F_y * cos_g), cz + f * (F_y * sin_g - F_x * cos_g))
+
+
+def test_planar_markers_are_the_bytes_of_before_the_3d_arrows():
+    """The planar model's arrows (x, z) are bit for bit those of before; in 3-D their y is +0.0,
+    so the 3-D template's bytes are the planar template's; the run's markers are these bytes."""
+    run, sent = run_of(gamma0=0.4, omega0=0.3, wind_speed=3.0, turbulence="light",
+                       visualization_rate=50.0)
+    rows = []
+    for i in range(120):
+        if i == 60:
+            from parachute_sim.ros.run import Request
+            run.put(Request("gust"))
+            run.apply_requests()
+        run.tick()
+        rows.append((run.t_ns, tuple(run.last_row)))
+    model, p = run.sim.model, run.settings.physics
+    plane = viz.marker_array_template("world", p.canopy_radius, p.line_length, viz.PLANE_AXES).compile()
+    space = viz.marker_array_template("world", p.canopy_radius, p.line_length, viz.SPACE_AXES).compile()
+    markers = dict((t, data) for name, data, t in sent if name == "~/markers")
+    for t_ns, row in rows:
+        old = _arrows_before_3d(row, model)
+        assert viz.arrows(row, model, viz.PLANE_AXES) == old
+        xyz_ = viz.arrows(row, model)
+        assert all(y == 0.0 and math.copysign(1.0, y) == 1.0 for y in xyz_[1::3])
+        assert xyz_[0::3] + xyz_[2::3] == old[0::2] + old[1::2]
+        load_pose, _, canopy_pose, _ = model.world_motion(row)
+        sec, nanosec = divmod(t_ns, 1_000_000_000)
+        ours = plane(sec, nanosec, *canopy_pose, *load_pose, *old)
+        assert space(sec, nanosec, *canopy_pose, *load_pose, *xyz_) == ours == markers[t_ns]

@@ -7,15 +7,17 @@ The node is wiring: its parameters become :class:`~parachute_sim.ros.settings.Se
 and records the same bytes in the MCAP recorder.
 
 Topics (relative to the node): ``~/load/pose``, ``~/canopy/pose`` (PoseStamped),
-``~/load/twist``, ``~/canopy/twist`` (TwistStamped), ``~/state`` (Float64MultiArray, the 18 columns
-of the CSV contract), ``~/wind`` (Vector3Stamped: the air velocity at the canopy centre, world
+``~/load/twist``, ``~/canopy/twist`` (TwistStamped), ``~/state`` (Float64MultiArray, the columns
+of the CSV contract of the model: the planar 18, or the spatial 24 with the read-only
+``model:=spatial``), ``~/wind`` (Vector3Stamped: the air velocity at the canopy centre, world
 frame), ``~/events`` (DiagnosticStatus, latched), ``/diagnostics``, ``/clock``
 (:mod:`parachute_sim.ros.topics`); the visualization topics (/tf recorded always, published where
 tf2_msgs is installed; :mod:`parachute_sim.ros.visualization`). Services: ``~/apply_gust``,
 ``~/apply_wind_gust``, ``~/reset``, ``~/step`` (Trigger), ``~/set_paused`` (SetBool). Subscriptions:
-``~/gust`` (Float64), ``~/wind_input`` (Vector3Stamped: x horizontal, z up, m/s; replaces the
-steady wind). The read-only parameter ``scenario_file`` plays a scenario in simulation time. See
-README.md for the full contract.
+``~/gust`` (Float64: delta_gamma, kicked toward ``gust.azimuth`` like ``~/apply_gust``; the
+spatial model's, the planar one kicks in its plane), ``~/wind_input`` (Vector3Stamped: x
+horizontal, z up, m/s; replaces the steady wind). The read-only parameter ``scenario_file`` plays
+a scenario in simulation time. See README.md for the full contract.
 
 Events: ``~/events`` is diagnostic_msgs/msg/DiagnosticStatus, reliable, transient-local, depth
 1000 (a late subscriber with transient-local durability gets the last 1000 events). One message per
@@ -24,8 +26,9 @@ event: ``name`` = the kind (``start``, ``gust``, ``wind_gust``, ``wind_input``, 
 ``end``), ``message`` = what
 happened, ``level`` OK, WARN (``ground_contact``, ``refused``) or ERROR (``error``,
 ``recording_error``), ``hardware_id`` = ``parachute_sim``, ``values[0]`` = ``t`` (simulation time
-in s, 9 decimals), then details by kind (``gust``: delta_gamma, delta_omega, gamma; ``wind_gust``:
-t0, amplitude, duration, direction; ``wind_input``: w_y, w_up; ``parameter``:
+in s, 9 decimals), then details by kind (``gust``: delta_gamma, delta_omega, gamma, and azimuth
+for the spatial model; ``ground_contact``: v, v_x, v_y, y, spatial east, north, v_east, v_north,
+v_up; ``wind_gust``: t0, amplitude, duration, direction; ``wind_input``: w_y, w_up; ``parameter``:
 the changed parameters; ``refused``: request, reason; ``end``: reason; ``start``: every parameter).
 Errors and recovery: see :mod:`parachute_sim.ros.run`.
 """
