@@ -14,10 +14,9 @@ frame), ``~/events`` (DiagnosticStatus, latched), ``/diagnostics``, ``/clock``
 (:mod:`parachute_sim.ros.topics`); the visualization topics (/tf recorded always, published where
 tf2_msgs is installed; :mod:`parachute_sim.ros.visualization`). Services: ``~/apply_gust``,
 ``~/apply_wind_gust``, ``~/reset``, ``~/step`` (Trigger), ``~/set_paused`` (SetBool). Subscriptions:
-``~/gust`` (Float64: delta_gamma, kicked toward ``gust.azimuth`` like ``~/apply_gust``; the
-spatial model's, the planar one kicks in its plane), ``~/wind_input`` (Vector3Stamped: x
-horizontal, z up, m/s; replaces the steady wind). The read-only parameter ``scenario_file`` plays
-a scenario in simulation time. See README.md for the full contract.
+``~/gust`` (Float64: delta_gamma, toward ``gust.azimuth`` as ``~/apply_gust``), ``~/wind_input``
+(Vector3Stamped: x horizontal, z up, m/s; replaces the steady wind). The read-only parameter
+``scenario_file`` plays a scenario in simulation time. See README.md for the full contract.
 
 Events: ``~/events`` is diagnostic_msgs/msg/DiagnosticStatus, reliable, transient-local, depth
 1000 (a late subscriber with transient-local durability gets the last 1000 events). One message per
