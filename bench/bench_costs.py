@@ -4,13 +4,15 @@
 * wind (issue 12): moderate Dryden turbulence and a power-law wind of 5 m/s at 10 m against still
   air; target >= 0.9 of still-air throughput;
 * visualisation (issue 14): ``visualization_rate`` 10 Hz (the default: markers, transforms, trails)
-  against 0 (off); target >= 0.9.
+  against 0 (off); target >= 0.9;
+* the spatial model (issue 17): ``model:=spatial`` against the planar model, both with the
+  defaults (visualisation at 10 Hz); target >= 0.5.
 
 Each figure is the median over ``--pairs`` of (with / without), the two flights of a pair flown one
 after the other (the machines here are noisy: a ratio of neighbours holds when absolute speeds
 drift). The flights are those of bench_commits.py: real_time_factor 0, 50 Hz, recording on.
 
-Usage: python bench/bench_costs.py [--pairs N] [--duration S]
+Usage: python bench/bench_costs.py [--pairs N] [--duration S] [--only TEXT]
 """
 
 from __future__ import annotations
@@ -25,12 +27,15 @@ from pathlib import Path
 from bench_commits import fly
 from common import REPO, machine, print_table, summary
 
+#: name: (the flight without, the flight with (node parameters), the target of with / without).
 FEATURES = {
     "wind: moderate turbulence, power-law 5 m/s (vs still air)": (
         ("visualization_rate:=0.0",),
         ("visualization_rate:=0.0", "turbulence:=moderate", "wind_profile:=power_law",
-         "wind_speed:=5.0")),
-    "visualisation at 10 Hz (vs off)": (("visualization_rate:=0.0",), ("visualization_rate:=10.0",)),
+         "wind_speed:=5.0"), 0.9),
+    "visualisation at 10 Hz (vs off)": (("visualization_rate:=0.0",), ("visualization_rate:=10.0",),
+                                        0.9),
+    "spatial model (vs planar)": (("model:=planar",), ("model:=spatial",), 0.5),
 }
 
 
@@ -38,13 +43,16 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--pairs", type=int, default=5)
     ap.add_argument("--duration", type=float, default=200.0)
+    ap.add_argument("--only", help="the features whose name contains this text (default: all)")
     args = ap.parse_args()
     base = os.getpid() % 40 + 60
     rows, figures = [], []
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         fly(REPO, 20.0, base, tmp, False)                  # warm-up: numba's cache
-        for k, (name, (without, with_)) in enumerate(FEATURES.items()):
+        for k, (name, (without, with_, target)) in enumerate(FEATURES.items()):
+            if args.only and args.only not in name:
+                continue
             pairs = []
             for i in range(args.pairs):
                 a = fly(REPO, args.duration, base + 1 + k, tmp, False, without)
@@ -56,9 +64,10 @@ def main() -> int:
             med = statistics.median(ratios)
             rows.append([name, f"{statistics.median(a for _, a in pairs):.0f}x",
                          f"{statistics.median(b for b, _ in pairs):.0f}x",
-                         f"{med:.3f} ({min(ratios):.3f}-{max(ratios):.3f})", ">= 0.90",
-                         "yes" if med >= 0.9 else "NO"])
-            figures.append([f"node throughput, {name}", f"{med:.2f}", ">= 0.90", med >= 0.9])
+                         f"{med:.3f} ({min(ratios):.3f}-{max(ratios):.3f})", f">= {target:.2f}",
+                         "yes" if med >= target else "NO"])
+            figures.append([f"node throughput, {name}", f"{med:.2f}", f">= {target:.2f}",
+                            med >= target])
     print_table(f"feature costs, {args.duration:g} s flights, {args.pairs} pairs ({machine()})",
                 ["feature", "without", "with", "with / without", "target", "met"], rows)
     summary(figures)
