@@ -7,6 +7,12 @@ refusal) are queued from any thread with :meth:`SimulationRun.put` and applied b
 runs the simulation (:meth:`SimulationRun.apply_requests`), at a step boundary, so the state changes
 in one place. :meth:`SimulationRun.tick` advances one publish period.
 
+The model is the settings' (:func:`~parachute_sim.physics.simulator.model_of`: planar or spatial,
+``model`` read-only); the run reads only the model interface (its output columns, world motion and
+vectors), so both publish the same topics. A kick (``~/apply_gust``, ``~/gust``) goes toward the
+settings' ``gust.azimuth``, a scenario ``kick`` toward its ``azimuth`` (the spatial model's; the
+planar one kicks in its plane and refuses a scenario kick with an azimuth other than 0).
+
 The wind: a ``wind_gust`` request starts a 1-cosine gust at the step boundary it is applied at, a
 ``wind_input`` request replaces the steady wind by the air velocity it carries (until the next one).
 A scenario (:mod:`parachute_sim.physics.scenario`) is played in simulation time: each event at the
