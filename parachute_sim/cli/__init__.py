@@ -23,7 +23,7 @@ from parachute_sim.cli.options import Parser, UsageError, add_parameter_option, 
 from parachute_sim.cli.output import strict_json, user_path, write_csv
 from parachute_sim.physics.aerodynamics import moment_about_load_point
 from parachute_sim.physics.errors import ParachuteSimError
-from parachute_sim.physics.model import OUTPUT_NAMES, load_coefficients
+from parachute_sim.physics.model import load_coefficients
 from parachute_sim.physics.parameters import Parameters, parse_assignments
 from parachute_sim.physics.scenario import load_scenario, start_parameters
 from parachute_sim.physics.simulator import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEP, simulate
@@ -56,7 +56,8 @@ def build_parser() -> argparse.ArgumentParser:
     def add_params(p):
         add_parameter_option(p, "set a model parameter (repeatable); see the list below")
 
-    sim = sub.add_parser("simulate", help="integrate one run, write the 15 quantities as CSV",
+    sim = sub.add_parser("simulate", help="integrate one run, write its output columns as CSV (planar "
+                         "or spatial)",
                          epilog=parameter_help(), formatter_class=argparse.RawDescriptionHelpFormatter)
     sim.add_argument("--duration", type=positive(1e6), default=60.0,
                      help="simulated time in s (default 60)")
@@ -67,7 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="output step in s (default 0.1)")
     sim.add_argument("--csv", default="-", help="output CSV file ('-' = standard output)")
     sim.add_argument("--mcap", metavar="PATH",
-                     help="also write the run as the node records it (MCAP, rosbag2 format)")
+                     help="also write the run as the node records it (MCAP, rosbag2 format; "
+                          "either model, with the scenario's events)")
     sim.add_argument("--method", choices=("adaptive", "rk4"), default="adaptive",
                      help="adaptive DOP853 (default) or the node's fixed-step RK4")
     sim.add_argument("--integration-step", type=positive(1.0),
@@ -103,16 +105,15 @@ def cmd_simulate(args) -> int:
     """``parachute-sim simulate``: one run as CSV (and, with ``--mcap``, as the node records it)."""
     scenario = load_scenario(args.scenario) if args.scenario else None
     params = start_parameters(scenario, parse_assignments(args.param))
-    if args.mcap and params.model != "planar":
-        raise UsageError(f"--mcap: not yet supported with model '{params.model}' (the recording is "
-                         "the planar node's); write --csv")
     result = simulate(params, args.duration, args.output_dt, method=args.method,
                       integration_step=args.integration_step, rtol=args.rtol, atol=args.atol,
                       scenario=scenario)
     if args.mcap:
-        from parachute_sim.ros.export import write_result_mcap
+        from parachute_sim.ros.export import applied_events, write_result_mcap
+        events = applied_events(scenario.events if scenario else (), result.method,
+                                args.integration_step, float(result.table[-1, 0]))
         with user_path("--mcap", args.mcap):
-            write_result_mcap(args.mcap, result)
+            write_result_mcap(args.mcap, result, events=events)
     if args.csv != "-" or not args.mcap:
         write_csv(args.csv, result.output_names, result.table)
     if result.ground_contact is not None:
@@ -134,14 +135,20 @@ def cmd_coefficients(args) -> int:
 
 def cmd_demo(args) -> int:
     """The default drop: the node flies it as fast as possible and records it; then the recording
-    is analysed, plotted and animated (``drop.gif``, 10 frames per second, real time). Without rclpy
-    the same run is simulated and written as a batch run."""
+    is analysed, plotted and animated (``drop.gif``, 10 frames per second, real time; a spatial
+    drop, ``-p model=spatial``, has its figures and no animation). Without rclpy the same run is
+    simulated and written as a batch run."""
     import json
     import subprocess
     from pathlib import Path
 
-    from parachute_sim.analysis.plots import run_figures
-    from parachute_sim.cli.analyze import print_oscillations, summarize_recording, write_animation
+    from parachute_sim.analysis.plots import run_figures, spatial_run_figures
+    from parachute_sim.cli.analyze import (
+        print_oscillations,
+        print_spatial,
+        summarize_recording,
+        write_animation,
+    )
     params = parse_assignments(args.param)
     Parameters.create(params)                              # refuse bad input before starting
     out = Path(args.out)
@@ -171,17 +178,23 @@ def cmd_demo(args) -> int:
         write_result_mcap(mcap, simulate(Parameters.create(params), args.duration, 0.02,
                                          method="rk4"))
     summary, run = summarize_recording(mcap)
-    write_csv(str(out / "run.csv"), OUTPUT_NAMES, run.table, option="--out")
+    write_csv(str(out / "run.csv"), run.output_names, run.table, option="--out")
+    spatial = run.model == "spatial"
     with user_path("--out", out):
-        paths = run_figures(run.columns(), out, label="demo drop")
+        paths = (spatial_run_figures if spatial else run_figures)(run.columns(), out, label="demo drop")
         (out / "analysis.json").write_text(json.dumps(strict_json(summary), indent=2) + "\n")
-    write_animation(out / "drop.gif", "gif", run, fps=10.0, speed=1.0)
+    if not spatial:
+        write_animation(out / "drop.gif", "gif", run, fps=10.0, speed=1.0)
+        paths.append(out / "drop.gif")
     print(f"{summary['samples']} states recorded over {summary['duration_s']:.1f} s; "
-          f"{len(summary['oscillations'])} oscillations of gamma")
+          f"{len(summary['oscillations'])} oscillations of " + ("the swing angle" if spatial else "gamma"))
     print_oscillations(summary)
-    print(f"velocity / angle frequency ratio {summary['velocity_to_angle_frequency_ratio']:.3f}; "
-          f"max |beta_c| / max |beta| = {summary['beta_c_to_beta_ratio']:.3f}")
-    for p in [mcap, out / "run.csv", out / "analysis.json", *paths, out / "drop.gif"]:
+    if spatial:
+        print_spatial(summary)
+    else:
+        print(f"velocity / angle frequency ratio {summary['velocity_to_angle_frequency_ratio']:.3f}; "
+              f"max |beta_c| / max |beta| = {summary['beta_c_to_beta_ratio']:.3f}")
+    for p in [mcap, out / "run.csv", out / "analysis.json", *paths]:
         print(f"wrote {p}")
     return 0
 

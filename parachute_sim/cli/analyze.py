@@ -101,11 +101,14 @@ def write_run_animation(path, fmt: str, run: dict, events: list, fps: float, spe
 
 
 def summarize_recording(path, node_name=None) -> tuple[dict, RecordedRun]:
-    """The summary (see :func:`parachute_sim.analysis.oscillations.summarize`, with the source, the
-    state topic, whether the file is truncated and the message count of each topic) and the run of
-    the recording ``path``."""
+    """The summary (see :func:`parachute_sim.analysis.oscillations.summarize`, of a spatial
+    recording :func:`~parachute_sim.analysis.coning.summarize_spatial`, with the source, the state
+    topic, whether the file is truncated and the message count of each topic) and the run of the
+    recording ``path``."""
     recorded = read_run(path, node_name)
-    summary = summarize(recorded.table, OUTPUT_NAMES, recorded.events)
+    summary = (coning.summarize_spatial(recorded.table, recorded.events)
+               if coning.is_spatial(recorded.output_names)
+               else summarize(recorded.table, OUTPUT_NAMES, recorded.events))
     summary.update({"source": str(path), "state_topic": recorded.state_topic,
                     "truncated": recorded.truncated, "message_counts": recorded.topics})
     return summary, recorded

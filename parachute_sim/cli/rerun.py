@@ -47,21 +47,31 @@ def add_arguments(parser) -> None:
                         "and re-simulated runs into DIR")
 
 
-def flight_figures(table: np.ndarray, contact: float | None) -> dict:
-    """First period T (s) and damping k (1/s) of gamma, peak |gamma| (rad) and the touchdown
-    (t in s, y in m; None without ground contact) of a run's output table."""
+#: The columns of the touchdown position in each model's table.
+TOUCHDOWN_COLUMNS = {"planar": ("y",), "spatial": ("east", "north")}
+
+
+def flight_figures(table: np.ndarray, contact: float | None, names: tuple = OUTPUT_NAMES) -> dict:
+    """First period T (s) and damping k (1/s) of gamma (of a spatial run: of the swing angle,
+    :func:`~parachute_sim.analysis.coning.swing_oscillations`), peak |gamma| (rad) and the touchdown
+    (t in s, planar y, spatial east and north in m; NaN without ground contact) of a run's output
+    table, its columns ``names``."""
+    from parachute_sim.analysis.coning import is_spatial, swing_oscillations
     from parachute_sim.analysis.oscillations import oscillations
-    gamma, t = table[:, OUTPUT_NAMES.index("gamma")], table[:, 0]
-    osc = oscillations(t, gamma)
-    touchdown = None
+    run = _columns(table, names)
+    gamma, t = run["gamma"], run["t"]
+    osc = swing_oscillations(run) if is_spatial(names) else oscillations(t, gamma)
+    figures = {"first T [s]": float(osc.period[0]) if len(osc) else math.nan,
+               "first k [1/s]": float(osc.damping[0]) if len(osc) else math.nan,
+               "peak |gamma| [rad]": float(np.max(np.abs(gamma))),
+               "touchdown t [s]": math.nan}
+    k = None
     if contact is not None:
         k = min(int(np.searchsorted(t, contact - 1e-9)), len(t) - 1)
-        touchdown = (float(t[k]), float(table[k, OUTPUT_NAMES.index("y")]))
-    return {"first T [s]": float(osc.period[0]) if len(osc) else math.nan,
-            "first k [1/s]": float(osc.damping[0]) if len(osc) else math.nan,
-            "peak |gamma| [rad]": float(np.max(np.abs(gamma))),
-            "touchdown t [s]": touchdown[0] if touchdown else math.nan,
-            "touchdown y [m]": touchdown[1] if touchdown else math.nan}
+        figures["touchdown t [s]"] = float(t[k])
+    for name in TOUCHDOWN_COLUMNS["spatial" if is_spatial(names) else "planar"]:
+        figures[f"touchdown {name} [m]"] = math.nan if k is None else float(run[name][k])
+    return figures
 
 
 def print_differences(recorded: dict, resimulated: dict) -> None:
@@ -73,10 +83,21 @@ def print_differences(recorded: dict, resimulated: dict) -> None:
 
 
 def write_plots(out_dir, recorded: dict, resimulated: dict) -> list[Path]:
-    """gamma(t), the trajectories and T and k per oscillation of both runs (columns by name)."""
+    """gamma(t), the trajectories (of spatial runs: the ground tracks and the coning plot) and T and
+    k per oscillation (of gamma; of spatial runs of the swing angle) of both runs (columns by
+    name, both of one model)."""
+    from parachute_sim.analysis.coning import swing_oscillations
     from parachute_sim.analysis.oscillations import oscillations
-    from parachute_sim.analysis.plots import period_and_damping, pyplot, save_figure, trajectories
+    from parachute_sim.analysis.plots import (
+        coning_path,
+        ground_track,
+        period_and_damping,
+        pyplot,
+        save_figure,
+        trajectories,
+    )
     out_dir = Path(out_dir)
+    spatial = "q_w" in recorded
     runs = {"recorded": recorded, "re-simulated": resimulated}
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(9, 4.5))
@@ -88,14 +109,19 @@ def write_plots(out_dir, recorded: dict, resimulated: dict) -> list[Path]:
     ax.legend(fontsize=8)
     ax.set_title("gamma(t): recorded and re-simulated")
     fig.tight_layout()
-    return [save_figure(fig, out_dir / "gamma.png"),
-            trajectories(runs, out_dir / "trajectory.png"),
-            period_and_damping({label: oscillations(run["t"], run["gamma"]) for label, run in runs.items()},
-                               out_dir / "period_damping.png")]
+    paths = [save_figure(fig, out_dir / "gamma.png")]
+    if spatial:
+        paths += [ground_track(runs, out_dir / "ground_track.png"),
+                  coning_path(runs, out_dir / "coning.png")]
+        series = {label: swing_oscillations(run) for label, run in runs.items()}
+    else:
+        paths.append(trajectories(runs, out_dir / "trajectory.png"))
+        series = {label: oscillations(run["t"], run["gamma"]) for label, run in runs.items()}
+    return paths + [period_and_damping(series, out_dir / "period_damping.png")]
 
 
-def _columns(table: np.ndarray) -> dict:
-    return {n: table[:, i] for i, n in enumerate(OUTPUT_NAMES)}
+def _columns(table: np.ndarray, names: tuple = OUTPUT_NAMES) -> dict:
+    return {n: table[:, i] for i, n in enumerate(names)}
 
 
 def _write_mcap(path, result: Resimulation) -> None:
@@ -105,7 +131,8 @@ def _write_mcap(path, result: Resimulation) -> None:
     ended_at_contact = contact is not None and abs(result.table[-1, 0] - contact) < 1e-9
     with user_path("--mcap", path):
         write_result_mcap(path, SimulationResult(result.table, result.params,
-                                                 contact if ended_at_contact else None, "rk4"))
+                                                 contact if ended_at_contact else None, "rk4",
+                                                 result.output_names))
 
 
 def run(args) -> int:
@@ -117,7 +144,7 @@ def run(args) -> int:
     for line in result.warnings:
         warn(line)
     if args.csv:
-        write_csv(args.csv, OUTPUT_NAMES, result.table)
+        write_csv(args.csv, result.output_names, result.table)
     if args.mcap:
         _write_mcap(args.mcap, result)
     out = sys.stderr if args.csv == "-" else sys.stdout
@@ -127,15 +154,16 @@ def run(args) -> int:
         print(f"re-simulated with {', '.join(f'{k} = {v}' for k, v in changes.items())}: "
               f"{len(result.table)} samples to t = {result.table[-1, 0]:.3f} s", file=out)
         if out is sys.stdout:
-            print_differences(flight_figures(flight.run.table, contact),
-                              flight_figures(result.table, result.ground_contact))
+            print_differences(flight_figures(flight.run.table, contact, flight.run.output_names),
+                              flight_figures(result.table, result.ground_contact, result.output_names))
     else:
         comparison = compare(flight.run, result)
         print(comparison.describe(), file=out)
         status = 0 if comparison.reproduced else 1      # another method: warned above
     if args.plots:
         with user_path("--plots", args.plots):
-            paths = write_plots(args.plots, flight.run.columns(), _columns(result.table))
+            paths = write_plots(args.plots, flight.run.columns(),
+                                _columns(result.table, result.output_names))
         for p in paths:
             print(f"wrote {p}", file=out)
     return status

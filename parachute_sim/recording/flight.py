@@ -42,8 +42,12 @@ from parachute_sim.recording.runs import RecordedRun, read_run
 FLIGHT_EVENT_KINDS = {"gust": "kick", "wind_gust": "wind_gust", "wind_input": "wind_input",
                       "parameter": "set", "reset": "reset"}
 #: The fields each kept event carries (a set carries its changed parameters).
-EVENT_VALUES = {"kick": ("delta_gamma", "delta_omega"), "wind_gust": ("amplitude", "duration", "direction"),
+EVENT_VALUES = {"kick": ("delta_gamma", "delta_omega", "azimuth"),
+                "wind_gust": ("amplitude", "duration", "direction"),
                 "wind_input": ("w_y", "w_up"), "reset": ()}
+#: The fields of :data:`EVENT_VALUES` a recorded event may lack (recordings of the planar model and
+#: of older builds): their values then.
+OPTIONAL_VALUES = {"kick": {"azimuth": 0.0}}
 #: The start parameters a scenario does not carry (the recording's own, and the scenario file).
 NOT_IN_SCENARIO = ("record", "record_path", SCENARIO_PARAMETER)
 #: Tolerance (s) of an event's time against a step boundary (as the node and simulate's rk4).
@@ -149,12 +153,20 @@ def recorded_flight(path, node_name: str | None = None) -> RecordedFlight:
             if kind == "set":
                 body = {n: _typed(n, text, where) for n, text in e["values"].items()}
             else:
-                body = {k: e["values"][k] for k in EVENT_VALUES[kind]}
+                optional = OPTIONAL_VALUES.get(kind, {})
+                body = {k: e["values"][k] for k in EVENT_VALUES[kind]
+                        if k in e["values"] or k not in optional}
                 body = {k: v if k == "direction" else float(v) for k, v in body.items()}
+                if values["model"] == "planar":          # a planar kick: in its plane
+                    body = {k: v for k, v in body.items() if k not in optional or v != optional[k]}
         except (KeyError, ValueError) as exc:
             raise InputError(f"{where} cannot be read ({exc!r}); expected the node's event values") from None
         events.append(ScenarioEvent(e["t_s"], kind, body))
     end = next((e for e in reversed(run.events) if e["kind"] == "end"), None)
+    if run.model != values["model"]:
+        raise InputError(f"{path}: the start event gives model '{values['model']}' but "
+                         f"{run.state_topic} holds the {run.model} model's {len(run.output_names)} "
+                         "columns")
     if run.truncated:
         warnings.append(f"the recording is cut (its writer was killed): re-simulated up to where "
                         f"it ends, t = {run.table[-1, 0]:.6f} s")
@@ -166,15 +178,17 @@ def recorded_flight(path, node_name: str | None = None) -> RecordedFlight:
 
 @dataclass
 class Resimulation:
-    """A re-simulated flight: ``times_ns`` and ``table`` (n, 18, :data:`OUTPUT_NAMES`) of its
-    samples, ``params`` the physics parameters at the start, ``ground_contact`` the time (s) of
-    the first ground contact or None, ``warnings`` (one line each)."""
+    """A re-simulated flight: ``times_ns`` and ``table`` (n, len(output_names)) of its samples,
+    ``output_names`` the model's columns (the planar :data:`OUTPUT_NAMES` or the spatial model's),
+    ``params`` the physics parameters at the start, ``ground_contact`` the time (s) of the first
+    ground contact or None, ``warnings`` (one line each)."""
 
     times_ns: np.ndarray
     table: np.ndarray
     params: Parameters
     ground_contact: float | None
     warnings: list = field(default_factory=list)
+    output_names: tuple = OUTPUT_NAMES
 
 
 def _physics(values: dict) -> Parameters:
@@ -207,8 +221,13 @@ def resimulate(flight: RecordedFlight, changes: dict | None = None) -> Resimulat
     recorded live changes still happen at their times). It ends at the recording's last sample;
     with changes, when the recording ended at ground contact (and ``auto_reset`` is off), at the
     re-simulated ground contact instead (or the recorded duration, or :data:`LONGEST_FLIGHT`).
-    Bad changes raise ParameterError."""
+    Bad changes raise ParameterError; a change of ``model`` (the recorded one is flown: the
+    recording's columns are its) InputError."""
     values = {**flight.values, **typed_changes(changes)}
+    if values["model"] != flight.values["model"]:
+        raise InputError(f"model '{values['model']}': the recording is of the "
+                         f"{flight.values['model']} model and a re-simulation flies that model (its "
+                         "columns are the recording's); leave model out")
     sim = Simulator(_physics(values), values["integration_step"])
     params0 = sim.params
     end_ns = flight.end_ns
@@ -230,7 +249,7 @@ def resimulate(flight: RecordedFlight, changes: dict | None = None) -> Resimulat
             v = e.values
             if e.kind == "kick":
                 try:
-                    sim.apply_gust(v["delta_gamma"], v["delta_omega"])
+                    sim.apply_gust(v["delta_gamma"], v["delta_omega"], v.get("azimuth", 0.0))
                 except GammaLimitError as exc:
                     warnings.append(f"the kick at t = {e.t:.6f} s is refused, as the node "
                                     f"would: {exc}")
@@ -290,7 +309,8 @@ def resimulate(flight: RecordedFlight, changes: dict | None = None) -> Resimulat
     if t_ns < end_ns and end_ns != flight.end_ns and sim.ground_contact is None and not warnings:
         warnings.append(f"no ground contact before t = {t_ns * 1e-9:g} s")
     return Resimulation(times_ns=np.array(times, dtype=np.int64), table=np.array(rows),
-                        params=params0, ground_contact=first_contact, warnings=warnings)
+                        params=params0, ground_contact=first_contact, warnings=warnings,
+                        output_names=tuple(sim.model.output_names))
 
 
 @dataclass(frozen=True)
@@ -326,7 +346,12 @@ def compare(run: RecordedRun, result: Resimulation,
             tolerance: float = REPRODUCTION_TOLERANCE) -> Comparison:
     """Check every recorded ~/state sample against the re-simulated samples of the same time (in
     order: a recorded sample matches the re-simulated one matched last or the next one, so a
-    state the node sent twice, e.g. when paused, matches once more)."""
+    state the node sent twice, e.g. when paused, matches once more). The two must hold the same
+    model's columns (else InputError: e.g. a spatial recording re-flown with ``model=planar``)."""
+    if tuple(run.output_names) != tuple(result.output_names):
+        raise InputError(f"the recording holds the {run.model} model's {len(run.output_names)} "
+                         f"columns, the re-simulation {len(result.output_names)}: they cannot be "
+                         "compared")
     recorded_ns = np.round(run.table[:, 0] * 1e9).astype(np.int64)
     by_time: dict[int, list[int]] = {}
     for k, t in enumerate(result.times_ns):
@@ -343,7 +368,7 @@ def compare(run: RecordedRun, result: Resimulation,
         diff = diffs[best]
         if not np.all(diff <= tolerance):
             c = int(np.argmax(~(diff <= tolerance)))
-            return Comparison(False, i, largest, i, float(run.table[i, 0]), OUTPUT_NAMES[c],
+            return Comparison(False, i, largest, i, float(run.table[i, 0]), run.output_names[c],
                               float(run.table[i, c]), float(result.table[candidates[options[best]], c]))
         cursor[int(t_ns)] = options[best]
         largest = max(largest, float(np.max(diff)))

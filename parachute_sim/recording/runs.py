@@ -1,5 +1,6 @@
-"""Runs read back from recordings: the 18 output columns from ``~/state`` (older
-recordings' 16 with w_y = w_up = 0), the events from
+"""Runs read back from recordings: the output columns from ``~/state``, the planar model's 18
+(older recordings' 16 with w_y = w_up = 0) or, when the layout's label names the spatial model's
+columns, its 24 (:data:`parachute_sim.physics.spatial.OUTPUT_NAMES`), the events from
 ``~/events`` (of the node's recordings and of ``parachute-sim simulate --mcap``, which
 :mod:`parachute_sim.ros.export` writes).
 
@@ -17,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from parachute_sim.physics.model import OUTPUT_NAMES
+from parachute_sim.physics.spatial import OUTPUT_NAMES as SPATIAL_NAMES
 from parachute_sim.recording.reader import (
     RecordingReadError,
     TruncatedRecordingWarning,
@@ -80,18 +82,32 @@ def float64_multi_array(data: bytes) -> tuple[str, tuple[float, ...]]:
     return label, cdr.float64s()
 
 
-def _columns_of(path, label: str, n: int) -> list[int] | None:
-    """Positions in OUTPUT_NAMES of a recorded row's values, from its label (comma-separated
-    names); None: the row is in OUTPUT_NAMES order. Rows recorded before the wind columns (16
-    values) are read with w_y = w_up = 0. An unknown name raises RecordingReadError."""
+def _layout_of(path, label: str, n: int) -> tuple[tuple, list[int] | None]:
+    """(the model's output names, the positions in them of a recorded row's values) from the row's
+    label (comma-separated names) and its length ``n``; positions None: the row is in the names'
+    order. A label with a spatial-only name is the spatial model's (its 24 columns, each once);
+    else the planar model's, whose rows recorded before the wind columns (16 values) are read with
+    w_y = w_up = 0. An unlabelled row of 24 values is spatial. An unknown name, a spatial label
+    without all 24 columns or a row whose length is not its label's raise RecordingReadError."""
     names = [x.strip() for x in label.split(",")] if label else []
     if not names:
-        return None if n == len(OUTPUT_NAMES) else list(range(n)) if n == 16 else None
+        if n == len(SPATIAL_NAMES):
+            return SPATIAL_NAMES, None
+        return OUTPUT_NAMES, None if n == len(OUTPUT_NAMES) else list(range(n)) if n == 16 else None
+    if any(x not in OUTPUT_NAMES for x in names) and all(x in SPATIAL_NAMES for x in names):
+        if sorted(names) != sorted(SPATIAL_NAMES) or n != len(names):
+            raise RecordingReadError(
+                f"{path}: a spatial ~/state row has {n} values and its label {len(names)} names; "
+                f"expected the {len(SPATIAL_NAMES)} spatial columns ({', '.join(SPATIAL_NAMES)}), "
+                "each once", str(path))
+        return SPATIAL_NAMES, [SPATIAL_NAMES.index(x) for x in names]
     unknown = [x for x in names if x not in OUTPUT_NAMES]
     if unknown:
         raise RecordingReadError(f"{path}: the ~/state label names unknown column "
-                                 f"'{unknown[0]}'; known: {', '.join(OUTPUT_NAMES)}", str(path))
-    return [OUTPUT_NAMES.index(x) for x in names]
+                                 f"'{unknown[0]}'; known: {', '.join(OUTPUT_NAMES)} (planar) or "
+                                 f"{', '.join(SPATIAL_NAMES)} (spatial)", str(path))
+    columns = [OUTPUT_NAMES.index(x) for x in names]
+    return OUTPUT_NAMES, columns if len(columns) == n else None
 
 
 def diagnostic_status(data: bytes) -> tuple[int, str, str, str, list[tuple[str, str]]]:
@@ -106,16 +122,23 @@ def diagnostic_status(data: bytes) -> tuple[int, str, str, str, list[tuple[str, 
 
 @dataclass
 class RecordedRun:
-    """A run rebuilt from a recording: ``table`` (n, 18) in :data:`OUTPUT_NAMES` order."""
+    """A run rebuilt from a recording: ``table`` (n, len(output_names)) in the order of
+    ``output_names``, the planar :data:`OUTPUT_NAMES` (18) or the spatial model's (24)."""
 
     table: np.ndarray
     events: list = field(default_factory=list)
     topics: dict = field(default_factory=dict)     # topic -> message count
     truncated: bool = False
     state_topic: str = ""
+    output_names: tuple = OUTPUT_NAMES
+
+    @property
+    def model(self) -> str:
+        """'planar' or 'spatial': the model whose columns the recording holds."""
+        return "spatial" if self.output_names == SPATIAL_NAMES else "planar"
 
     def columns(self) -> dict:
-        return {n: self.table[:, i] for i, n in enumerate(OUTPUT_NAMES)}
+        return {n: self.table[:, i] for i, n in enumerate(self.output_names)}
 
 
 def _decoded(path, message, decode):
@@ -156,19 +179,24 @@ def read_run(path, node_name: str | None = None) -> RecordedRun:
                                  "choose one with --node NAME", str(path))
     state_topic = state_topics[0]
     events_topic = state_topic[: -len("state")] + "events"
-    rows, events = [], []
+    rows, events, output_names = [], [], None
     for m in messages:
         if m.topic == state_topic:
             label, values = _decoded(path, m, float64_multi_array)
-            columns = _columns_of(path, label, len(values))
-            if columns is not None and len(columns) != len(values):
-                columns = None
-            if columns is None and len(values) != len(OUTPUT_NAMES):
+            names, columns = _layout_of(path, label, len(values))
+            if output_names is None:
+                output_names = names
+            elif names != output_names:
+                raise RecordingReadError(f"{path}: {state_topic} changes from the "
+                                         f"{len(output_names)} columns of one model to the "
+                                         f"{len(names)} of another at t = {m.log_time_ns * 1e-9:.9f} s",
+                                         str(path))
+            if columns is None and len(values) != len(names):
                 raise RecordingReadError(f"{path}: {state_topic} has {len(values)} values, "
-                                         f"expected {len(OUTPUT_NAMES)}", str(path))
+                                         f"expected {len(names)}", str(path))
             row = values
             if columns is not None:
-                full = [0.0] * len(OUTPUT_NAMES)      # absent wind columns: still air then
+                full = [0.0] * len(names)             # absent wind columns: still air then
                 for k, v in zip(columns, values):
                     full[k] = v
                 row = tuple(full)
@@ -184,5 +212,5 @@ def read_run(path, node_name: str | None = None) -> RecordedRun:
     table = np.array(rows, float)
     order = np.argsort(table[:, 0], kind="stable")
     return RecordedRun(table=table[order], events=events, topics=topics, truncated=truncated,
-                       state_topic=state_topic)
+                       state_topic=state_topic, output_names=output_names)
 
