@@ -425,3 +425,13 @@ def test_a_truncated_file_plays_what_is_readable_with_a_warning(tmp_path):
     with pytest.warns(UserWarning, match="no summary"):
         readable = sum(1 for _ in read_messages(cut))
     assert 0 < len(send_log(log)) == readable < sum(1 for _ in read_messages(full))
+
+
+def test_a_spatial_recording_plays_exactly_the_recorded_bytes(tmp_path_factory, tmp_path, procs,
+                                                               ros_client):
+    """replay reads no columns: a spatial run's recording (24 state values, 3-D poses) plays as any."""
+    rec = tmp_path_factory.mktemp("replay_spatial") / "spatial.mcap"
+    subprocess.run([sys.executable, "-m", "parachute_sim.cli", "simulate", "-p", "model=spatial",
+                    "-p", "omega0_vertical=0.3", "--duration", "3", "--output-dt", "0.02", "--mcap",
+                    str(rec)], check=True, capture_output=True, cwd=REPO, timeout=600)
+    test_a_subscriber_receives_exactly_the_recorded_bytes(rec, tmp_path, procs, ros_client)

@@ -85,16 +85,20 @@ def float64_multi_array(data: bytes) -> tuple[str, tuple[float, ...]]:
 def _layout_of(path, label: str, n: int) -> tuple[tuple, list[int] | None]:
     """(the model's output names, the positions in them of a recorded row's values) from the row's
     label (comma-separated names) and its length ``n``; positions None: the row is in the names'
-    order. A label with a spatial-only name is the spatial model's (its 24 columns, each once);
-    else the planar model's, whose rows recorded before the wind columns (16 values) are read with
-    w_y = w_up = 0. An unlabelled row of 24 values is spatial. An unknown name, a spatial label
+    order. A label with a name only the spatial model has is the spatial model's (its 24 columns,
+    each once); else the planar model's, whose rows recorded before the wind columns (16 values)
+    are read with w_y = w_up = 0. An unlabelled row of 24 values is spatial. An unknown name, a spatial label
     without all 24 columns or a row whose length is not its label's raise RecordingReadError."""
     names = [x.strip() for x in label.split(",")] if label else []
     if not names:
         if n == len(SPATIAL_NAMES):
             return SPATIAL_NAMES, None
         return OUTPUT_NAMES, None if n == len(OUTPUT_NAMES) else list(range(n)) if n == 16 else None
-    if any(x not in OUTPUT_NAMES for x in names) and all(x in SPATIAL_NAMES for x in names):
+    if any(x in SPATIAL_NAMES and x not in OUTPUT_NAMES for x in names):
+        unknown = [x for x in names if x not in SPATIAL_NAMES]
+        if unknown:
+            raise RecordingReadError(f"{path}: the spatial ~/state label names unknown column "
+                                     f"'{unknown[0]}'; known: {', '.join(SPATIAL_NAMES)}", str(path))
         if sorted(names) != sorted(SPATIAL_NAMES) or n != len(names):
             raise RecordingReadError(
                 f"{path}: a spatial ~/state row has {n} values and its label {len(names)} names; "
@@ -104,8 +108,7 @@ def _layout_of(path, label: str, n: int) -> tuple[tuple, list[int] | None]:
     unknown = [x for x in names if x not in OUTPUT_NAMES]
     if unknown:
         raise RecordingReadError(f"{path}: the ~/state label names unknown column "
-                                 f"'{unknown[0]}'; known: {', '.join(OUTPUT_NAMES)} (planar) or "
-                                 f"{', '.join(SPATIAL_NAMES)} (spatial)", str(path))
+                                 f"'{unknown[0]}'; known: {', '.join(OUTPUT_NAMES)}", str(path))
     columns = [OUTPUT_NAMES.index(x) for x in names]
     return OUTPUT_NAMES, columns if len(columns) == n else None
 
