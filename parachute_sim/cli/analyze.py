@@ -2,7 +2,8 @@
 [--fps N] [--speed X]]``: the report's figures and an animation from a recording, or the analysis of a
 table that ``simulate --csv`` wrote.
 
-``RUN`` is an MCAP recording, read with :func:`parachute_sim.recording.runs.read_run`, or a CSV file
+``RUN`` is an MCAP recording, read with :func:`parachute_sim.recording.runs.read_run` (a spatial run's
+recording, its ``~/state`` labelled with the spatial columns, is analysed as the spatial CSV), or a CSV file
 whose header is the planar model's 18 columns or the spatial model's 24 (``simulate -p model=spatial
 --csv RUN.csv``; told apart by the header, the file's first line). A planar run is summarised by
 :func:`parachute_sim.analysis.oscillations.summarize`, which gives, per oscillation of gamma, the mean

@@ -6,16 +6,19 @@ their times) and the events that changed its flight are flown as the node flies 
 recorded ``integration_step``, ``publish_rate`` and turbulence seed
 (:func:`parachute_sim.recording.flight.resimulate`); a publish period that is not a whole number of
 integration steps is split into equal shorter steps, as the node splits it. ``--csv`` writes the
-``simulate`` CSV contract (the columns of OUTPUT_NAMES) at the re-simulated samples (the recorded
-sample times: every publish period, after each kick and reset), ``--mcap`` a recording as the node
-records one (:func:`parachute_sim.ros.export.write_result_mcap`).
+``simulate`` CSV contract (the model's columns: the planar OUTPUT_NAMES, or the spatial model's for
+a spatial recording) at the re-simulated samples (the recorded sample times: every publish period,
+after each kick and reset), ``--mcap`` a recording as the node records one
+(:func:`parachute_sim.ros.export.write_result_mcap`). A spatial recording is flown with the spatial
+model (``-p model=...`` cannot change it: exit status 2).
 
 Without ``-p`` it checks the recorded ``~/state`` at every recorded sample (to 1e-9 in every column)
 and prints that it is reproduced (exit status 0) or the first sample and column that differ (exit
 status 1). With ``-p`` it prints a table of the differences (first T, first k, peak |gamma|,
-touchdown) and ``--plots DIR`` overlays the recorded and re-simulated runs: gamma(t), the trajectory,
-T and k per oscillation. A cut recording (SIGKILL) is flown up to where it ends, with a warning. Bad
-input: exit status 2 and one line.
+touchdown; of a spatial run T and k of the swing angle and the touchdown's east and north) and
+``--plots DIR`` overlays the recorded and re-simulated runs: gamma(t), the trajectory (spatial: the
+ground track and the coning plot), T and k per oscillation. A cut recording (SIGKILL) is flown up
+to where it ends, with a warning. Bad input: exit status 2 and one line.
 """
 
 from __future__ import annotations

@@ -16,7 +16,12 @@ integration steps is split into equal shorter steps, as the node splits it), eac
 first integration-step boundary at or after its t, ``auto_reset`` at ground contact, the recorded
 seed of the turbulence. It samples the state where the node publishes it: after every period,
 after a kick and after a reset. :func:`compare` checks a re-simulation against the recorded
-``~/state``.
+``~/state``, column by column.
+
+Either model: the recorded start parameter ``model`` is the model flown (a spatial recording,
+whose ``~/state`` holds the spatial model's 24 columns, is re-simulated with the spatial model,
+each kick about its recorded ``azimuth``, 0 when the event has none); it must agree with the
+recording's columns, and a re-simulation cannot change it.
 
 :meth:`RecordedFlight.scenario` is the flight as a scenario file
 (:class:`~parachute_sim.physics.scenario.Scenario`); a scenario cannot hold a wind input, so those
