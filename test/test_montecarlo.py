@@ -215,3 +215,145 @@ def test_a_worker_killed_mid_run_on_a_local_cluster(reference):
         frame = run_cases(spec, client=client, chunk_size=1, progress=progress)
     assert killed
     frames_equal(frame, reference)
+
+
+# -- model 'spatial' (issue 17) -----------------------------------------------------------------
+
+SPATIAL_SPEC = {
+    "seed": 2, "duration": 30.0, "output_dt": 0.1,
+    "parameters": {
+        "model": "spatial", "altitude": 60.0,
+        "load_mass": {"normal": {"mean": 100, "std": 10}},
+        "gamma0": {"uniform": {"low": 0.0, "high": 0.4}},
+        "azimuth0": {"uniform": {"low": -3.14, "high": 3.14}},
+        "omega0_vertical": {"uniform": {"low": -0.2, "high": 0.2}},
+        "porosity": {"choice": [0.0, 0.042, 0.096]},
+        "wind_speed": {"truncnormal": {"mean": 4, "std": 1, "low": 0}},
+        "wind_direction": {"uniform": {"low": 0, "high": 360}},
+        "turbulence": "light",
+    },
+    "events": [{"kick": {"t": {"uniform": {"low": 1, "high": 3}}, "delta_gamma": 0.2, "delta_omega": 0.0,
+                         "azimuth": {"uniform": {"low": 0, "high": 6.28}}}},
+               {"wind_gust": {"t": 2.0, "amplitude": 2.0, "duration": 2.0, "direction": "horizontal"}}],
+}
+
+
+def test_a_spatial_run_on_a_local_cluster_equals_spatial_simulate_case_by_case():
+    """Every case of a spatial SPEC (deflection toward any azimuth, coning start, turbulence, a kick
+    toward any azimuth, a gust), flown in chunks on a 2-worker LocalCluster, lands where simulate
+    of its inputs lands: the spatial flight's own (east, north), not rotated."""
+    from distributed import Client, LocalCluster
+    spec = parse_spec(SPATIAL_SPEC, cases=4)
+    assert spec.model == "spatial"
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        frame = run_cases(spec, client=client, chunk_size=2)
+    assert list(frame.columns[-2:]) == ["max_vertical_omega_rad_per_s", "status"]
+    assert set(OUTPUT_COLUMNS) <= set(frame.columns) and set(frame["model"]) == {"spatial"}
+    assert list(frame["status"]) == ["ok"] * 4
+    for i in range(4):
+        inputs = case_inputs(spec, i)
+        result = simulate(case_parameters(inputs), spec.duration, spec.output_dt, method="rk4",
+                          scenario=case_scenario(spec, inputs))
+        row = frame.iloc[i]
+        assert row["touchdown_t_s"] == result.ground_contact
+        assert row["touchdown_east_m"] == result.column("east")[-1]
+        assert row["touchdown_north_m"] == result.column("north")[-1]
+        assert row["max_abs_gamma_rad"] == np.max(result.column("gamma"))
+        assert row["max_vertical_omega_rad_per_s"] == np.max(np.abs(result.column("omega_z")))
+    # the landing points are spread over the plane, not on one line through the start
+    assert np.ptp(frame["touchdown_east_m"]) > 10 and np.ptp(frame["touchdown_north_m"]) > 10
+
+
+@pytest.mark.parametrize("psi", [30.0, 200.0])
+def test_the_spatial_mean_landing_point_moves_along_the_wind(psi):
+    """A uniform steady wind toward psi carries the parachute with the air (Galilean invariance):
+    started on its axis (gamma0 0) every case lands on the line along psi, wind_speed times its
+    descent time from the start; with deflections toward every azimuth the landing points scatter
+    about that line by the glide, the mean one along psi within three standard errors across it."""
+    he, hn = math.sin(math.radians(psi)), math.cos(math.radians(psi))
+    parameters = {"model": "spatial", "altitude": 60.0, "wind_direction": psi, "gamma0": 0.0,
+                  "wind_speed": {"uniform": {"low": 2.0, "high": 6.0}},
+                  "load_mass": {"normal": {"mean": 100, "std": 10}}, "porosity": {"choice": [0.042, 0.096]}}
+    spec = {"seed": 4, "duration": 30.0, "output_dt": 0.1, "parameters": parameters}
+    frame = montecarlo.run(spec, cases=6, chunk_size=6)
+    assert list(frame["status"]) == ["ok"] * 6
+    east, north = frame["touchdown_east_m"], frame["touchdown_north_m"]
+    np.testing.assert_allclose(east * hn - north * he, 0.0, atol=1e-9)
+    np.testing.assert_allclose(east * he + north * hn, frame["wind_speed"] * frame["touchdown_t_s"],
+                               rtol=1e-9)
+
+    deflected = {**spec, "parameters": {**parameters, "gamma0": {"uniform": {"low": 0.1, "high": 0.3}},
+                                        "azimuth0": {"uniform": {"low": 0.0, "high": 6.283}}}}
+    frame = montecarlo.run(deflected, cases=12, chunk_size=12)
+    assert list(frame["status"]) == ["ok"] * 12
+    east, north = frame["touchdown_east_m"], frame["touchdown_north_m"]
+    across = east * hn - north * he
+    assert np.std(across) > 1.0                             # the glide scatters them across the wind
+    assert abs(np.mean(across)) < 3 * np.std(across, ddof=1) / math.sqrt(len(across))
+    along = east * he + north * hn
+    assert np.mean(along) == pytest.approx(np.mean(frame["wind_speed"] * frame["touchdown_t_s"]), rel=0.05)
+
+
+def test_without_lateral_effects_spatial_and_planar_runs_land_alike():
+    """Planar reduction: deflections toward east (azimuth0 0), the wind toward east (the default
+    wind_direction, left out), a kick of azimuth 0 and a horizontal gust, no turbulence: the spatial
+    run's landing points, touchdown times and swing figures are the planar run's to integration
+    accuracy, north 0."""
+    planar = {"seed": 5, "duration": 40.0, "output_dt": 0.1,
+              "parameters": {"altitude": 150.0, "gamma0": {"uniform": {"low": -0.3, "high": 0.3}},
+                             "porosity": {"choice": [0.0, 0.042, 0.096]},
+                             "load_mass": {"normal": {"mean": 100, "std": 10}},
+                             "wind_speed": {"uniform": {"low": 0, "high": 5}}},
+              "events": [{"kick": {"t": {"uniform": {"low": 2, "high": 6}}, "delta_gamma": 0.1,
+                                   "delta_omega": 0.0}},
+                         {"wind_gust": {"t": 4.0, "amplitude": {"uniform": {"low": -3, "high": 3}},
+                                        "duration": 3.0, "direction": "horizontal"}}]}
+    spatial = {**planar, "parameters": {**planar["parameters"], "model": "spatial", "azimuth0": 0.0},
+               "events": [{"kick": {**planar["events"][0]["kick"], "azimuth": 0.0}}, planar["events"][1]]}
+    p = montecarlo.run(planar, cases=6, chunk_size=6)
+    s = montecarlo.run(spatial, cases=6, chunk_size=3)
+    assert list(p["status"]) == list(s["status"]) == ["ok"] * 6
+    assert np.all(np.abs(p["touchdown_north_m"]) < 1e-12) and np.all(np.abs(s["touchdown_north_m"]) < 1e-9)
+    assert np.ptp(p["touchdown_east_m"]) > 5.0
+    np.testing.assert_allclose(s["touchdown_east_m"], p["touchdown_east_m"], atol=1e-6)
+    np.testing.assert_allclose(s["touchdown_t_s"], p["touchdown_t_s"], atol=1e-8)
+    for column in ("max_abs_gamma_rad", "rms_gamma_rad", "T1_s", "k1_per_s", "max_abs_alpha_c_rad",
+                   "max_lateral_speed_mps", "drift_mps"):
+        np.testing.assert_allclose(s[column], p[column], atol=1e-7, err_msg=column)
+    assert np.all(np.isfinite(p["T1_s"]))
+
+
+@pytest.mark.parametrize("change, expected", [
+    ({"model": {"choice": ["planar", "spatial"]}}, "SPEC parameters.model: a distribution (choice)"),
+    ({"model": "3d"}, "SPEC parameters.model: case 0: '3d' is not allowed"),
+])
+def test_a_spatial_spec_refuses_a_distribution_over_the_model(change, expected):
+    with pytest.raises(SpecError) as exc:
+        parse_spec({**SPATIAL_SPEC, "cases": 2, "parameters": {**SPATIAL_SPEC["parameters"], **change}})
+    assert expected in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_a_kick_azimuth_needs_the_spatial_model():
+    planar = {**SPATIAL_SPEC, "parameters": {k: v for k, v in SPATIAL_SPEC["parameters"].items()
+                                             if k != "model"}}
+    with pytest.raises(SpecError) as exc:
+        parse_spec(planar, cases=2)
+    assert "SPEC event0.kick.azimuth: case 0:" in str(exc.value) and "model 'spatial'" in str(exc.value)
+    bad = {**SPATIAL_SPEC, "events": [{"kick": {"t": 1, "delta_gamma": 0.1, "delta_omega": 0, "azimuth": 9}}]}
+    with pytest.raises(SpecError, match=r"event0\.kick\.azimuth: case 0: .*gust\.azimuth"):
+        parse_spec(bad, cases=1)
+    with pytest.raises(SpecError, match=r"events\[0\]\.kick\.heading: unknown field; .*optional: azimuth"):
+        parse_spec({**SPATIAL_SPEC, "events": [{"kick": {"t": 1, "delta_gamma": 0.1, "delta_omega": 0,
+                                                          "heading": 1}}]}, cases=1)
+
+
+def test_the_cli_refuses_a_distribution_over_the_model_with_exit_2(tmp_path):
+    spec = tmp_path / "bad.yaml"
+    spec.write_text(yaml.safe_dump({**SPATIAL_SPEC, "parameters": {
+        **SPATIAL_SPEC["parameters"], "model": {"choice": ["planar", "spatial"]}}}))
+    r = cli(str(spec), "--cases", "2", "--out", str(tmp_path / "out"))
+    assert r.returncode == 2
+    assert r.stderr.strip().count("\n") == 0
+    assert "parameters.model" in r.stderr and "planar or spatial" in r.stderr
+    assert not (tmp_path / "out" / "cases.parquet").exists()

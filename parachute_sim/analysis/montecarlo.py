@@ -1,7 +1,7 @@
 """Monte Carlo drops: many flights with scattered inputs, their landing dispersion and oscillations.
 
-A SPEC (a YAML mapping, :func:`parse_spec`) gives distributions of model parameters, of the wind
-(plus ``wind_direction``) and of scenario event values, and the flight's ``duration`` and
+A SPEC (a YAML mapping, :func:`parse_spec`) gives distributions of model parameters (the wind and
+its ``wind_direction`` among them) and of scenario event values, and the flight's ``duration`` and
 ``output_dt``::
 
     cases: 1000
@@ -19,10 +19,14 @@ A SPEC (a YAML mapping, :func:`parse_spec`) gives distributions of model paramet
       - wind_gust: {t: {uniform: {low: 5, high: 30}}, amplitude: {normal: {mean: 3, std: 1}},
                     duration: 4.0, direction: horizontal}
 
+``model: spatial`` (a plain value, or ``constant``: one model per run, no distribution) flies
+every case on the spatial model (:mod:`~parachute_sim.physics.spatial`); without it the planar one.
+
 Distributions: ``normal: {mean, std}``, ``truncnormal: {mean, std, low, high}`` (either bound may be
 left out), ``uniform: {low, high}``, ``choice: [v, ...]``, ``constant: v`` (or the plain value v).
 Every sampled value must lie in its parameter's range (``config/parameters.yaml``; event fields that
-of ``gust.*`` and ``wind_gust.*``); all cases are drawn and checked before any is flown. A refused SPEC
+of ``gust.*`` and ``wind_gust.*``; a kick's optional ``azimuth``, that of ``gust.azimuth``, other
+than 0 only with ``model: spatial``); all cases are drawn and checked before any is flown. A refused SPEC
 raises :class:`SpecError`, one line naming the key and the problem.
 
 Sampling: case i draws from ``numpy.random.default_rng(SeedSequence(seed).spawn(n)[i])`` (that child
@@ -38,8 +42,9 @@ A case's events are played in the order of their drawn times.
 Flight: every case is flown by :func:`~parachute_sim.physics.batch.simulate_batch` with method
 'rk4' (bit for bit ``simulate(method='rk4')``), a chunk of cases per call (:func:`run_chunk`).
 The planar flight lies in the vertical plane of ``wind_direction`` psi (degrees clockwise from north,
-the direction the wind blows toward; default 0): the ground point of y' is east = y' sin psi,
-north = y' cos psi.
+the direction the wind blows toward; when the SPEC leaves it out, the parameter's default, 90 =
+east): the ground point of y' is east = y' sin psi, north = y' cos psi. The spatial flight flies in
+the wind's direction itself: its landing point is its own (east, north), not rotated.
 
 Per case (:data:`OUTPUT_COLUMNS`): ``touchdown_t_s`` (s), ``touchdown_east_m``, ``touchdown_north_m``
 (m; NaN without touchdown), ``max_abs_gamma_rad`` and ``rms_gamma_rad`` (over the output rows of the
@@ -52,6 +57,17 @@ gamma + w_y| (A.16) over the rows, m/s), ``drift_mps`` (y' drift velocity over w
 :data:`~parachute_sim.physics.equations.MAX_SPEED` / ``MAX_OMEGA`` or with |gamma| >= pi/2, or the
 case refused by the simulator, e.g. a kick past pi/2: its outputs are NaN). A diverged case is
 flagged, never fatal.
+
+A spatial case has the same columns (:func:`spatial_case_outputs`): gamma is the axis's angle from
+the vertical (>= 0); T1_s, k1_per_s and drift_mps are those of its swing in the vertical plane of
+psi, gamma_psi = atan2(e3 . h, e3 . up) with h = (sin psi, cos psi) the wind's heading (the planar
+gamma when the flight stays in that plane), and the drift is the load's velocity along h over whole
+oscillations of gamma_psi; max_lateral_speed_mps is the load's largest horizontal speed
+hypot(v_east, v_north) (m/s, the planar |dy'/dt| in that plane); diverged as the planar case, the
+speed limit on each velocity component and the angular speed |omega|. One more column,
+``max_vertical_omega_rad_per_s`` (the largest |omega_z| over the rows, rad/s: how fast the axis
+cones or spins about the vertical), is the spatial model's own (in a spatial run's table only,
+after the others: :meth:`Spec.output_columns`).
 
 Running (:func:`run_cases`): ``client=None`` flies the chunks in this process (``simulate_batch``'s
 threads); a :class:`concurrent.futures.Executor` or a ``dask.distributed.Client`` gets one task per
@@ -77,13 +93,14 @@ from typing import Any
 
 import numpy as np
 
-from parachute_sim.analysis.oscillations import summarize
+from parachute_sim.analysis.oscillations import oscillations
 from parachute_sim.physics import batch as batch_module
+from parachute_sim.physics import spatial
 from parachute_sim.physics.batch import simulate_batch
-from parachute_sim.physics.equations import COL, MAX_OMEGA, MAX_SPEED, OUTPUT_NAMES
+from parachute_sim.physics.equations import COL, MAX_OMEGA, MAX_SPEED
 from parachute_sim.physics.errors import ParachuteSimError
 from parachute_sim.physics.parameters import ParameterError, Parameters, parameter_specs
-from parachute_sim.physics.scenario import EVENT_FIELDS, Scenario, ScenarioEvent
+from parachute_sim.physics.scenario import EVENT_FIELDS, OPTIONAL_EVENT_FIELDS, Scenario, ScenarioEvent
 
 DISTRIBUTIONS = ("normal", "truncnormal", "uniform", "choice", "constant")
 #: The fields of each distribution: (required, optional).
@@ -91,14 +108,16 @@ DISTRIBUTION_FIELDS = {"normal": (("mean", "std"), ()), "truncnormal": (("mean",
                        "uniform": (("low", "high"), ())}
 TOP_LEVEL_KEYS = ("cases", "seed", "duration", "output_dt", "parameters", "events")
 DEFAULTS = {"cases": 1000, "seed": 0, "duration": 300.0, "output_dt": 0.1}
-#: Range of wind_direction in degrees (clockwise from north, toward where the wind blows).
-WIND_DIRECTION_RANGE = (-360.0, 360.0)
 #: The integration step of every case (s): the node's, as simulate(method='rk4').
 INTEGRATION_STEP = batch_module.DEFAULT_BATCH_STEP
 #: The per-case outputs, after the inputs.
 OUTPUT_COLUMNS = ("touchdown_t_s", "touchdown_east_m", "touchdown_north_m", "max_abs_gamma_rad",
                   "rms_gamma_rad", "T1_s", "k1_per_s", "max_abs_alpha_c_rad", "max_lateral_speed_mps",
                   "drift_mps")
+#: The per-case outputs of the spatial model only, after :data:`OUTPUT_COLUMNS` in a spatial run.
+SPATIAL_OUTPUT_COLUMNS = ("max_vertical_omega_rad_per_s",)
+#: The models a SPEC may name (``parameters.model``, one per run).
+MODELS = ("planar", "spatial")
 STATUSES = ("ok", "diverged", "no_touchdown")
 DEFAULT_CHUNK_SIZE = 100
 CHUNKS_DIR = "chunks"
@@ -149,8 +168,8 @@ class EventSpec:
 @dataclass(frozen=True)
 class Spec:
     """A parsed SPEC: the run's ``cases``, ``seed``, ``duration`` (s), ``output_dt`` (s), the
-    ``parameters`` (name -> :class:`Distribution`, sorted by name; ``wind_direction`` among
-    them) and ``events`` (:class:`EventSpec`)."""
+    ``parameters`` (name -> :class:`Distribution`, sorted by name) and ``events``
+    (:class:`EventSpec`)."""
 
     cases: int
     seed: int
@@ -167,6 +186,17 @@ class Spec:
         for i, e in enumerate(self.events):
             cols += [f"event{i}.{e.kind}.{k}" for k in e.fields]
         return cols
+
+    @property
+    def model(self) -> str:
+        """The model every case flies: ``parameters.model`` (a constant), 'planar' without it."""
+        dist = self.parameters.get("model")
+        return dist.args["value"] if dist is not None else "planar"
+
+    def output_columns(self) -> list[str]:
+        """The output columns of the table (before ``status``): :data:`OUTPUT_COLUMNS`, and for the
+        spatial model :data:`SPATIAL_OUTPUT_COLUMNS`."""
+        return [*OUTPUT_COLUMNS, *(SPATIAL_OUTPUT_COLUMNS if self.model == "spatial" else ())]
 
     def fingerprint(self) -> str:
         """A digest of everything that determines the cases' inputs and flights."""
@@ -223,8 +253,8 @@ def _field_checker(kind: str, name: str):
     """The check of one event field's value: the parameter whose range it takes, or None."""
     if name == "t":
         return None
-    pname = (EVENT_FIELDS.get(kind) or {}).get(name, name)
-    return parameter_specs().get(pname)
+    fields = {**(EVENT_FIELDS.get(kind) or {}), **OPTIONAL_EVENT_FIELDS.get(kind, {})}
+    return parameter_specs().get(fields.get(name, name))
 
 
 def _event(index: int, node) -> EventSpec:
@@ -243,6 +273,7 @@ def _event(index: int, node) -> EventSpec:
     if "t" not in body:
         _fail(f"{key}.{kind}", "no time 't'")
     allowed = EVENT_FIELDS[kind]
+    optional = OPTIONAL_EVENT_FIELDS.get(kind, {})
     specs = parameter_specs()
     for name in body:
         if name == "t":
@@ -250,8 +281,9 @@ def _event(index: int, node) -> EventSpec:
         if allowed is None:                              # 'set': live parameters
             if name not in specs or specs[name].read_only or specs[name].group != "physics":
                 _fail(f"{key}.set.{name}", "not a live physics parameter")
-        elif name not in allowed:
-            _fail(f"{key}.{kind}.{name}", f"unknown field; expected {', '.join(['t', *allowed]) }")
+        elif name not in allowed and name not in optional:
+            extra = f" (optional: {', '.join(optional)})" if optional else ""
+            _fail(f"{key}.{kind}.{name}", f"unknown field; expected {', '.join(['t', *allowed])}{extra}")
     for name in allowed or {}:
         if name not in body:
             _fail(f"{key}.{kind}", f"missing '{name}'; a {kind} needs t, {', '.join(allowed)}")
@@ -290,9 +322,14 @@ def parse_spec(data: Mapping, cases: int | None = None, seed: int | None = None)
         _fail("parameters", f"{params!r}; expected a mapping NAME: DISTRIBUTION")
     specs = parameter_specs()
     for name in params:
-        if name != "wind_direction" and (name not in specs or specs[name].group != "physics"):
-            _fail(f"parameters.{name}", "unknown parameter; known parameters: wind_direction, "
+        if name not in specs or specs[name].group != "physics":
+            _fail(f"parameters.{name}", "unknown parameter; known parameters: "
                   + ", ".join(n for n, s in specs.items() if s.group == "physics"))
+    if "model" in params:
+        node = params["model"]
+        if isinstance(node, Mapping) and list(node) != ["constant"]:
+            _fail("parameters.model", f"a distribution ({', '.join(map(str, node)) or '{}'}) over the model; "
+                  f"expected one model for the whole run, a plain value: {' or '.join(MODELS)}")
     events = data.get("events") or []
     if not isinstance(events, list):
         _fail("events", f"{events!r}; expected a list of events")
@@ -301,7 +338,13 @@ def parse_spec(data: Mapping, cases: int | None = None, seed: int | None = None)
                 {n: _distribution(f"parameters.{n}", params[n]) for n in sorted(params)},
                 tuple(_event(i, e) for i, e in enumerate(events)))
     for i in range(spec.cases):                          # every case's inputs, checked
-        case_inputs(spec, i, check=True)
+        inputs = case_inputs(spec, i, check=True)
+        if spec.model == "planar":
+            for k, e in enumerate(spec.events):
+                col = f"event{k}.kick.azimuth"
+                if e.kind == "kick" and inputs.get(col, 0.0) != 0.0:
+                    _fail(col, f"case {i}: {inputs[col]:g} rad; a kick's azimuth other than 0 needs "
+                          "model 'spatial' (the planar model kicks in its plane: 0 or leave it out)")
     return spec
 
 
@@ -327,12 +370,6 @@ def case_rng(seed: int, i: int) -> np.random.Generator:
 
 def _checked(key: str, pname: str, value, case: int):
     spec = parameter_specs().get(pname)
-    if pname == "wind_direction":
-        lo, hi = WIND_DIRECTION_RANGE
-        ok = not isinstance(value, bool) and isinstance(value, (int, float)) and lo <= value <= hi
-        if not ok:
-            _fail(key, f"case {case}: {value!r} is out of range; expected a number in [{lo:g}, {hi:g}] deg")
-        return float(value)
     if spec is None:                                     # an event time
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value < math.inf:
             _fail(key, f"case {case}: t = {value!r}; expected a finite time >= 0 in s")
@@ -340,7 +377,10 @@ def _checked(key: str, pname: str, value, case: int):
     try:
         return spec.coerce(value)
     except ParameterError as exc:
-        _fail(key, f"case {case}: {exc}")
+        problem = str(exc)
+        if key == f"parameters.{pname}":                 # the key names the parameter already
+            problem = problem.removeprefix(f"parameter '{pname}': ")
+        _fail(key, f"case {case}: {problem}")
 
 
 def case_inputs(spec: Spec, i: int, check: bool = False) -> dict:
@@ -385,9 +425,15 @@ def case_scenario(spec: Spec, inputs: Mapping) -> Scenario | None:
 
 # -- one chunk ---------------------------------------------------------------------------------
 
-def case_outputs(result, wind_direction_deg: float) -> dict:
+def case_outputs(result, wind_direction_deg: float | None = None) -> dict:
     """The per-case outputs (:data:`OUTPUT_COLUMNS` and ``status``) of one flight (a
-    :class:`~parachute_sim.physics.simulator.SimulationResult`)."""
+    :class:`~parachute_sim.physics.simulator.SimulationResult`); the planar landing point placed
+    along ``wind_direction_deg`` (deg clockwise from north; None: the flight's parameter). A spatial
+    flight: :func:`spatial_case_outputs`."""
+    if result.params.model == "spatial":
+        return spatial_case_outputs(result)
+    if wind_direction_deg is None:
+        wind_direction_deg = result.params.wind_direction
     table = result.table
     out = dict.fromkeys(OUTPUT_COLUMNS, math.nan)
     g, vx, vy, om = (table[:, COL[n]] for n in ("gamma", "v_x", "v_y", "omega"))
@@ -401,11 +447,7 @@ def case_outputs(result, wind_direction_deg: float) -> dict:
     out["max_abs_alpha_c_rad"] = float(np.max(np.abs(table[:, COL["alpha_c"]])))
     lateral = -vx * np.sin(g) - vy * np.cos(g) + table[:, COL["w_y"]]          # (A.16)
     out["max_lateral_speed_mps"] = float(np.max(np.abs(lateral)))
-    figures = summarize(table, OUTPUT_NAMES)
-    if figures["oscillations"]:
-        out["T1_s"] = figures["oscillations"][0]["period_s"]
-        out["k1_per_s"] = figures["oscillations"][0]["damping_per_s"]
-    out["drift_mps"] = figures["drift_velocity_mps"]
+    _swing_figures(out, table[:, COL["t"]], g, table[:, COL["y"]])
     if result.ground_contact is None:
         out["status"] = "no_touchdown"
         return out
@@ -414,6 +456,55 @@ def case_outputs(result, wind_direction_deg: float) -> dict:
     out.update(touchdown_t_s=float(result.ground_contact), touchdown_east_m=y * math.sin(psi),
                touchdown_north_m=y * math.cos(psi), status="ok")
     return out
+
+
+def spatial_case_outputs(result) -> dict:
+    """The per-case outputs (:data:`OUTPUT_COLUMNS`, :data:`SPATIAL_OUTPUT_COLUMNS` and ``status``)
+    of one spatial flight, as the module says: the landing point its own (east, north) in m, the
+    swing's figures in the vertical plane of the flight's ``wind_direction``."""
+    table, c = result.table, spatial.COL
+    out = dict.fromkeys(OUTPUT_COLUMNS + SPATIAL_OUTPUT_COLUMNS, math.nan)
+    g = table[:, c["gamma"]]
+    v = table[:, c["v_east"]:c["v_up"] + 1]
+    omega = table[:, c["omega_x"]:c["omega_z"] + 1]
+    if (not np.all(np.isfinite(table)) or np.any(np.abs(v) > MAX_SPEED)
+            or np.any(np.linalg.norm(omega, axis=1) > MAX_OMEGA) or np.any(g >= 0.5 * math.pi)):
+        out["status"] = "diverged"
+        return out
+    out["max_abs_gamma_rad"] = float(np.max(g))
+    out["rms_gamma_rad"] = float(np.sqrt(np.mean(g * g)))
+    out["max_abs_alpha_c_rad"] = float(np.max(np.abs(table[:, c["alpha_c"]])))
+    out["max_lateral_speed_mps"] = float(np.max(np.hypot(v[:, 0], v[:, 1])))
+    out["max_vertical_omega_rad_per_s"] = float(np.max(np.abs(omega[:, 2])))
+    psi = math.radians(result.params.wind_direction)
+    he, hn = math.sin(psi), math.cos(psi)                       # the wind's heading
+    axis = [table[:, c[f"{n}_c"]] - table[:, c[n]] for n in ("east", "north", "up")]   # s e3
+    _swing_figures(out, table[:, c["t"]], np.arctan2(axis[0] * he + axis[1] * hn, axis[2]),
+                   table[:, c["east"]] * he + table[:, c["north"]] * hn)
+    if result.ground_contact is None:
+        out["status"] = "no_touchdown"
+        return out
+    out.update(touchdown_t_s=float(result.ground_contact), touchdown_east_m=float(table[-1, c["east"]]),
+               touchdown_north_m=float(table[-1, c["north"]]), status="ok")
+    return out
+
+
+def _swing_figures(out: dict, t: np.ndarray, gamma: np.ndarray, along: np.ndarray) -> None:
+    """Into ``out``: T1_s and k1_per_s, the first oscillation of ``gamma`` (rad) at times ``t`` (s),
+    and drift_mps, the velocity of the position ``along`` (m) over whole oscillations (from the
+    first maximum to the last; the whole run with fewer than two), as
+    :func:`~parachute_sim.analysis.oscillations.summarize` takes them."""
+    osc = oscillations(t, gamma)
+    if len(osc.period):
+        out["T1_s"], out["k1_per_s"] = float(osc.period[0]), float(osc.damping[0])
+    pt = osc.peak_times
+    if len(pt) >= 2:
+        i0, i1 = np.searchsorted(t, [pt[0], pt[-1]])
+        i1 = min(i1, len(t) - 1)
+    else:
+        i0, i1 = 0, len(t) - 1
+    span = t[i1] - t[i0]
+    out["drift_mps"] = float((along[i1] - along[i0]) / span) if span > 0 else math.nan
 
 
 @contextlib.contextmanager
@@ -450,15 +541,15 @@ def run_chunk(spec: Spec, cases: list[int], threads: int | None = None) -> list[
         flights = _flights(spec, params, scenarios)
     rows = []
     for i, x, flight in zip(cases, inputs, flights):
-        out = (case_outputs(flight, float(x.get("wind_direction", 0.0))) if flight is not None
-               else {**dict.fromkeys(OUTPUT_COLUMNS, math.nan), "status": "diverged"})
+        out = (case_outputs(flight) if flight is not None
+               else {**dict.fromkeys(spec.output_columns(), math.nan), "status": "diverged"})
         rows.append({"case": i, **x, **out})
     return rows
 
 
 def _frame(spec: Spec, rows: list[dict]):
     import pandas as pd
-    columns = ["case", *spec.input_columns(), *OUTPUT_COLUMNS, "status"]
+    columns = ["case", *spec.input_columns(), *spec.output_columns(), "status"]
     frame = pd.DataFrame(rows, columns=columns)
     frame["case"] = frame["case"].astype("int64")
     frame["turbulence_seed"] = frame["turbulence_seed"].astype("int64")
@@ -637,7 +728,8 @@ def summary(frame) -> dict:
                        cep50_m=float(cep[0]), cep95_m=float(cep[1]), cep99_m=float(cep[2]),
                        ellipses=sigma_ellipses(east, north))
     return {"cases": int(len(frame)), "landing": landing,
-            "outputs": {c: _statistics(frame[c].to_numpy(float)) for c in OUTPUT_COLUMNS},
+            "outputs": {c: _statistics(frame[c].to_numpy(float))
+                        for c in (*OUTPUT_COLUMNS, *SPATIAL_OUTPUT_COLUMNS) if c in frame},
             "status": {s: int((frame["status"] == s).sum()) for s in STATUSES}}
 
 

@@ -1,5 +1,7 @@
 """``parachute-sim montecarlo SPEC.yaml [--cases N] [--seed S] [--out DIR] [--scheduler WHERE]
-[--chunk-size K] [--resume]``: Monte Carlo drops (:mod:`parachute_sim.analysis.montecarlo`).
+[--chunk-size K] [--resume]``: Monte Carlo drops (:mod:`parachute_sim.analysis.montecarlo`), on the
+planar model or, with ``model: spatial`` among the SPEC's parameters, the spatial one (the landing
+dispersion of the three-dimensional flights).
 
 ``--scheduler``: ``none`` (default: in this process, each chunk one vectorised simulate_batch call),
 ``processes`` (a local pool of ``--workers`` processes), ``local`` (a ``dask.distributed.LocalCluster``
@@ -133,7 +135,7 @@ def run(args) -> int:
     wall = time.perf_counter() - t0
     with user_path("--out", out), resolution(args.dpi):
         paths = write_outputs(frame, out, with_figures=not args.no_figures)
-    counts = frame["status"].value_counts().to_dict()
-    print(f"montecarlo: {spec.cases} cases ({', '.join(f'{k} {v}' for k, v in sorted(counts.items()))}) "
+    counts = ", ".join(f"{k} {v}" for k, v in sorted(frame["status"].value_counts().to_dict().items()))
+    print(f"montecarlo: {spec.cases} {spec.model} cases ({counts}) "
           f"in {wall:.2f} s on scheduler {args.scheduler}; wrote {len(paths)} files to {out}")
     return 0
