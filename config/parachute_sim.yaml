@@ -21,7 +21,7 @@
     wind_profile: "uniform"
     wind_exponent: 0.14285714285714285  # [1]
     wind_vertical: 0.0  # [m/s]
-    wind_direction: 90.0  # [deg]
+    wind_direction: 0.0  # [deg]
     turbulence: "none"
     turbulence_seed: 0  # [1]
     model: "planar"

@@ -131,13 +131,13 @@ physics:
     max: 20.0
     description: "Steady vertical wind, positive upward (w_x' = -w_up in the report's axes)."
   wind_direction:
-    default: 90.0
+    default: 0.0
     unit: deg
     min: -360.0
     max: 360.0
     description: >-
       Model 'spatial': the direction the steady wind and the horizontal gusts blow toward, degrees
-      clockwise from north (east = w sin psi, north = w cos psi; 90: toward east); the turbulence's
+      clockwise from north (east = w sin psi, north = w cos psi; 0: toward north, 90: toward east); the turbulence's
       longitudinal component is along it, its lateral one perpendicular. The planar model's dynamics
       ignore it (the planar flight lies in the wind's vertical plane).
   turbulence:

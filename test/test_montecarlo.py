@@ -296,15 +296,15 @@ def test_the_spatial_mean_landing_point_moves_along_the_wind(psi):
 
 
 def test_without_lateral_effects_spatial_and_planar_runs_land_alike():
-    """Planar reduction: deflections toward east (azimuth0 0), the wind toward east (the default
-    wind_direction, left out), a kick of azimuth 0 and a horizontal gust, no turbulence: the spatial
+    """Planar reduction: deflections toward east (azimuth0 0), the wind toward east (wind_direction
+    90), a kick of azimuth 0 and a horizontal gust, no turbulence: the spatial
     run's landing points, touchdown times and swing figures are the planar run's to integration
     accuracy, north 0."""
     planar = {"seed": 5, "duration": 40.0, "output_dt": 0.1,
               "parameters": {"altitude": 150.0, "gamma0": {"uniform": {"low": -0.3, "high": 0.3}},
                              "porosity": {"choice": [0.0, 0.042, 0.096]},
                              "load_mass": {"normal": {"mean": 100, "std": 10}},
-                             "wind_speed": {"uniform": {"low": 0, "high": 5}}},
+                             "wind_speed": {"uniform": {"low": 0, "high": 5}}, "wind_direction": 90.0},
               "events": [{"kick": {"t": {"uniform": {"low": 2, "high": 6}}, "delta_gamma": 0.1,
                                    "delta_omega": 0.0}},
                          {"wind_gust": {"t": 4.0, "amplitude": {"uniform": {"low": -3, "high": 3}},

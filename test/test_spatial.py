@@ -28,8 +28,9 @@ def test_the_output_header_is_the_issues():
 # -- the planar model as the special case -----------------------------------------------------------
 
 @pytest.mark.parametrize("porosity, values", [
-    (0.0, {}), (0.042, {"wind_speed": 4.0}), (0.096, {}),
-    (0.096, {"gamma0": -0.3, "omega0": 0.2, "wind_speed": -3.0, "wind_profile": "power_law",
+    (0.0, {}), (0.042, {"wind_speed": 4.0, "wind_direction": 90.0}), (0.096, {}),
+    (0.096, {"gamma0": -0.3, "omega0": 0.2, "wind_speed": -3.0, "wind_direction": 90.0,
+             "wind_profile": "power_law",
              "altitude": 200.0, "wind_vertical": 0.5}),
     (0.042, {"atmosphere": "isa", "altitude": 3000.0, "omega0": -0.4})])
 def test_the_spatial_run_in_the_planar_plane_is_the_planar_run(porosity, values):

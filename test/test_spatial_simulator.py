@@ -119,7 +119,7 @@ def test_the_kick_turns_the_axis_about_the_load_and_keeps_its_velocity():
 def test_a_kick_toward_east_is_the_planar_kick(method):
     """The planar reduction with a kick (azimuth 0, left out) in the wind toward east."""
     scenario = parse_scenario("events:\n  - {t: 2.0, kick: {delta_gamma: -0.4, delta_omega: 0.1}}\n")
-    values = {"porosity": 0.042, "wind_speed": 3.0}
+    values = {"porosity": 0.042, "wind_speed": 3.0, "wind_direction": 90.0}
     planar = simulate(Parameters.create(values), 10.0, 0.1, method=method, scenario=scenario)
     S = simulate(Parameters.create(values, model="spatial"), 10.0, 0.1, method=method,
                  scenario=scenario).column

@@ -83,7 +83,8 @@ def test_without_the_lateral_component_the_turbulent_spatial_run_is_the_planar_o
     """The planar turbulence (u along the wind, w up) is the spatial one without v: the spatial run
     in the planar plane, with the lateral component left out, is the planar run with turbulence
     (the same seed, the same samples: each generated from the same airspeed and height)."""
-    values = {"porosity": porosity, "turbulence": "severe", "turbulence_seed": 5, "wind_speed": 3.0}
+    values = {"porosity": porosity, "turbulence": "severe", "turbulence_seed": 5, "wind_speed": 3.0,
+              "wind_direction": 90.0}
     planar = simulate(Parameters.create(values), 20.0, 0.1, method="rk4")
     S = spatial_flight(Parameters.create(values, model="spatial"), 20.0, lateral=False)
     P = planar.column
@@ -101,7 +102,8 @@ def test_without_the_lateral_component_the_turbulent_spatial_run_is_the_planar_o
 def test_the_lateral_component_blows_across_the_wind():
     """Wind toward east: the lateral turbulence is the north component of the air, and it moves
     the load out of the planar plane."""
-    values = {"model": "spatial", "turbulence": "severe", "turbulence_seed": 5, "wind_speed": 3.0}
+    values = {"model": "spatial", "turbulence": "severe", "turbulence_seed": 5, "wind_speed": 3.0,
+              "wind_direction": 90.0}
     S = spatial_flight(Parameters.create(values), 30.0)
     assert np.std(S["w_north"]) > 0.3
     assert np.ptp(S["north"]) > 1.0
@@ -114,7 +116,7 @@ def test_turning_the_wind_turns_the_turbulent_flight():
     v across it, both turned), to rounding."""
     common = {"model": "spatial", "turbulence": "moderate", "turbulence_seed": 11, "wind_speed": 4.0}
     a = math.radians(90.0 - 200.0)
-    E = spatial_flight(Parameters.create(common), 15.0)
+    E = spatial_flight(Parameters.create(common, wind_direction=90.0), 15.0)
     T = spatial_flight(Parameters.create(common, wind_direction=200.0, azimuth0=a), 15.0)
     assert np.ptp(E["north"]) > 0.3
     for x, y in (("east", "north"), ("v_east", "v_north"), ("w_east", "w_north")):

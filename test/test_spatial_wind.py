@@ -26,11 +26,15 @@ def test_the_wind_axes_are_clockwise_from_north():
     assert np.cross((*heading, 0.0), (*lateral, 0.0))[2] == pytest.approx(1.0)
 
 
-def test_the_default_blows_toward_east():
-    assert Parameters.create().wind_direction == 90.0
+def test_the_default_blows_toward_north_and_90_deg_toward_east():
+    """The default wind_direction is the Monte Carlo issue's, 0 (toward north); 90 deg is east."""
+    assert Parameters.create().wind_direction == 0.0
     result = simulate(Parameters.create(model="spatial", wind_speed=4.0), 2.0, 0.5)
+    np.testing.assert_allclose(result["w_north"], 4.0, atol=1e-12)
+    np.testing.assert_allclose(result["w_east"], 0.0, atol=0.0)
+    result = simulate(Parameters.create(model="spatial", wind_speed=4.0, wind_direction=90.0), 2.0, 0.5)
     np.testing.assert_allclose(result["w_east"], 4.0, atol=1e-12)
-    np.testing.assert_allclose(result["w_north"], 0.0, atol=0.0)
+    np.testing.assert_allclose(result["w_north"], 0.0, atol=1e-15)
 
 
 @pytest.mark.parametrize("method", ["adaptive", "rk4"])
@@ -45,7 +49,8 @@ def test_turning_the_wind_turns_the_flight(direction, method):
               "omega0_vertical": 0.2}
     gust = Scenario(events=(ScenarioEvent(2.0, "wind_gust", {"amplitude": 3.0, "duration": 2.0,
                                                             "direction": "horizontal"}),))
-    east = simulate(Parameters.create(azimuth0=0.4, **common), 8.0, 0.1, method=method, scenario=gust)
+    east = simulate(Parameters.create(azimuth0=0.4, wind_direction=90.0, **common), 8.0, 0.1,
+                    method=method, scenario=gust)
     turned = simulate(Parameters.create(azimuth0=0.4 + a, wind_direction=direction, **common), 8.0,
                       0.1, method=method, scenario=gust)
     E, T = east.column, turned.column

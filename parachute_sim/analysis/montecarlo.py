@@ -42,8 +42,8 @@ A case's events are played in the order of their drawn times.
 Flight: every case is flown by :func:`~parachute_sim.physics.batch.simulate_batch` with method
 'rk4' (bit for bit ``simulate(method='rk4')``), a chunk of cases per call (:func:`run_chunk`).
 The planar flight lies in the vertical plane of ``wind_direction`` psi (degrees clockwise from north,
-the direction the wind blows toward; when the SPEC leaves it out, the parameter's default, 90 =
-east): the ground point of y' is east = y' sin psi, north = y' cos psi. The spatial flight flies in
+the direction the wind blows toward; when the SPEC leaves it out, the parameter's default, 0 =
+north): the ground point of y' is east = y' sin psi, north = y' cos psi. The spatial flight flies in
 the wind's direction itself: its landing point is its own (east, north), not rotated.
 
 Per case (:data:`OUTPUT_COLUMNS`): ``touchdown_t_s`` (s), ``touchdown_east_m``, ``touchdown_north_m``
