@@ -89,8 +89,7 @@ def test_spatial_poses_and_wind_are_the_rows_in_the_world_frame(flown):
     poses = {}
     for m in read_messages(mcap, ["/parachute_sim/load/pose", "/parachute_sim/canopy/pose",
                                   "/parachute_sim/wind"]):
-        # header: stamp (8), frame_id "world" (4 + 6, padded to 8): the doubles start at 28
-        n = 3 if m.topic.endswith("wind") else 7
+        n = 3 if m.topic.endswith("wind") else 7   # the message ends with its doubles (no padding)
         poses.setdefault(m.topic, []).append(struct.unpack_from(f"<{n}d", m.data, len(m.data) - 8 * n))
     load = np.array(poses["/parachute_sim/load/pose"])
     canopy = np.array(poses["/parachute_sim/canopy/pose"])
