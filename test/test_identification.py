@@ -196,3 +196,16 @@ def test_identify_a_simulated_mcap_recording_then_fly_its_table(tmp_path, capsys
     for c, sigma in SIGMA.items():
         rms = float(np.sqrt(np.mean((flown[c] - recorded[c]) ** 2)))
         assert rms < sigma, c
+
+
+@pytest.mark.parametrize("assignments", [[], ["-p", "model=planar"]])
+def test_a_spatial_recording_is_refused_with_one_line(tmp_path, capsys, assignments):
+    """identify fits the planar model: a recording of the spatial model exits 2 with one line
+    naming it, also when -p says planar (its 24 columns are not the planar 18)."""
+    mcap = tmp_path / "spatial.mcap"
+    assert main(["simulate", "--duration", "3", "--output-dt", "0.1", "--method", "rk4", "--mcap",
+                 str(mcap), "-p", "model=spatial"]) == 0
+    capsys.readouterr()
+    assert main(["identify", str(mcap), "--out", str(tmp_path / "o"), *assignments]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "spatial" in err and "planar" in err

@@ -101,6 +101,9 @@ def read_flight(path) -> tuple[dict, dict]:
         return read_csv_flight(path), {}
     from parachute_sim.recording.runs import read_run
     recorded = read_run(path)
+    if recorded.model != "planar":
+        raise IdentificationError(f"{path}: a flight of the {recorded.model} model; identify fits "
+                                  "the planar model only (a recording of model planar)")
     table = recorded.table
     channels = {c: (table[:, 0], table[:, COL[c]]) for c in CHANNELS}
     start = next((e["values"] for e in recorded.events if e["kind"] == "start"), {})
