@@ -26,8 +26,8 @@ event: ``name`` = the kind (``start``, ``gust``, ``wind_gust``, ``wind_input``, 
 happened, ``level`` OK, WARN (``ground_contact``, ``refused``) or ERROR (``error``,
 ``recording_error``), ``hardware_id`` = ``parachute_sim``, ``values[0]`` = ``t`` (simulation time
 in s, 9 decimals), then details by kind (``gust``: delta_gamma, delta_omega, gamma, and azimuth
-for the spatial model; ``ground_contact``: v, v_x, v_y, y, spatial east, north, v_east, v_north,
-v_up; ``wind_gust``: t0, amplitude, duration, direction; ``wind_input``: w_y, w_up; ``parameter``:
+for the spatial model; ``ground_contact``: v, v_x, v_y, y, spatial v_east, v_north, v_up, east,
+north; ``wind_gust``: t0, amplitude, duration, direction; ``wind_input``: w_y, w_up; ``parameter``:
 the changed parameters; ``refused``: request, reason; ``end``: reason; ``start``: every parameter).
 Errors and recovery: see :mod:`parachute_sim.ros.run`.
 """

@@ -56,9 +56,10 @@ EVENT_TIME_TOLERANCE = 1e-9
 #: that a request never waits long for the simulation thread.
 LOOKAHEAD_TICKS = 50
 LOOKAHEAD_STEPS = 2_000
-#: The output columns the ``ground_contact`` event carries, by model.
+#: The output columns the ``ground_contact`` event carries, by model (as the batch run's
+#: recording, :mod:`parachute_sim.ros.export`).
 CONTACT_VALUES = {"planar": ("v", "v_x", "v_y", "y"),
-                  "spatial": ("east", "north", "v_east", "v_north", "v_up")}
+                  "spatial": ("v_east", "v_north", "v_up", "east", "north")}
 
 
 class Request:
