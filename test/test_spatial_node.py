@@ -153,6 +153,21 @@ def test_apply_gust_kicks_toward_gust_azimuth():
     assert out.states()[-1][COL["azimuth"]] != pytest.approx(2.0, abs=1e-3)
 
 
+def test_the_gust_topic_kicks_toward_gust_azimuth_and_the_planar_node_ignores_it():
+    run, out = make_run(gamma0=0.0, **{"gust.azimuth": -2.5})
+    assert ask(run, "gust", (0.2, 0.0, "~/gust")).ok
+    assert out.states()[-1][COL["azimuth"]] == pytest.approx(-2.5, abs=1e-12)
+    assert out.states()[-1][COL["gamma"]] == pytest.approx(0.2, abs=1e-12)
+    from test_run import make_run as planar_run
+    kicked = []
+    for azimuth in (0.0, 1.0):
+        run, out = planar_run(**{"gust.azimuth": azimuth})
+        run.tick()
+        assert ask(run, "gust").ok
+        kicked.append((out.states()[-1], event_values(out.events("gust")[-1])))
+    assert kicked[0] == kicked[1] and "azimuth" not in kicked[0][1]
+
+
 def test_a_scenario_kick_with_azimuth_is_simulate_rk4():
     scenario = parse_scenario("""events:
   - {t: 0.5, kick: {delta_gamma: 0.2, delta_omega: 0.1, azimuth: -1.2}}
