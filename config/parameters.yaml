@@ -164,7 +164,7 @@ physics:
     description: >-
       The model of the descent: 'planar', the report's (the motion in one vertical plane), or
       'spatial', the same system in three dimensions (attitude quaternion, angular velocity vector;
-      issue 17). The node supports 'planar' only for now.
+      coning, gliding, swinging out of any one plane). Read-only in the node.
   axial_inertia_radius_sq:
     default: 0.5
     unit: m^2

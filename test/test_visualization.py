@@ -358,8 +358,17 @@ def _topics_named(value, found):
     return found
 
 
-def test_foxglove_layout_names_only_topics_the_node_publishes():
-    layout = json.loads((REPO / "config" / "foxglove_layout.json").read_text())
+@pytest.mark.parametrize("layout_file, model, columns", [
+    ("foxglove_layout.json", "planar", ("gamma", "omega", "v", "alpha_c")),
+    ("foxglove_layout_spatial.json", "spatial",
+     ("gamma", "azimuth", "alpha_c", "omega_x", "omega_y", "omega_z", "v_c"))])
+def test_foxglove_layout_names_only_topics_the_node_publishes(layout_file, model, columns):
+    """The layouts (planar, and the spatial model's: its ~/state columns) name only the node's
+    topics, follow the load and plot the model's columns by their index in ~/state."""
+    from parachute_sim.physics import model as planar_model
+    from parachute_sim.physics import spatial
+    names = (spatial if model == "spatial" else planar_model).OUTPUT_NAMES
+    layout = json.loads((REPO / "config" / layout_file).read_text())
     published = {f"/parachute_sim/{n[2:]}" if n.startswith("~/") else n for n in NODE_TOPICS}
     named = set()
     for text in _topics_named(layout, []):
@@ -373,9 +382,9 @@ def test_foxglove_layout_names_only_topics_the_node_publishes():
     assert three_d and three_d[0]["followTf"] == "load"
     plots = [c for k, c in layout["configById"].items() if k.startswith("Plot")]
     paths = {s["value"] for p in plots for s in p["paths"]}
-    for column in ("gamma", "omega", "v", "alpha_c"):
-        from parachute_sim.physics.model import OUTPUT_NAMES
-        assert f"/parachute_sim/state.data[{OUTPUT_NAMES.index(column)}]" in paths
+    for column in columns:
+        assert f"/parachute_sim/state.data[{names.index(column)}]" in paths
+    assert len(paths) == len(set(paths))
 
 
 def _arrows_before_3d(row, model):

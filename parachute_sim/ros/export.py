@@ -14,35 +14,11 @@ import math
 
 from parachute_sim.physics.simulator import model_of
 from parachute_sim.recording.rosbag2 import McapRecorder
-from parachute_sim.ros import cdr
 from parachute_sim.ros.messages import StateMessages, diagnostics_message, event_message
+from parachute_sim.ros.run import CONTACT_VALUES
 from parachute_sim.ros.topics import TOPIC_QOS, TOPIC_TYPES
 
 NODE_NAME = "parachute_sim"
-#: The values of the ground contact event of each model: the output columns by name.
-CONTACT_VALUES = {"planar": ("v", "v_x", "v_y", "y"),
-                  "spatial": ("v_east", "v_north", "v_up", "east", "north")}
-
-
-class _SpatialStateMessages(StateMessages):
-    """:class:`StateMessages` of the spatial model's rows: ``~/state`` with its 24 columns and
-    label, ``~/wind`` (w_east, w_north, w_up)."""
-
-    def __init__(self, frame_id: str, output_names: tuple):
-        super().__init__(frame_id)
-        self._state = cdr.Float64MultiArraySerializer(",".join(output_names), len(output_names))
-        self._w_y, self._w_up = output_names.index("w_east"), output_names.index("w_up")
-        self._w_north = output_names.index("w_north")
-
-    def fill(self, t_ns: int, row, model, motion=None) -> list[tuple[str, bytes, int]]:
-        messages = super().fill(t_ns, row, model, motion)
-        k = next(i for i, m in enumerate(messages) if m[0] == "~/wind")
-        sec, nanosec = divmod(t_ns, 1_000_000_000)
-        messages[k] = ("~/wind", self._wind(sec, nanosec, row[self._w_y], row[self._w_north],
-                                            row[self._w_up]), t_ns)
-        return messages
-
-
 def applied_events(events, method: str, integration_step: float, t_end: float) -> list[tuple]:
     """(t, event) of the scenario events (:class:`~parachute_sim.physics.scenario.ScenarioEvent`,
     in order) that :func:`~parachute_sim.physics.simulator.simulate` applied in a run ending at
@@ -93,7 +69,7 @@ def write_result_mcap(path, result, node_name: str = NODE_NAME, frame_id: str = 
     params = result.params.as_dict()
     model = model_of(result.params)
     names = tuple(model.output_names)
-    msgs = StateMessages(frame_id) if params["model"] == "planar" else _SpatialStateMessages(frame_id, names)
+    msgs = StateMessages(frame_id, names)
     with McapRecorder(path) as rec:
         channels = {name: rec.add_topic(full(name), mtype, TOPIC_QOS[name])
                     for name, mtype in TOPIC_TYPES.items()}

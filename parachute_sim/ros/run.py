@@ -56,8 +56,8 @@ EVENT_TIME_TOLERANCE = 1e-9
 #: that a request never waits long for the simulation thread.
 LOOKAHEAD_TICKS = 50
 LOOKAHEAD_STEPS = 2_000
-#: The output columns the ``ground_contact`` event carries, by model (as the batch run's
-#: recording, :mod:`parachute_sim.ros.export`).
+#: The output columns the ``ground_contact`` event carries, by model (the batch run's recording,
+#: :mod:`parachute_sim.ros.export`, takes them from here).
 CONTACT_VALUES = {"planar": ("v", "v_x", "v_y", "y"),
                   "spatial": ("v_east", "v_north", "v_up", "east", "north")}
 
