@@ -74,7 +74,7 @@ from parachute_sim.physics.atmosphere import isa_density_scalar
 from parachute_sim.physics.equations import HALF_PI, MAX_OMEGA, MAX_SPEED
 from parachute_sim.physics.model import ParachuteModel
 from parachute_sim.physics.parameters import RHO0
-from parachute_sim.physics.turbulence import DrydenLateral, advance_to_kernel
+from parachute_sim.physics.turbulence import DrydenLateral, advance_to_kernel, lateral_advance_to_kernel
 from parachute_sim.physics.wind import NO_GUSTS, air_velocity_scalar
 
 sqrt, atan2, sin, cos = math.sqrt, math.atan2, math.sin, math.cos
@@ -515,12 +515,23 @@ class SpatialAirState(AirState):
     def _start_turbulence(self, t: float, h: float) -> None:
         super()._start_turbulence(t, h)
         if self.turbulence is None:
-            self.lateral_stream, self.run_v = None, [0.0, 0.0]
+            self.lateral_stream, self.run_v = None, np.zeros(3)
             return
         level, seed = self._level_seed
         self.lateral_stream = DrydenLateral(level, seed, self.dt, h)
         v = self.lateral_stream.sample if self.lateral_turbulence else 0.0
-        self.run_v = [v, v]
+        #: The lateral run array (turbulence.LATERAL_ROW, ...): next noise row, v0, v1 (m/s).
+        self.run_v = np.array([float(self.lateral_stream.row), v, v])
+
+    def lateral_kernel_args(self, extra_samples: int) -> tuple:
+        """The lateral component's kernel arguments (run array, filter state, coefficients, noise,
+        1.0 with v else 0.0; :func:`~parachute_sim.physics.turbulence.lateral_advance_to_kernel`)
+        with noise rows for ``extra_samples`` more samples; with turbulence only."""
+        stream = self.lateral_stream
+        noise, row = stream.reserve(int(self.run_v[0]), max(extra_samples, 1))
+        self.run_v[0] = row
+        return (self.run_v, stream.state, stream.coef, noise,
+                1.0 if self.lateral_turbulence else 0.0)
 
     def prepare_step(self, t: float, h: float, state) -> tuple:
         """Generate the samples the step from ``t`` over ``h`` s needs, each new one from the
@@ -539,9 +550,9 @@ class SpatialAirState(AirState):
             run, z, coef, noise, dt, w20, poe, table = self.kernel_args(count)
             advance_to_kernel(run, z, coef, noise, float(j + 1), airspeed, height, dt, w20, poe,
                               table, np.zeros((2, 1)))
-            for _ in range(count):
-                v = self.lateral_stream.advance(airspeed, height)
-                self.run_v = [self.run_v[1], v if self.lateral_turbulence else 0.0]
+            run_v, z_v, coef_v, noise_v, on = self.lateral_kernel_args(count)
+            lateral_advance_to_kernel(run_v, z_v, coef_v, noise_v, count, airspeed, height, dt, w20,
+                                      poe, table, on)
         return self.segment()
 
     def segment(self) -> tuple:
@@ -549,4 +560,12 @@ class SpatialAirState(AirState):
         (:data:`NO_TURBULENCE` without)."""
         if self.turbulence is None:
             return NO_TURBULENCE
-        return super().segment() + tuple(self.run_v)
+        return super().segment() + (float(self.run_v[1]), float(self.run_v[2]))
+
+    def restore(self, snapshot) -> None:
+        """As :meth:`AirState.restore` (``snapshot[:9]``), and the lateral component's run array and
+        filter state from ``snapshot[9:14]``, as recorded after a period of the compiled look-ahead."""
+        super().restore(snapshot[:9])
+        if self.turbulence is not None:
+            self.run_v[:] = snapshot[9:12]
+            self.lateral_stream.state[:] = snapshot[12:14]

@@ -260,6 +260,46 @@ def advance_to_kernel(run, state, coef, noise, target, airspeed, h, dt, w20, poe
         run[0] += 1
 
 
+def lateral_advance_kernel(state, coef, noise, row, airspeed, h, dt, w20, poe_altitude_ft,
+                           poe_sigma_ftps):
+    """The next sample of the lateral component v (m/s) from the filter state ``state`` = [z_1, z_2]
+    (updated in place) with the noise row ``row`` of ``noise`` (n x 2 standard normals), for the
+    airspeed (m/s) and height (m) over the step; ``coef`` = [V, h, sigma_v, e, e b, L11, L21, L22]
+    (:func:`second_order_filter` of b = V dt / L_v) is recomputed only when (airspeed, h) differ
+    from its first two. Plain arithmetic (numba)."""
+    if coef[0] != airspeed or coef[1] != h:
+        sigma_v, _, L_v, _ = intensities_kernel(h, w20, poe_altitude_ft, poe_sigma_ftps)
+        coef[0], coef[1], coef[2] = airspeed, h, sigma_v
+        coef[3], coef[4], coef[5], coef[6], coef[7] = second_order_filter(
+            max(airspeed, 0.0) * dt / L_v)
+    e, eb, l11, l21, l22 = coef[3], coef[4], coef[5], coef[6], coef[7]
+    n1, n2 = noise[row, 0], noise[row, 1]
+    z_1, z_2 = state[0], state[1]
+    z_1, z_2 = e * z_1 + l11 * n1, eb * z_1 + e * z_2 + l21 * n1 + l22 * n2
+    state[0], state[1] = z_1, z_2
+    return coef[2] / math.sqrt(2.0) * (_SQRT3 * z_1 + (1.0 - _SQRT3) * z_2)
+
+
+#: Positions in a lateral run array of :func:`lateral_advance_to_kernel`: the next noise row, the
+#: previous and the newest sample v (m/s).
+LATERAL_ROW, LATERAL_V0, LATERAL_V1 = range(3)
+
+
+def lateral_advance_to_kernel(run, state, coef, noise, count, airspeed, h, dt, w20, poe_altitude_ft,
+                              poe_sigma_ftps, on):
+    """``count`` more samples of the lateral component (:func:`lateral_advance_kernel`, each with
+    the airspeed (m/s) and height (m) given) into the run array ``run`` (see :data:`LATERAL_ROW`,
+    ...; updated in place), the newest set to 0 when ``on`` is 0 (the stream advancing all the
+    same). ``noise`` must hold the rows needed. Plain arithmetic (numba)."""
+    for _ in range(count):
+        row = int(run[0])
+        v = lateral_advance_kernel(state, coef, noise, row, airspeed, h, dt, w20, poe_altitude_ft,
+                                   poe_sigma_ftps)
+        run[0] = row + 1
+        run[1] = run[2]
+        run[2] = v if on != 0.0 else 0.0
+
+
 if numba is not None:
     _jit = numba.njit(cache=True, nogil=True)
     _low_altitude = _jit(_low_altitude)
@@ -269,6 +309,8 @@ if numba is not None:
     filter_coefficients = _jit(filter_coefficients)
     advance_kernel = _jit(advance_kernel)
     advance_to_kernel = _jit(advance_to_kernel)
+    lateral_advance_kernel = _jit(lateral_advance_kernel)
+    lateral_advance_to_kernel = _jit(lateral_advance_to_kernel)
 
 
 class DrydenTurbulence:
@@ -373,13 +415,16 @@ class DrydenLateral:
     """Seeded Dryden turbulence of the lateral component v (m/s), sampled every ``dt`` s: the
     spectrum of :func:`dryden_lateral_psd` (sigma_v = sigma_u, L_v = L_u), the w filter's form
     (z_1' = -b z_1 + sqrt(2 b) n, z_2' = -b z_2 + b z_1, v = (sigma_v / sqrt(2)) (sqrt(3) z_1 +
-    (1 - sqrt(3)) z_2), b = V / L_v), discretised exactly for ``dt`` as the w filter is.
+    (1 - sqrt(3)) z_2), b = V / L_v), discretised exactly for ``dt`` as the w filter is
+    (:func:`lateral_advance_kernel`).
 
     Its white noise is a stream of its own, numpy's Generator seeded with the child
     ``SeedSequence(seed, spawn_key=(1,))`` of ``turbulence_seed`` (independent of the
     :class:`DrydenTurbulence` stream of the same seed, which stays as it is), drawn in blocks of
     ``block`` rows. Sample 0 is drawn at construction from the stationary distribution at the
-    height ``h`` (m); each :meth:`advance` gives the next one.
+    height ``h`` (m); each :meth:`advance` gives the next one. The filter state and coefficients
+    are arrays (``state``, ``coef``) and the noise rows can be reserved (:meth:`reserve`), so that
+    the compiled backend generates the same samples in its loop.
     """
 
     def __init__(self, level: str, seed: int, dt: float, h: float = 1000.0, block: int = 4096):
@@ -391,30 +436,43 @@ class DrydenLateral:
         self._rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(1,)))
         self._block = int(block)
         n0, n1 = self._rng.standard_normal(2).tolist()
-        self._z = (n0, 0.5 * (n0 + n1))             # stationary: P = [[1, 1/2], [1/2, 1/2]]
+        #: [z_1, z_2], the filter's unit-scale state (stationary: P = [[1, 1/2], [1/2, 1/2]]).
+        self.state = np.array([n0, 0.5 * (n0 + n1)])
         self._noise, self._row = self._rng.standard_normal((self._block, 2)), 0
-        self._key, self._coef = None, None
-        self._sigma = float(intensities_kernel(float(h), self._w20, POE_ALTITUDE_FT, self._table)[0])
-        self.sample = self._output()
+        sigma = float(intensities_kernel(float(h), self._w20, POE_ALTITUDE_FT, self._table)[0])
+        #: [V, h, sigma_v, e, e b, L11, L21, L22] of :func:`lateral_advance_kernel` (V, h NaN: none yet).
+        self.coef = np.array([math.nan, math.nan, sigma, 0.0, 0.0, 0.0, 0.0, 0.0])
+        z_1, z_2 = self.state.tolist()
+        self.sample = sigma / math.sqrt(2.0) * (_SQRT3 * z_1 + (1.0 - _SQRT3) * z_2)
 
-    def _output(self) -> float:
-        return self._sigma / math.sqrt(2.0) * (_SQRT3 * self._z[0] + (1.0 - _SQRT3) * self._z[1])
+    @property
+    def row(self) -> int:
+        """The next noise row (of the array :meth:`reserve` returns)."""
+        return self._row
+
+    def reserve(self, row: int, n: int) -> tuple[np.ndarray, int]:
+        """Noise rows from ``row`` (the next one) for ``n`` more samples: (noise array, the first
+        row in it); the rows before it are dropped and whole blocks drawn as needed (the same
+        stream however the rows are asked for)."""
+        if row + n > self._noise.shape[0]:
+            blocks = -(-(row + n - self._noise.shape[0]) // self._block)
+            fresh = self._rng.standard_normal((blocks * self._block, 2))
+            self._noise, row = np.concatenate([self._noise[row:], fresh]), 0
+        self._row = row
+        return self._noise, row
+
+    def kernel_constants(self) -> tuple:
+        """(dt, W20 m/s, the exceedance altitudes ft, this level's sigma row ft/s) for the kernels."""
+        return self.dt, self._w20, POE_ALTITUDE_FT, self._table
 
     def advance(self, airspeed: float, h: float) -> float:
         """The next sample (m/s), one step dt on, for the canopy's airspeed ``airspeed`` (m/s) and
         height ``h`` (m) over that step (an airspeed <= 0 freezes the filter)."""
-        if self._key != (airspeed, h):
-            sigma_v, _, L_v, _ = intensities_kernel(h, self._w20, POE_ALTITUDE_FT, self._table)
-            self._key, self._sigma = (airspeed, h), float(sigma_v)
-            self._coef = second_order_filter(max(airspeed, 0.0) * self.dt / L_v)
-        if self._row == self._block:
-            self._noise, self._row = self._rng.standard_normal((self._block, 2)), 0
-        n1, n2 = self._noise[self._row].tolist()
-        self._row += 1
-        e, eb, l11, l21, l22 = self._coef
-        z_1, z_2 = self._z
-        self._z = (e * z_1 + l11 * n1, eb * z_1 + e * z_2 + l21 * n1 + l22 * n2)
-        self.sample = self._output()
+        noise, row = self.reserve(self._row, 1)
+        self.sample = float(lateral_advance_kernel(self.state, self.coef, noise, row, float(airspeed),
+                                                   float(h), self.dt, self._w20, POE_ALTITUDE_FT,
+                                                   self._table))
+        self._row = row + 1
         return self.sample
 
     def block(self, airspeed: float, h: float, n: int) -> np.ndarray:
