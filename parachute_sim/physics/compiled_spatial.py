@@ -10,9 +10,13 @@ the coefficient table's spline as the planar backend evaluates it
 quaternion renormalised as :func:`~parachute_sim.physics.spatial.normalised` does: the same
 operations in the same order, so the same numbers as the Python step (``test/test_spatial_compiled.py``).
 
-:class:`CompiledSpatial` (``advance``, ``run_ahead``) serves the spatial runs without turbulence
-(steady wind, wind input, gusts): :attr:`~parachute_sim.physics.spatial.SpatialModel.compiled` is
-None with turbulence, whose samples (the lateral stream) are generated in Python.
+:class:`CompiledSpatial` (``advance``, ``run_ahead``) serves every spatial run (steady wind, wind
+input, gusts, Dryden turbulence). With turbulence the samples are generated inside the compiled loop
+as :meth:`~parachute_sim.physics.spatial.SpatialAirState.prepare_step` generates them in Python:
+before each step, from the state at its start, by the same kernels
+(:func:`~parachute_sim.physics.turbulence.advance_to_kernel` for u and w,
+:func:`~parachute_sim.physics.turbulence.lateral_advance_to_kernel` for v) on the air's own arrays
+and reserved noise rows, as the planar backend (:mod:`~parachute_sim.physics.compiled`) does.
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ import math
 
 import numpy as np
 
-from parachute_sim.physics import compiled, spatial
+from parachute_sim.physics import compiled, spatial, turbulence
 from parachute_sim.physics.equations import HALF_PI, bind
 
 numba = compiled.numba
@@ -40,14 +44,48 @@ if numba is not None:
     _motion = _inline(bind(spatial.motion, to_body=_to_body, to_world=_to_world))
     _output_row = _inline(bind(spatial.output_row, kinematics=_kinematics, angle_of_attack=_attack))
     _coefficients = compiled._coefficients
+    _advance_to = turbulence.advance_to_kernel              # compiled by its module
+    _lateral_to = turbulence.lateral_advance_to_kernel
 
     @_inline
     def _rhs(y, args, t):
         """SpatialModel.rhs at time t; args = (constants (spatial.CONSTANT_NAMES), knots, poly,
-        steady wind (5), gust table (4, n), heading, lateral)."""
-        c, knots, poly, steady, gusts, heading, lateral = args
-        air = _canopy_air(y, t, c, steady, gusts, spatial.NO_TURBULENCE, heading, lateral)
+        steady wind (5), gust table (4, n), heading, lateral, turbulence interval (8, as
+        spatial.NO_TURBULENCE))."""
+        c, knots, poly, steady, gusts, heading, lateral, trb = args
+        air = _canopy_air(y, t, c, steady, gusts, trb, heading, lateral)
         return _motion(y, air, _coefficients(air[0], knots, poly), c)
+
+    @_inline
+    def _segment(run, run_v, k0, dt):
+        """SpatialAirState.segment: (t0, dt, u0, u1, w0, w1, v0, v1) of the newest interval."""
+        return ((run[0] - 1.0 + k0) * dt, dt, run[2], run[4], run[3], run[5], run_v[1], run_v[2])
+
+    @_inline
+    def _interval(t, h, y, air, turb, k0, out):
+        """The turbulence interval of the step from t over h, its samples generated first from
+        the state y as SpatialAirState.prepare_step does; air = (constants, steady, gusts, heading,
+        lateral), turb = (on, run, z, coef, noise, dt, w20, poe, table, run_v, z_v, coef_v,
+        noise_v, lateral on), k0 the grid index of sample 0, out a (2, 1) scratch."""
+        (on, run, z, coef, noise, dt, w20, poe, table, run_v, z_v, coef_v, noise_v,
+         lateral_on) = turb
+        if on == 0.0:
+            return spatial.NO_TURBULENCE
+        c, steady, gusts, heading, lateral = air
+        j = math.floor((t + 0.5 * h) / dt) - k0
+        if j < 0:
+            j = 0
+        count = int(j + 1 - run[0])
+        if count > 0:
+            _, e3, r, v_c, _ = _kinematics(y, c[0])
+            height = c[9] - y[2] + r[2]
+            w = _air_at(t, height, steady, gusts, _segment(run, run_v, k0, dt), heading, lateral)
+            airspeed = _attack(v_c[0] - w[0], v_c[1] - w[1], v_c[2] - w[2], e3)[1]
+            _advance_to(run, z, coef, noise, float(j + 1), airspeed, height, dt, w20, poe, table,
+                        out)
+            _lateral_to(run_v, z_v, coef_v, noise_v, count, airspeed, height, dt, w20, poe, table,
+                        lateral_on)
+        return _segment(run, run_v, k0, dt)
 
     @_inline
     def _axpy(y, h, a):
@@ -83,23 +121,28 @@ if numba is not None:
                 y[11], y[12])
 
     @_inline
-    def _steps(t, y, h, n, args):
-        """Up to n steps of h from time t; stops after the step that reaches the ground. Returns
-        (state, steps taken, previous state)."""
-        altitude0 = args[0][9]
+    def _steps(t, y, h, n, c, knots, poly, steady, gusts, heading, lateral, turb, k0, out):
+        """Up to n steps of h from time t, the turbulence's samples generated before each
+        (_interval); stops after the step that reaches the ground. Returns (state, steps taken,
+        previous state, turbulence interval of the last step)."""
+        altitude0 = c[9]
+        air = (c, steady, gusts, heading, lateral)
         previous = y
+        trb = spatial.NO_TURBULENCE
         for k in range(n):
             previous = y
-            y = _rk4(y, h, args, t)
+            trb = _interval(t, h, y, air, turb, k0, out)
+            y = _rk4(y, h, (c, knots, poly, steady, gusts, heading, lateral, trb), t)
             t += h
             if altitude0 - y[2] <= 0.0 < altitude0 - previous[2]:
-                return y, k + 1, previous
-        return y, n, previous
+                return y, k + 1, previous, trb
+        return y, n, previous, trb
 
     @_jit
-    def _advance(t, y, h, n, c, knots, poly, steady, gusts, heading, lateral):
+    def _advance(t, y, h, n, c, knots, poly, steady, gusts, heading, lateral, turb, k0):
         """_steps from (t, y), y the 13 state values."""
-        return _steps(float(t), y, h, n, (c, knots, poly, steady, gusts, heading, lateral))
+        return _steps(float(t), y, h, n, c, knots, poly, steady, gusts, heading, lateral, turb,
+                      k0, np.empty((2, 1)))
 
     @_inline
     def _within_limits(y, row, max_speed, max_omega):
@@ -114,22 +157,25 @@ if numba is not None:
 
     @_jit
     def _run_ahead(y, t, h, n, max_speed, max_omega, c, knots, poly, steady, gusts, heading,
-                   lateral, times, states, rows):
+                   lateral, turb, k0, times, states, rows, runs):
         """Periods of n steps of h from (t, y), as many as ``times`` holds: after each, the time,
-        the state and the output row (the air velocity at the end of the period). Stops before a
-        period that reaches the ground or ends outside the limits. Returns the periods computed."""
-        args = (c, knots, poly, steady, gusts, heading, lateral)
+        the state, the output row (the air velocity at the end of the period, in the last step's
+        turbulence interval) and the turbulence's arrays (runs[j]: the run array (6), filter
+        state (3), lateral run array (3) and lateral filter state (2)). Stops before a period
+        that reaches the ground or ends outside the limits. Returns the periods computed."""
         altitude0, s = c[9], c[0]
+        out = np.empty((2, 1))
+        run, zs, run_v, zs_v = turb[1], turb[2], turb[9], turb[10]
         for j in range(times.shape[0]):
-            z, _, _ = _steps(t, y, h, n, args)
+            z, _, _, trb = _steps(t, y, h, n, c, knots, poly, steady, gusts, heading, lateral, turb,
+                                  k0, out)
             if altitude0 - z[2] <= 0.0:
                 return j
             t_end = t
             for _ in range(n):                   # the same additions as Simulator.step
                 t_end += h
             r = _kinematics(z, s)[2]
-            w = _air_at(t_end, altitude0 - z[2] + r[2], steady, gusts, spatial.NO_TURBULENCE,
-                        heading, lateral)
+            w = _air_at(t_end, altitude0 - z[2] + r[2], steady, gusts, trb, heading, lateral)
             row = _output_row(t_end, z, (w[0], w[1], w[2]), s)
             if not _within_limits(z, row, max_speed, max_omega):
                 return j
@@ -139,15 +185,23 @@ if numba is not None:
                 states[j, i] = z[i]
             for i in range(24):
                 rows[j, i] = row[i]
+            for i in range(6):
+                runs[j, i] = run[i]
+            for i in range(3):
+                runs[j, 6 + i] = zs[i]
+                runs[j, 9 + i] = run_v[i]
+            runs[j, 12], runs[j, 13] = zs_v[0], zs_v[1]
             y = z
         return times.shape[0]
 
 
 class CompiledSpatial:
-    """The compiled integrator of one :class:`~parachute_sim.physics.spatial.SpatialModel`
-    without turbulence: :meth:`advance` and :meth:`run_ahead` as those of
+    """The compiled integrator of one :class:`~parachute_sim.physics.spatial.SpatialModel`:
+    :meth:`advance` and :meth:`run_ahead` as those of
     :class:`~parachute_sim.physics.compiled.CompiledModel` (``air``: the run's
-    :class:`~parachute_sim.physics.spatial.SpatialAirState`, or None: the parameters' steady wind)."""
+    :class:`~parachute_sim.physics.spatial.SpatialAirState`, or None: the parameters' steady wind);
+    the turbulence's samples are generated inside the compiled loop, in :meth:`advance` into the
+    air itself, in :meth:`run_ahead` into a copy (the air is unchanged)."""
 
     def __init__(self, model):
         self._consts = tuple(float(v) for v in model.constants())
@@ -155,32 +209,49 @@ class CompiledSpatial:
         self._steady = tuple(float(v) for v in model.steady_wind)
         self._axes = model.heading, model.lateral
 
-    def _air(self, air):
+    def _air(self, air, samples: int, copy: bool):
+        """(steady (5), gust table, turbulence tuple, k0) for the compiled loops, with noise rows
+        for ``samples`` more samples; ``copy``: the turbulence's arrays copied."""
         if air is None:
-            return self._steady, spatial.NO_GUSTS
-        if air.turbulence is not None:
-            raise ValueError("the compiled spatial integrator has no turbulence")
-        return tuple(float(v) for v in air.steady), air.gust_table
+            return self._steady, spatial.NO_GUSTS, _NO_TURBULENCE, 0.0
+        steady = tuple(float(v) for v in air.steady)
+        if air.turbulence is None:
+            return steady, air.gust_table, _NO_TURBULENCE, 0.0
+        run, z, coef, noise, dt, w20, poe, table = air.kernel_args(samples)
+        run_v, z_v, coef_v, noise_v, lateral_on = air.lateral_kernel_args(samples)
+        if copy:
+            run, z, coef = run.copy(), z.copy(), coef.copy()
+            run_v, z_v, coef_v = run_v.copy(), z_v.copy(), coef_v.copy()
+        return steady, air.gust_table, (1.0, run, z, coef, noise, dt, w20, poe, table, run_v, z_v,
+                                        coef_v, noise_v, lateral_on), float(air.k0)
 
     def advance(self, t: float, state, h: float, n: int, air=None):
         """Up to ``n`` steps of ``h`` s from (``t``, ``state``); stops after the step that reaches
         the ground. Returns (state, steps taken, state before the last step, the turbulence
-        interval of the last step: :data:`~parachute_sim.physics.spatial.NO_TURBULENCE`)."""
-        steady, gusts = self._air(air)
-        y, k, previous = _advance(t, tuple(state), h, n, self._consts, self._knots, self._poly,
-                                  steady, gusts, *self._axes)
-        return y, k, previous, spatial.NO_TURBULENCE
+        interval of the last step, as :data:`~parachute_sim.physics.spatial.NO_TURBULENCE`)."""
+        steady, gusts, turb, k0 = self._air(air, n + 1, copy=False)
+        return _advance(t, tuple(state), h, n, self._consts, self._knots, self._poly, steady, gusts,
+                        *self._axes, turb, k0)
 
     def run_ahead(self, t: float, state, h: float, n: int, count: int, max_speed: float,
                   max_omega: float, air=None):
         """``count`` periods of ``n`` steps of ``h`` s from (t, state) in one call, for as long as
         the motion stays inside the limits and above the ground. Returns (times, states, rows,
-        runs): lists of the periods computed (possibly none); ``runs`` is empty (no turbulence)."""
+        runs): lists of the periods computed (possibly none); ``runs`` the turbulence's arrays
+        after each period (14 floats; meaningless without turbulence), for
+        :meth:`~parachute_sim.physics.spatial.SpatialAirState.restore`."""
         times, states, rows = np.empty(count), np.empty((count, 13)), np.empty((count, 24))
-        steady, gusts = self._air(air)
+        runs = np.empty((count, 14))
+        steady, gusts, turb, k0 = self._air(air, n * count + 1, copy=True)
         k = _run_ahead(tuple(state), float(t), h, n, max_speed, max_omega, self._consts,
-                       self._knots, self._poly, steady, gusts, *self._axes, times, states, rows)
-        return times[:k].tolist(), states[:k].tolist(), rows[:k].tolist(), np.empty((k, 9))
+                       self._knots, self._poly, steady, gusts, *self._axes, turb, k0, times, states,
+                       rows, runs)
+        return times[:k].tolist(), states[:k].tolist(), rows[:k].tolist(), runs[:k]
+
+
+#: The turbulence argument of the compiled loops without turbulence (the same types as with).
+_NO_TURBULENCE = compiled._NO_TURBULENCE + (np.zeros(3), np.zeros(2), np.zeros(8), np.zeros((1, 2)),
+                                            0.0)
 
 
 def make_compiled(model) -> CompiledSpatial | None:

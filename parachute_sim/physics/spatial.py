@@ -59,8 +59,9 @@ u = v_C - w(t, h_C).
 
 The derivative (:func:`canopy_air`, :func:`motion`) and the output row (:func:`output_row`) are
 plain arithmetic on floats; the fixed step (:meth:`SpatialModel.fixed_step`) is classic RK4 with the
-quaternion renormalised. Without turbulence the Simulator takes it compiled
-(:mod:`~parachute_sim.physics.compiled_spatial`, the same source under numba).
+quaternion renormalised. The Simulator takes it compiled when numba is installed
+(:mod:`~parachute_sim.physics.compiled_spatial`, the same source under numba, the turbulence's
+samples generated in its loop by the same kernels).
 """
 
 from __future__ import annotations
@@ -288,14 +289,13 @@ class SpatialModel(ParachuteModel):
     @property
     def compiled(self):
         """The compiled integrator (:class:`~parachute_sim.physics.compiled_spatial.CompiledSpatial`:
-        its RK4 steps and look-ahead), or None with turbulence (its samples are generated in
-        Python), without numba or with ``PARACHUTE_SIM_COMPILED=0``: ``rhs`` then runs in Python."""
+        its RK4 steps and look-ahead, the turbulence's samples generated in its loop), or None
+        without numba or with ``PARACHUTE_SIM_COMPILED=0``: ``rhs`` then runs in Python."""
         if self._compiled is False:
             import os
 
             from parachute_sim.physics import compiled_spatial
-            enabled = (os.environ.get("PARACHUTE_SIM_COMPILED", "1") != "0"
-                       and self.params.turbulence == "none")
+            enabled = os.environ.get("PARACHUTE_SIM_COMPILED", "1") != "0"
             self._compiled = compiled_spatial.make_compiled(self) if enabled else None
             if self._compiled is not None:   # compile (or load from numba's cache) now
                 state = self.steady_state()
