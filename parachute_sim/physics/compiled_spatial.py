@@ -31,6 +31,8 @@ from parachute_sim.physics.equations import HALF_PI, bind
 numba = compiled.numba
 
 if numba is not None:
+    from numba.extending import overload
+
     _inline = numba.njit(cache=True, nogil=True, inline="always")
     _jit = numba.njit(cache=True, nogil=True)
     _body_axis = _inline(spatial.body_axis)
@@ -61,8 +63,39 @@ if numba is not None:
         """SpatialAirState.segment: (t0, dt, u0, u1, w0, w1, v0, v1) of the newest interval."""
         return ((run[0] - 1.0 + k0) * dt, dt, run[2], run[4], run[3], run[5], run_v[1], run_v[2])
 
-    @_inline
     def _interval(t, h, y, air, turb, k0, out):
+        """The turbulence interval of the step from t over h (compiled only: _typed_interval)."""
+
+    def _record(runs, j, turb):
+        """runs[j] = the turbulence's arrays (compiled only: _typed_record)."""
+
+    @overload(_interval, inline="always")
+    def _typed_interval(t, h, y, air, turb, k0, out):
+        """_interval of the still air (turb a float: no turbulence arrays to pass in, so a call
+        costs no more than before the turbulence was compiled) or of _turbulent_interval."""
+        if isinstance(turb, numba.types.Float):
+            return lambda t, h, y, air, turb, k0, out: spatial.NO_TURBULENCE
+        return _turbulent_interval
+
+    @overload(_record, inline="always")
+    def _typed_record(runs, j, turb):
+        """_record: nothing in the still air (turb a float), else _turbulent_record."""
+        if isinstance(turb, numba.types.Float):
+            return lambda runs, j, turb: None
+        return _turbulent_record
+
+    def _turbulent_record(runs, j, turb):
+        """runs[j] = the run array (6), filter state (3), lateral run array (3) and lateral filter
+        state (2) of turb (see _turbulent_interval)."""
+        run, zs, run_v, zs_v = turb[1], turb[2], turb[9], turb[10]
+        for i in range(6):
+            runs[j, i] = run[i]
+        for i in range(3):
+            runs[j, 6 + i] = zs[i]
+            runs[j, 9 + i] = run_v[i]
+        runs[j, 12], runs[j, 13] = zs_v[0], zs_v[1]
+
+    def _turbulent_interval(t, h, y, air, turb, k0, out):
         """The turbulence interval of the step from t over h, its samples generated first from
         the state y as SpatialAirState.prepare_step does; air = (constants, steady, gusts, heading,
         lateral), turb = (on, run, z, coef, noise, dt, w20, poe, table, run_v, z_v, coef_v,
@@ -165,7 +198,6 @@ if numba is not None:
         that reaches the ground or ends outside the limits. Returns the periods computed."""
         altitude0, s = c[9], c[0]
         out = np.empty((2, 1))
-        run, zs, run_v, zs_v = turb[1], turb[2], turb[9], turb[10]
         for j in range(times.shape[0]):
             z, _, _, trb = _steps(t, y, h, n, c, knots, poly, steady, gusts, heading, lateral, turb,
                                   k0, out)
@@ -185,12 +217,7 @@ if numba is not None:
                 states[j, i] = z[i]
             for i in range(24):
                 rows[j, i] = row[i]
-            for i in range(6):
-                runs[j, i] = run[i]
-            for i in range(3):
-                runs[j, 6 + i] = zs[i]
-                runs[j, 9 + i] = run_v[i]
-            runs[j, 12], runs[j, 13] = zs_v[0], zs_v[1]
+            _record(runs, j, turb)
             y = z
         return times.shape[0]
 
@@ -210,13 +237,14 @@ class CompiledSpatial:
         self._axes = model.heading, model.lateral
 
     def _air(self, air, samples: int, copy: bool):
-        """(steady (5), gust table, turbulence tuple, k0) for the compiled loops, with noise rows
-        for ``samples`` more samples; ``copy``: the turbulence's arrays copied."""
+        """(steady (5), gust table, turbulence, k0) for the compiled loops: the turbulence the
+        tuple of its arrays with noise rows for ``samples`` more samples (``copy``: the arrays
+        copied), or 0.0 without (the loops compiled without it)."""
         if air is None:
-            return self._steady, spatial.NO_GUSTS, _NO_TURBULENCE, 0.0
+            return self._steady, spatial.NO_GUSTS, 0.0, 0.0
         steady = tuple(float(v) for v in air.steady)
         if air.turbulence is None:
-            return steady, air.gust_table, _NO_TURBULENCE, 0.0
+            return steady, air.gust_table, 0.0, 0.0
         run, z, coef, noise, dt, w20, poe, table = air.kernel_args(samples)
         run_v, z_v, coef_v, noise_v, lateral_on = air.lateral_kernel_args(samples)
         if copy:
@@ -248,8 +276,19 @@ class CompiledSpatial:
                        rows, runs)
         return times[:k].tolist(), states[:k].tolist(), rows[:k].tolist(), runs[:k]
 
+    def compile_now(self, state) -> None:
+        """Compile the loops (or load them from numba's cache) for the still air and for
+        turbulence, from ``state``, so that no later step waits for it."""
+        steady = self._steady, spatial.NO_GUSTS
+        for turb in (0.0, _NO_TURBULENCE):
+            _advance(0.0, tuple(state), 0.02, 0, self._consts, self._knots, self._poly, *steady,
+                     *self._axes, turb, 0.0)
+            _run_ahead(tuple(state), 0.0, 0.02, 1, 1.0, 1.0, self._consts, self._knots,
+                       self._poly, *steady, *self._axes, turb, 0.0, np.empty(1), np.empty((1, 13)),
+                       np.empty((1, 24)), np.empty((1, 14)))
 
-#: The turbulence argument of the compiled loops without turbulence (the same types as with).
+
+#: A turbulence argument of the turbulent loops' types, turbulence off (for compile_now).
 _NO_TURBULENCE = compiled._NO_TURBULENCE + (np.zeros(3), np.zeros(2), np.zeros(8), np.zeros((1, 2)),
                                             0.0)
 

@@ -298,9 +298,7 @@ class SpatialModel(ParachuteModel):
             enabled = os.environ.get("PARACHUTE_SIM_COMPILED", "1") != "0"
             self._compiled = compiled_spatial.make_compiled(self) if enabled else None
             if self._compiled is not None:   # compile (or load from numba's cache) now
-                state = self.steady_state()
-                self._compiled.advance(0.0, state, 0.02, 0)
-                self._compiled.run_ahead(0.0, state, 0.02, 1, 1, 1.0, 1.0)
+                self._compiled.compile_now(self.steady_state())
         return self._compiled
 
     #: Whether the run's turbulence has its lateral component (False: u and w only, the planar
