@@ -9,7 +9,7 @@ import pytest
 from parachute_sim.physics import compiled
 from parachute_sim.physics.parameters import Parameters
 from parachute_sim.physics.simulator import Simulator, simulate
-from parachute_sim.physics.spatial import SpatialAirState, SpatialModel
+from parachute_sim.physics.spatial import SpatialAirState, SpatialModel, wind_axes
 from parachute_sim.physics.wind import Gust
 
 pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is not installed")
@@ -176,6 +176,9 @@ def test_a_compiled_rk4_simulation_with_turbulence_is_the_python_one(lateral, mo
     python = simulate(params, 30.0, 0.1, method="rk4")
     np.testing.assert_array_equal(fast.table, python.table)
     assert fast.ground_contact == python.ground_contact is not None
+    east, north = wind_axes(params.wind_direction)[1]           # the lateral axis
+    v = fast["w_east"] * east + fast["w_north"] * north
+    assert (np.max(np.abs(v)) > 0.1) if lateral else (np.max(np.abs(v)) < 1e-12)
 
 
 def test_a_batch_flies_compiled_spatial_cases_as_simulate_does():
