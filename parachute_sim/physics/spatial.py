@@ -59,8 +59,9 @@ u = v_C - w(t, h_C).
 
 The derivative (:func:`canopy_air`, :func:`motion`) and the output row (:func:`output_row`) are
 plain arithmetic on floats; the fixed step (:meth:`SpatialModel.fixed_step`) is classic RK4 with the
-quaternion renormalised. Without turbulence the Simulator takes it compiled
-(:mod:`~parachute_sim.physics.compiled_spatial`, the same source under numba).
+quaternion renormalised. The Simulator takes it compiled when numba is installed
+(:mod:`~parachute_sim.physics.compiled_spatial`, the same source under numba, the turbulence's
+samples generated in its loop by the same kernels).
 """
 
 from __future__ import annotations
@@ -74,7 +75,7 @@ from parachute_sim.physics.atmosphere import isa_density_scalar
 from parachute_sim.physics.equations import HALF_PI, MAX_OMEGA, MAX_SPEED
 from parachute_sim.physics.model import ParachuteModel
 from parachute_sim.physics.parameters import RHO0
-from parachute_sim.physics.turbulence import DrydenLateral, advance_to_kernel
+from parachute_sim.physics.turbulence import DrydenLateral, advance_to_kernel, lateral_advance_to_kernel
 from parachute_sim.physics.wind import NO_GUSTS, air_velocity_scalar
 
 sqrt, atan2, sin, cos = math.sqrt, math.atan2, math.sin, math.cos
@@ -288,19 +289,16 @@ class SpatialModel(ParachuteModel):
     @property
     def compiled(self):
         """The compiled integrator (:class:`~parachute_sim.physics.compiled_spatial.CompiledSpatial`:
-        its RK4 steps and look-ahead), or None with turbulence (its samples are generated in
-        Python), without numba or with ``PARACHUTE_SIM_COMPILED=0``: ``rhs`` then runs in Python."""
+        its RK4 steps and look-ahead, the turbulence's samples generated in its loop), or None
+        without numba or with ``PARACHUTE_SIM_COMPILED=0``: ``rhs`` then runs in Python."""
         if self._compiled is False:
             import os
 
             from parachute_sim.physics import compiled_spatial
-            enabled = (os.environ.get("PARACHUTE_SIM_COMPILED", "1") != "0"
-                       and self.params.turbulence == "none")
+            enabled = os.environ.get("PARACHUTE_SIM_COMPILED", "1") != "0"
             self._compiled = compiled_spatial.make_compiled(self) if enabled else None
             if self._compiled is not None:   # compile (or load from numba's cache) now
-                state = self.steady_state()
-                self._compiled.advance(0.0, state, 0.02, 0)
-                self._compiled.run_ahead(0.0, state, 0.02, 1, 1, 1.0, 1.0)
+                self._compiled.compile_now(self.steady_state())
         return self._compiled
 
     #: Whether the run's turbulence has its lateral component (False: u and w only, the planar
@@ -535,12 +533,23 @@ class SpatialAirState(AirState):
     def _start_turbulence(self, t: float, h: float) -> None:
         super()._start_turbulence(t, h)
         if self.turbulence is None:
-            self.lateral_stream, self.run_v = None, [0.0, 0.0]
+            self.lateral_stream, self.run_v = None, np.zeros(3)
             return
         level, seed = self._level_seed
         self.lateral_stream = DrydenLateral(level, seed, self.dt, h)
         v = self.lateral_stream.sample if self.lateral_turbulence else 0.0
-        self.run_v = [v, v]
+        #: The lateral run array (turbulence.LATERAL_ROW, ...): next noise row, v0, v1 (m/s).
+        self.run_v = np.array([float(self.lateral_stream.row), v, v])
+
+    def lateral_kernel_args(self, extra_samples: int) -> tuple:
+        """The lateral component's kernel arguments (run array, filter state, coefficients, noise,
+        1.0 with v else 0.0; :func:`~parachute_sim.physics.turbulence.lateral_advance_to_kernel`)
+        with noise rows for ``extra_samples`` more samples; with turbulence only."""
+        stream = self.lateral_stream
+        noise, row = stream.reserve(int(self.run_v[0]), max(extra_samples, 1))
+        self.run_v[0] = row
+        return (self.run_v, stream.state, stream.coef, noise,
+                1.0 if self.lateral_turbulence else 0.0)
 
     def prepare_step(self, t: float, h: float, state) -> tuple:
         """Generate the samples the step from ``t`` over ``h`` s needs, each new one from the
@@ -559,9 +568,9 @@ class SpatialAirState(AirState):
             run, z, coef, noise, dt, w20, poe, table = self.kernel_args(count)
             advance_to_kernel(run, z, coef, noise, float(j + 1), airspeed, height, dt, w20, poe,
                               table, np.zeros((2, 1)))
-            for _ in range(count):
-                v = self.lateral_stream.advance(airspeed, height)
-                self.run_v = [self.run_v[1], v if self.lateral_turbulence else 0.0]
+            run_v, z_v, coef_v, noise_v, on = self.lateral_kernel_args(count)
+            lateral_advance_to_kernel(run_v, z_v, coef_v, noise_v, count, airspeed, height, dt, w20,
+                                      poe, table, on)
         return self.segment()
 
     def segment(self) -> tuple:
@@ -569,4 +578,12 @@ class SpatialAirState(AirState):
         (:data:`NO_TURBULENCE` without)."""
         if self.turbulence is None:
             return NO_TURBULENCE
-        return super().segment() + tuple(self.run_v)
+        return super().segment() + (float(self.run_v[1]), float(self.run_v[2]))
+
+    def restore(self, snapshot) -> None:
+        """As :meth:`AirState.restore` (``snapshot[:9]``), and the lateral component's run array and
+        filter state from ``snapshot[9:14]``, as recorded after a period of the compiled look-ahead."""
+        super().restore(snapshot[:9])
+        if self.turbulence is not None:
+            self.run_v[:] = snapshot[9:12]
+            self.lateral_stream.state[:] = snapshot[12:14]
