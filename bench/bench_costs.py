@@ -6,7 +6,7 @@
 * visualisation (issue 14): ``visualization_rate`` 10 Hz (the default: markers, transforms, trails)
   against 0 (off); target >= 0.9;
 * the spatial model (issue 17): ``model:=spatial`` against the planar model, both with the
-  defaults (visualisation at 10 Hz); target >= 0.5.
+  defaults (visualisation at 10 Hz), and both in moderate turbulence; target >= 0.5.
 
 Each figure is the median over ``--pairs`` of (with / without), the two flights of a pair flown one
 after the other (the machines here are noisy: a ratio of neighbours holds when absolute speeds
@@ -36,6 +36,8 @@ FEATURES = {
     "visualisation at 10 Hz (vs off)": (("visualization_rate:=0.0",), ("visualization_rate:=10.0",),
                                         0.9),
     "spatial model (vs planar)": (("model:=planar",), ("model:=spatial",), 0.5),
+    "spatial model in moderate turbulence (vs planar in it)": (
+        ("model:=planar", "turbulence:=moderate"), ("model:=spatial", "turbulence:=moderate"), 0.5),
 }
 
 
@@ -50,6 +52,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         fly(REPO, 20.0, base, tmp, False)                  # warm-up: numba's cache
+        fly(REPO, 20.0, base, tmp, False, ("model:=spatial", "turbulence:=moderate"))
         for k, (name, (without, with_, target)) in enumerate(FEATURES.items()):
             if args.only and args.only not in name:
                 continue

@@ -277,7 +277,7 @@ class Simulator:
         limits (speeds in m/s, omega in rad/s; planar v_x > 0, |gamma| < pi/2; spatial gamma and
         alpha_c < pi/2; finite), which :meth:`step` must then take. Setting ``t`` and then
         ``state`` to a period's values takes that period (the turbulence's samples follow). None
-        without the compiled integrator (the spatial model: with turbulence).
+        without the compiled integrator (no numba, or ``PARACHUTE_SIM_COMPILED=0``).
         """
         compiled = self.model.compiled
         if compiled is None or self.ground_contact is not None:
