@@ -121,14 +121,16 @@ def arrows(row, model, axes=SPACE_AXES) -> tuple:
     :meth:`~parachute_sim.physics.model.Model.world_vectors`: the load's and the canopy's velocity
     relative to the air (VELOCITY_SCALE), the air velocity at the canopy centre (VELOCITY_SCALE)
     and the aerodynamic force on the canopy (FORCE_SCALE), the last three from the canopy centre."""
-    load, canopy, u_load, u_canopy, wind, force = model.world_vectors(row)
+    ((lx, ly, lz), (cx, cy, cz), (ux, uy, uz), (vx, vy, vz), (wx, wy, wz),
+     (fx, fy, fz)) = model.world_vectors(row)
     k, f = VELOCITY_SCALE, FORCE_SCALE
-    out = []
-    for start, vector, scale in ((load, u_load, k), (canopy, u_canopy, k), (canopy, wind, k),
-                                 (canopy, force, f)):
-        out += [start[i] for i in axes]
-        out += [start[i] + scale * vector[i] for i in axes]
-    return tuple(out)
+    if axes == PLANE_AXES:          # spelt out: one visualisation tick in five of the node's ticks
+        return (lx, lz, lx + k * ux, lz + k * uz, cx, cz, cx + k * vx, cz + k * vz,
+                cx, cz, cx + k * wx, cz + k * wz, cx, cz, cx + f * fx, cz + f * fz)
+    return (lx, ly, lz, lx + k * ux, ly + k * uy, lz + k * uz,
+            cx, cy, cz, cx + k * vx, cy + k * vy, cz + k * vz,
+            cx, cy, cz, cx + k * wx, cy + k * wy, cz + k * wz,
+            cx, cy, cz, cx + f * fx, cy + f * fy, cz + f * fz)
 
 
 def _marker(t: cdr.Template, frame_id: str, ns: str, marker_id: int, kind: int, colour,
