@@ -69,6 +69,25 @@ velocity is measured (largest |correlation| 0.46-0.86; gamma and omega alone: 0.
 correlations differ from these (0.955 for m_c, C_N_alpha2 in
 ``test_identify_a_simulated_mcap_recording_then_fly_its_table``).
 
+The spatial model (a flight with ``params.model`` = 'spatial', :func:`make_flight` with
+``model='spatial'``): the same parametric form and masses, flown by the spatial model
+(:class:`~parachute_sim.physics.spatial.SpatialModel`, its RK4 with the quaternion renormalised,
+compiled when numba is there), against any of :data:`SPATIAL_CHANNELS` (gamma, azimuth, the world
+angular velocity, the load's earth velocity and position, ENU, as ``simulate -p model=spatial``
+writes them), weighted as the planar channels: sigma_c from :data:`SPATIAL_START_SIGMA` (0.01 rad,
+0.01 rad/s, 0.1 m/s, 0.2 m) re-estimated from the residuals. The azimuth's residual is the wrapped
+difference times sin(measured gamma) (the axis tip's sideways miss, rad), so that an axis near the
+vertical, whose azimuth is noise, weighs nothing. The initial state (:data:`SPATIAL_INITIAL_NAMES`):
+gamma0 toward azimuth0 (both fitted, started at the first samples), omega0 about the deflection's
+horizontal axis and omega0_vertical about the vertical (started at the parameter and at the first
+omega_z), the load's earth velocity and its position (east0, north0, up0 only when measured); no
+spin about the canopy's axis (axisymmetric: it does not change the motion). The swing's linear
+period and damping are the planar model's of the same system (the spatial swing in a plane). A
+noise-free coning flight (porosity 0.096 perturbed as the planar tests' tables, gamma0 = 0.3 rad,
+omega0_vertical = 0.5 rad/s, 40 s at 25 Hz, all eleven channels, apparent mass started 10 % off)
+gives every default quantity back within 1e-6 relative, all identifiable: the coning separates m_c
+and C_N_alpha2, which a planar swing does not.
+
 Not modelled: events after t0 (kicks, gusts, resets, parameter changes) and turbulence; the air is
 the parameters' steady wind.
 """
@@ -89,6 +108,8 @@ from parachute_sim.physics.errors import ParachuteSimError
 from parachute_sim.physics.integrators import rk4
 from parachute_sim.physics.model import ParachuteModel
 from parachute_sim.physics.parameters import Parameters, shipped_porosities
+from parachute_sim.physics.spatial import COL as SPATIAL_COL
+from parachute_sim.physics.spatial import SpatialModel, deflection
 
 #: Measured channels the fit can use (output columns of the simulator).
 CHANNELS = ("gamma", "omega", "v_x", "v_y", "x", "y")
@@ -109,6 +130,61 @@ UNITS = {"C_D0": "1", "C_N_alpha": "1/rad", "C_N_alpha2": "1/rad^2", "C_MC_alpha
 SCALES = {"C_D0": 0.1, "C_N_alpha": 0.1, "C_N_alpha2": 0.1, "C_MC_alpha": 0.01, "t2": 0.1,
           "apparent_mass": 10.0, "inertia_radius_sq": 0.05, "gamma0": 0.01, "omega0": 0.01,
           "xdot0": 0.1, "ydot0": 0.1, "x0": 1.0, "y0": 1.0}
+
+#: The spatial model's channels (its output columns, :data:`~parachute_sim.physics.spatial.OUTPUT_NAMES`):
+#: gamma and azimuth of the axis, the angular velocity (world frame), the load's earth-frame velocity
+#: and its position relative to the start (ENU). The azimuth's residual is the wrapped difference
+#: (in (-pi, pi]) times sin(measured gamma): the axis tip's sideways miss on the unit sphere (rad), so
+#: that the azimuth of an axis near the vertical, which is noise, weighs nothing.
+SPATIAL_CHANNELS = ("gamma", "azimuth", "omega_x", "omega_y", "omega_z", "v_east", "v_north", "v_up",
+                    "east", "north", "up")
+SPATIAL_CHANNEL_UNITS = {"gamma": "rad", "azimuth": "rad", "omega_x": "rad/s", "omega_y": "rad/s",
+                         "omega_z": "rad/s", "v_east": "m/s", "v_north": "m/s", "v_up": "m/s",
+                         "east": "m", "north": "m", "up": "m"}
+#: First noise estimate of each spatial channel (its unit): the planar channels' for the same kinds.
+SPATIAL_START_SIGMA = {"gamma": 0.01, "azimuth": 0.01, "omega_x": 0.01, "omega_y": 0.01,
+                       "omega_z": 0.01, "v_east": 0.1, "v_north": 0.1, "v_up": 0.1, "east": 0.2,
+                       "north": 0.2, "up": 0.2}
+#: The spatial model's initial state at t0: the axis' deflection gamma0 (rad) toward azimuth0 (rad,
+#: counter-clockwise from east), omega0 (rad/s) about the deflection's horizontal axis and
+#: omega0_vertical (rad/s) about the vertical (the parameters of the same names), the load's
+#: earth-frame velocity (m/s) and its position east0, north0, up0 (m; only when measured).
+SPATIAL_INITIAL_NAMES = ("gamma0", "azimuth0", "omega0", "omega0_vertical", "v_east0", "v_north0",
+                         "v_up0", "east0", "north0", "up0")
+SPATIAL_FIT_NAMES = FORM_NAMES + MASS_NAMES + SPATIAL_INITIAL_NAMES
+SPATIAL_DEFAULT_FIT = DEFAULT_FIT[:5] + SPATIAL_INITIAL_NAMES
+UNITS.update({"azimuth0": "rad", "omega0_vertical": "rad/s", "v_east0": "m/s", "v_north0": "m/s",
+              "v_up0": "m/s", "east0": "m", "north0": "m", "up0": "m"})
+SCALES.update({"azimuth0": 0.01, "omega0_vertical": 0.01, "v_east0": 0.1, "v_north0": 0.1,
+               "v_up0": 0.1, "east0": 1.0, "north0": 1.0, "up0": 1.0})
+#: Position quantities fitted only when their channel is measured.
+POSITION_CHANNEL = {"x0": "x", "y0": "y", "east0": "east", "north0": "north", "up0": "up"}
+
+
+def channels_of(model: str) -> tuple:
+    """The measured channels the fit of ``model`` ('planar' or 'spatial') can use."""
+    return SPATIAL_CHANNELS if model == "spatial" else CHANNELS
+
+
+def channel_units(model: str) -> dict:
+    """Units of :func:`channels_of` ``model``."""
+    return SPATIAL_CHANNEL_UNITS if model == "spatial" else CHANNEL_UNITS
+
+
+def fit_names(model: str) -> tuple:
+    """The quantities the fit of ``model`` can fit (:data:`FIT_NAMES`, :data:`SPATIAL_FIT_NAMES`)."""
+    return SPATIAL_FIT_NAMES if model == "spatial" else FIT_NAMES
+
+
+def default_fit(model: str) -> tuple:
+    """The quantities fitted by default for ``model``."""
+    return SPATIAL_DEFAULT_FIT if model == "spatial" else DEFAULT_FIT
+
+
+def initial_names(model: str) -> tuple:
+    """The initial state's quantities of ``model``."""
+    return SPATIAL_INITIAL_NAMES if model == "spatial" else INITIAL_NAMES
+
 
 #: |correlation| above which two fitted quantities are not separated by the flight.
 MAX_CORRELATION = 0.95
@@ -192,6 +268,7 @@ class Flight:
     """Measured histories: ``channels`` name -> (times s (n,), values (n,)), each sorted in time."""
 
     channels: dict
+    model: str = "planar"
 
     @property
     def t0(self) -> float:
@@ -206,14 +283,15 @@ class Flight:
         return sum(len(t) for t, _ in self.channels.values())
 
 
-def make_flight(channels: dict) -> Flight:
-    """A :class:`Flight` from ``channels`` name -> (times, values) (any of :data:`CHANNELS`), checked:
-    raises :class:`IdentificationError` for an unknown channel, non-finite values, no usable channel
-    (none with at least 4 samples)."""
+def make_flight(channels: dict, model: str = "planar") -> Flight:
+    """A :class:`Flight` of ``model`` ('planar' or 'spatial') from ``channels`` name -> (times,
+    values) (any of :func:`channels_of` ``model``), checked: raises :class:`IdentificationError` for
+    an unknown channel, non-finite values, no usable channel (none with at least 4 samples)."""
+    names = channels_of(model)
     out = {}
     for name, (t, y) in channels.items():
-        if name not in CHANNELS:
-            raise IdentificationError(f"unknown channel {name!r}; channels: {', '.join(CHANNELS)}")
+        if name not in names:
+            raise IdentificationError(f"unknown channel {name!r}; channels: {', '.join(names)}")
         t, y = np.asarray(t, float).ravel(), np.asarray(y, float).ravel()
         if t.shape != y.shape:
             raise IdentificationError(f"channel {name}: {len(t)} times but {len(y)} values")
@@ -227,8 +305,8 @@ def make_flight(channels: dict) -> Flight:
             out[name] = (t[order], y[order])
     if not out:
         raise IdentificationError("no usable channel: the flight needs at least 4 samples of one of "
-                                  + ", ".join(CHANNELS))
-    return Flight(out)
+                                  + ", ".join(names))
+    return Flight(out, model)
 
 
 # -- the model flown --------------------------------------------------------------------------------
@@ -243,8 +321,21 @@ def initial_state(model: ParachuteModel, gamma0, omega0, xdot0, ydot0, x0, y0) -
     return (a * c - b * s, -a * s - b * c, omega0, gamma0, x0, y0)
 
 
+def spatial_initial_state(model: SpatialModel, gamma0, azimuth0, omega0, omega0_vertical, v_east0,
+                          v_north0, v_up0, east0, north0, up0) -> tuple:
+    """The spatial state (:data:`~parachute_sim.physics.spatial.STATE_NAMES`): the load at (east0,
+    north0, up0) (m, relative to the start) with the earth-frame velocity (v_east0, v_north0, v_up0)
+    (m/s), the axis deflected by gamma0 (rad) toward azimuth0 (rad) and the angular velocity omega0
+    (rad/s) about the deflection's horizontal axis plus omega0_vertical about the vertical, as
+    :meth:`~parachute_sim.physics.spatial.SpatialModel.initial_state`. No spin about the axis is
+    added: the canopy is axisymmetric, so the turn about its axis does not change the motion."""
+    return ((east0, north0, -up0, v_east0, v_north0, v_up0) + deflection(gamma0, azimuth0)
+            + (-math.sin(azimuth0) * omega0, math.cos(azimuth0) * omega0, omega0_vertical))
+
+
 def fly(model: ParachuteModel, state0, t0: float, duration: float, step: float) -> np.ndarray:
-    """Output rows (m, 18) at t0, t0 + step, ... over ``duration`` s (RK4 at ``step``; compiled when
+    """Output rows (m, the model's output columns: 18 planar, 24 spatial) at t0, t0 + step, ... over
+    ``duration`` s (RK4 at ``step``, the spatial one with its quaternion renormalised; compiled when
     available). Stops early when the motion leaves the model's limits or reaches the ground."""
     count = max(1, int(math.ceil(duration / step - 1e-9)))
     first = np.array(model.output_row(t0, state0), float)
@@ -252,7 +343,8 @@ def fly(model: ParachuteModel, state0, t0: float, duration: float, step: float) 
     if compiled is not None:
         _, _, rows, _ = compiled.run_ahead(t0, state0, step, 1, count, MAX_SPEED, MAX_OMEGA)
         return np.vstack([first, np.array(rows, float).reshape(-1, len(first))])
-    rk4_step, rows, y, t = rk4(model.rhs), [first], tuple(state0), t0
+    rk4_step = model.fixed_step() if isinstance(model, SpatialModel) else rk4(model.rhs)
+    rows, y, t = [first], tuple(state0), t0
     for _ in range(count):
         y = rk4_step(y, step, None, t)
         t += step
@@ -288,7 +380,8 @@ class Identification:
 
     @property
     def model(self) -> ParachuteModel:
-        """The identified model (its parameters and table)."""
+        """The identified model (its parameters and table) as the planar model: for a spatial flight
+        the planar model of the same system, whose linear swing is the spatial one's in a plane."""
         return ParachuteModel(self.params, self.form.table())
 
     def as_dict(self) -> dict:
@@ -306,10 +399,16 @@ class Identification:
             else:
                 entry.update({"value": None, "reason": reason})
             quantities[name] = entry
-        held = {n: self.values[n] for n in FIT_NAMES if n not in self.fit}
+        held = {n: self.values[n] for n in fit_names(self.flight.model) if n not in self.fit}
         corr = {a: {b: float(self.correlation[i, j]) for j, b in enumerate(self.fit) if j != i}
                 for i, a in enumerate(self.fit)}
+        units = channel_units(self.flight.model)
+        known = ("load_mass", "line_length", "canopy_radius", "air_density", "atmosphere", "gravity",
+                 "inertia_radius_sq", "apparent_mass")
+        if self.flight.model == "spatial":
+            known += ("axial_inertia_radius_sq", "wind_direction")
         return {
+            "model": self.flight.model,
             "fitted": quantities,
             "held": held,
             "correlation": corr,
@@ -317,21 +416,21 @@ class Identification:
                                "C_N_alpha2 sin a |sin a|; C_M_C = C_MC_alpha sin a cos a; "
                                "C_D = C_T cos a + C_N sin a; C_L = C_T sin a - C_N cos a",
             "start_table_porosity": self.start_porosity,
-            "channels": {c: {"unit": CHANNEL_UNITS[c], "samples": int(len(self.flight.channels[c][0])),
+            "channels": {c: {"unit": units[c], "samples": int(len(self.flight.channels[c][0])),
                              "noise_sigma": self.sigma[c], "residual_rms": self.rms[c]}
                          for c in self.flight.channels},
             "swing": self.swing,
             "t0_s": self.flight.t0, "duration_s": self.flight.t_end - self.flight.t0,
             "integration_step_s": self.step, "fits": self.fits, "model_evaluations": self.evaluations,
-            "known_parameters": {n: getattr(self.params, n) for n in (
-                "load_mass", "line_length", "canopy_radius", "air_density", "atmosphere", "gravity",
-                "inertia_radius_sq", "apparent_mass")},
+            "known_parameters": {n: getattr(self.params, n) for n in known},
         }
 
 
 def _start_values(flight: Flight, params: Parameters, form: ParametricForm) -> dict:
     """Start of the fit: the form's numbers, the parameters' masses, the initial state from the
-    first samples (gamma, omega, x, y when measured; else the steady descent)."""
+    first samples (planar: gamma, omega, x, y when measured; else the steady descent; spatial:
+    gamma, azimuth, omega_z as omega0_vertical, the velocity and the position when measured, else
+    the parameters' angles and the steady descent; omega0 the parameter's)."""
     model = ParachuteModel(params, form.table())
     ch = flight.channels
     values = {n: getattr(form, n) for n in FORM_NAMES}
@@ -339,41 +438,78 @@ def _start_values(flight: Flight, params: Parameters, form: ParametricForm) -> d
 
     def first(name, default):
         return float(ch[name][1][0]) if name in ch else default
+    if flight.model == "spatial":
+        values.update(gamma0=first("gamma", params.gamma0), azimuth0=first("azimuth", params.azimuth0),
+                      omega0=params.omega0, omega0_vertical=first("omega_z", params.omega0_vertical),
+                      v_east0=first("v_east", 0.0), v_north0=first("v_north", 0.0),
+                      v_up0=first("v_up", -model.steady_descent_velocity()), east0=first("east", 0.0),
+                      north0=first("north", 0.0), up0=first("up", 0.0))
+        return values
     values.update(gamma0=first("gamma", params.gamma0), omega0=first("omega", params.omega0),
                   xdot0=model.steady_descent_velocity(), ydot0=0.0, x0=first("x", 0.0), y0=first("y", 0.0))
     return values
 
 
 def model_of(params: Parameters, values: dict) -> tuple[ParachuteModel, ParametricForm]:
-    """The model (and form) of ``values`` (every name of :data:`FIT_NAMES`) with ``params``."""
+    """The model (and form) of ``values`` (every name of :func:`fit_names` ``params.model``) with
+    ``params``: the planar :class:`ParachuteModel` or the :class:`SpatialModel` by ``params.model``."""
     form = ParametricForm(*(values[n] for n in FORM_NAMES))
     p = params.replace(apparent_mass=max(values["apparent_mass"], 1e-3),
                        inertia_radius_sq=max(values["inertia_radius_sq"], 1e-6))
+    if p.model == "spatial":
+        return SpatialModel(p, form.table()), form
     return ParachuteModel(p, form.table()), form
+
+
+def columns(model: str) -> dict:
+    """Output column index by name of ``model``'s rows."""
+    return SPATIAL_COL if model == "spatial" else COL
 
 
 def simulated_channels(params: Parameters, values: dict, flight: Flight, step: float):
     """(channel -> simulated values at the sample times, model rows) of ``values``."""
     model, _ = model_of(params, values)
-    state0 = initial_state(model, *(values[n] for n in INITIAL_NAMES))
+    if flight.model == "spatial":
+        state0 = spatial_initial_state(model, *(values[n] for n in SPATIAL_INITIAL_NAMES))
+    else:
+        state0 = initial_state(model, *(values[n] for n in INITIAL_NAMES))
     t0 = flight.t0
     rows = fly(model, state0, t0, flight.t_end - t0, step)
-    return {c: np.interp(t, rows[:, 0], rows[:, COL[c]]) for c, (t, _) in flight.channels.items()}, rows
+    col = columns(flight.model)
+    return {c: np.interp(t, rows[:, 0], rows[:, col[c]]) for c, (t, _) in flight.channels.items()}, rows
 
 
-def identify(flight: Flight, params: Parameters, fit=DEFAULT_FIT, start_table: CoefficientTable | None = None,
+def channel_misses(simulated: dict, flight: Flight) -> dict:
+    """channel -> simulated - measured at the sample times; the azimuth's the wrapped difference
+    (in [-pi, pi)) times sin(measured gamma) (:data:`SPATIAL_CHANNELS`; sin gamma from the
+    measured gamma channel, 1 without it)."""
+    ch = flight.channels
+    out = {c: simulated[c] - ch[c][1] for c in ch}
+    if "azimuth" in out:
+        t, _ = ch["azimuth"]
+        weight = np.sin(np.interp(t, *ch["gamma"])) if "gamma" in ch else 1.0
+        out["azimuth"] = (np.mod(out["azimuth"] + math.pi, 2.0 * math.pi) - math.pi) * weight
+    return out
+
+
+def identify(flight: Flight, params: Parameters, fit=None, start_table: CoefficientTable | None = None,
              step: float = 0.02, start_values: dict | None = None) -> Identification:
-    """Fit the quantities ``fit`` (names of :data:`FIT_NAMES`) to ``flight`` for the known
-    parameters ``params`` (load mass, line length, canopy radius, density, ...); see the module
-    docstring. ``start_table``: default the shipped table of the porosity nearest params.porosity.
+    """Fit the quantities ``fit`` (names of :func:`fit_names` of the flight's model; default
+    :func:`default_fit`) to ``flight`` for the known parameters ``params`` (load mass, line length,
+    canopy radius, density, ...; ``params.model`` the flight's); see the module docstring.
+    ``start_table``: default the shipped table of the porosity nearest params.porosity.
     ``start_values`` override start values by name. Raises :class:`IdentificationError`."""
-    fit = tuple(dict.fromkeys(fit))
-    unknown = [n for n in fit if n not in FIT_NAMES]
+    if params.model != flight.model:
+        raise IdentificationError(f"a flight of the {flight.model} model cannot be fitted with "
+                                  f"model={params.model}; expected model={flight.model}")
+    names = fit_names(flight.model)
+    fit = tuple(dict.fromkeys(default_fit(flight.model) if fit is None else fit))
+    unknown = [n for n in fit if n not in names]
     if unknown or not fit:
         raise IdentificationError(f"cannot fit {', '.join(unknown) or 'nothing'}; fitted quantities "
-                                  f"are chosen from {', '.join(FIT_NAMES)}")
+                                  f"are chosen from {', '.join(names)}")
     ch = flight.channels
-    fit = tuple(n for n in fit if not (n == "x0" and "x" not in ch) and not (n == "y0" and "y" not in ch))
+    fit = tuple(n for n in fit if n not in POSITION_CHANNEL or POSITION_CHANNEL[n] in ch)
     porosity = nearest_porosity(params.porosity)
     if start_table is None:
         start_table = CoefficientTable.shipped(porosity)
@@ -398,18 +534,20 @@ def identify(flight: Flight, params: Parameters, fit=DEFAULT_FIT, start_table: C
     def residuals(z, sigma):
         counter[0] += 1
         sim, _ = simulated_channels(params, values_of(z), flight, step)
-        return np.concatenate([(sim[c] - ch[c][1]) / sigma[c] for c in ch])
+        miss = channel_misses(sim, flight)
+        return np.concatenate([miss[c] / sigma[c] for c in ch])
 
-    sigma = {c: START_SIGMA[c] for c in ch}
+    start_sigma = SPATIAL_START_SIGMA if flight.model == "spatial" else START_SIGMA
+    sigma = {c: start_sigma[c] for c in ch}
     z = np.zeros(len(fit))
     n_total = flight.samples
     for fits in range(1, 6):
         result = least_squares(residuals, z, args=(sigma,), method="trf", x_scale=1.0,
                                xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=200 * len(fit))
         z = result.x
-        sim, _ = simulated_channels(params, values_of(z), flight, step)
+        miss = channel_misses(simulated_channels(params, values_of(z), flight, step)[0], flight)
         dof = max(1e-3, 1.0 - len(fit) / n_total)
-        new = {c: max(float(np.sqrt(np.mean((sim[c] - ch[c][1]) ** 2) / dof)), 1e-12) for c in ch}
+        new = {c: max(float(np.sqrt(np.mean(miss[c] ** 2) / dof)), 1e-12) for c in ch}
         change = max(abs(new[c] / sigma[c] - 1.0) for c in ch)
         sigma = new
         if change < 0.02:
@@ -434,16 +572,17 @@ def identify(flight: Flight, params: Parameters, fit=DEFAULT_FIT, start_table: C
         elif partners:
             identifiable[name] = (False, "not separated from " + ", ".join(
                 f"{p} (correlation {corr[i, fit.index(p)]:+.3f})" for p in partners))
-        elif name not in INITIAL_NAMES and 2.0 * Z95 * se[i] > abs(values[name]):
+        elif name not in initial_names(flight.model) and 2.0 * Z95 * se[i] > abs(values[name]):
             identifiable[name] = (False, f"95 % interval ({2 * Z95 * se[i]:.3g} {UNITS[name]} wide) "
                                          f"wider than the value")
         else:
             identifiable[name] = (True, "")
     sim, rows = simulated_channels(params, values, flight, step)
-    rms = {c: float(np.sqrt(np.mean((sim[c] - ch[c][1]) ** 2))) for c in ch}
+    miss = channel_misses(sim, flight)
+    rms = {c: float(np.sqrt(np.mean(miss[c] ** 2))) for c in ch}
     model, form = model_of(params, values)
     ident = Identification(
-        params=model.params, fit=fit, values={n: float(values[n]) for n in FIT_NAMES},
+        params=model.params, fit=fit, values={n: float(values[n]) for n in names},
         standard_errors={n: float(se[i]) for i, n in enumerate(fit)}, correlation=corr,
         identifiable=identifiable, sigma=sigma, rms=rms, form=form, start_porosity=porosity,
         fitted={c: (ch[c][0], sim[c]) for c in ch}, model_rows=rows, flight=flight, step=step,
@@ -579,10 +718,11 @@ def swing_comparison(ident: Identification) -> dict:
     same two maxima."""
     mode = swing_mode(ident.model)
     rows = ident.model_rows
-    T_guess, _ = first_oscillation(rows[:, 0], rows[:, COL["gamma"]])
+    gamma = rows[:, columns(ident.flight.model)["gamma"]]
+    T_guess, _ = first_oscillation(rows[:, 0], gamma)
     if not math.isfinite(T_guess):
         T_guess = formula_period(ident.params, ident.form.C_D0)
-    T_fit, k_fit = fitted_first_oscillation(rows[:, 0], rows[:, COL["gamma"]], T_guess)
+    T_fit, k_fit = fitted_first_oscillation(rows[:, 0], gamma, T_guess)
     out = {"linear_period_s": mode.period if mode else None,
            "linear_damping_per_s": mode.damping if mode else None,
            "model_first_period_s": T_fit, "model_first_damping_per_s": k_fit,
