@@ -198,14 +198,91 @@ def test_identify_a_simulated_mcap_recording_then_fly_its_table(tmp_path, capsys
         assert rms < sigma, c
 
 
-@pytest.mark.parametrize("assignments", [[], ["-p", "model=planar"]])
-def test_a_spatial_recording_is_refused_with_one_line(tmp_path, capsys, assignments):
-    """identify fits the planar model: a recording of the spatial model exits 2 with one line
-    naming it, also when -p says planar (its 24 columns are not the planar 18)."""
-    mcap = tmp_path / "spatial.mcap"
+def spatial_coning_flight(tmp_path):
+    """``simulate -p model=spatial --mcap --csv`` of a coning start (gamma0 = 0.3 rad,
+    omega0_vertical = 0.5 rad/s) with a table that is not a shipped one (porosity 0.096 perturbed),
+    noise-free, 40 s at 25 Hz: (truth, recording, the CSV's columns)."""
+    form = true_form(0.096)
+    table = tmp_path / "truth.csv"
+    table.write_text(form.csv_text(), encoding="utf-8")
+    mcap, recorded_csv = tmp_path / "coning.mcap", tmp_path / "coning.csv"
+    assert main(["simulate", "--duration", "40", "--output-dt", "0.04", "--mcap", str(mcap),
+                 "--csv", str(recorded_csv), "-p", "model=spatial", "-p", "porosity=0.096",
+                 "-p", f"coefficients_file={table}", "-p", "gamma0=0.3", "-p", "omega0_vertical=0.5",
+                 "-p", "apparent_mass=110"]) == 0
+    truth = {n: getattr(form, n) for n in ("C_D0", "C_N_alpha", "C_N_alpha2", "C_MC_alpha")}
+    truth.update(apparent_mass=110.0, gamma0=0.3, azimuth0=0.0, omega0=0.0, omega0_vertical=0.5)
+    return truth, mcap, np.genfromtxt(recorded_csv, delimiter=",", names=True)
+
+
+def fly_identified(tmp_path, out, report, name):
+    """``simulate -p model=spatial -p coefficients_file=OUT/coefficients.csv`` from the identified
+    masses and initial angles: the flown CSV's columns."""
+    fitted, flown_csv = report["fitted"], tmp_path / name
+    angles = [a for n in ("gamma0", "azimuth0", "omega0", "omega0_vertical")
+              for a in ("-p", f"{n}={fitted[n]['value']!r}")]
+    assert main(["simulate", "--duration", "40", "--output-dt", "0.04", "--csv", str(flown_csv),
+                 "-p", "model=spatial", "-p", "porosity=0.096",
+                 "-p", f"coefficients_file={out / 'coefficients.csv'}",
+                 "-p", f"apparent_mass={report['known_parameters']['apparent_mass']!r}", *angles]) == 0
+    return np.genfromtxt(flown_csv, delimiter=",", names=True)
+
+
+def test_identify_a_spatial_coning_recording_then_fly_its_table(tmp_path, capsys):
+    """A spatial MCAP recording of a coning start -> ``identify`` fits the spatial model (the
+    apparent mass started 10 % off): every coefficient quantity and the initial angles identifiable
+    and within 1 % of the truth (noise-free), identified.json names the model, and coefficients.csv
+    under -p model=spatial flies the recording back within the planar tests' noise (0.5 deg, 0.2 m).
+    In this design the coning separates m_c and C_N_alpha2, which the planar swing's flights do not
+    (test_a_flight_that_cannot_separate_two_quantities_says_so)."""
+    truth, mcap, recorded = spatial_coning_flight(tmp_path)
+    out = tmp_path / "out"
+    assert main(["identify", str(mcap), "--out", str(out), "-p", "apparent_mass=100"]) == 0
+    report = json.loads((out / "identified.json").read_text())
+    assert report["model"] == "spatial"
+    assert set(report["channels"]) == {"gamma", "azimuth", "omega_x", "omega_y", "omega_z", "v_east",
+                                       "v_north", "v_up", "east", "north", "up"}
+    fitted = report["fitted"]
+    for name, value in truth.items():
+        assert fitted[name]["identifiable"] is True, name
+        assert fitted[name]["value"] == pytest.approx(value, rel=0.01, abs=1e-4), name
+    for name in ("histories.png", "residuals.png"):
+        assert (out / name).stat().st_size > 0
+    flown = fly_identified(tmp_path, out, report, "flown.csv")
+    assert np.ptp(recorded["azimuth"]) > 3.0                    # it cones
+    for c, sigma in (("gamma", math.radians(0.5)), ("east", 0.2), ("north", 0.2), ("up", 0.2)):
+        rms = float(np.sqrt(np.mean((flown[c] - recorded[c]) ** 2)))
+        assert rms < sigma, c
+
+
+def test_identify_a_spatial_csv_on_some_channels(tmp_path, capsys):
+    """The CSV of ``simulate -p model=spatial --csv`` is a spatial flight: fitted on gamma, azimuth
+    and the positions alone, its coefficient quantities within 2 %, and the table flies it back."""
+    truth, _, recorded = spatial_coning_flight(tmp_path)
+    out = tmp_path / "out_csv"
+    assert main(["identify", str(tmp_path / "coning.csv"), "--out", str(out), "-p", "model=spatial",
+                 "-p", "porosity=0.096", "-p", "apparent_mass=110", "--channels",
+                 "gamma,azimuth,east,north,up", "--fit",
+                 "C_D0,C_N_alpha,C_N_alpha2,C_MC_alpha,gamma0,azimuth0,omega0,omega0_vertical,"
+                 "v_east0,v_north0,v_up0"]) == 0
+    report = json.loads((out / "identified.json").read_text())
+    assert report["model"] == "spatial"
+    assert set(report["channels"]) == {"gamma", "azimuth", "east", "north", "up"}
+    for name in ("C_D0", "C_N_alpha", "C_N_alpha2", "C_MC_alpha"):
+        assert report["fitted"][name]["value"] == pytest.approx(truth[name], rel=0.02), name
+    flown = fly_identified(tmp_path, out, report, "flown_csv.csv")
+    for c, sigma in (("gamma", math.radians(0.5)), ("east", 0.2), ("north", 0.2)):
+        assert float(np.sqrt(np.mean((flown[c] - recorded[c]) ** 2))) < sigma, c
+
+
+@pytest.mark.parametrize("flown, assignment", [("planar", "model=spatial"), ("spatial", "model=planar")])
+def test_a_flight_of_the_other_model_is_refused_with_one_line(tmp_path, capsys, flown, assignment):
+    """-p model=... naming another model than the flight's (a planar recording under model=spatial,
+    a spatial one under model=planar) exits 2 with one line naming both."""
+    mcap = tmp_path / f"{flown}.mcap"
     assert main(["simulate", "--duration", "3", "--output-dt", "0.1", "--method", "rk4", "--mcap",
-                 str(mcap), "-p", "model=spatial"]) == 0
+                 str(mcap), "-p", f"model={flown}"]) == 0
     capsys.readouterr()
-    assert main(["identify", str(mcap), "--out", str(tmp_path / "o"), *assignments]) == 2
+    assert main(["identify", str(mcap), "--out", str(tmp_path / "o"), "-p", assignment]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "spatial" in err and "planar" in err

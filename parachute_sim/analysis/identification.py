@@ -85,8 +85,9 @@ spin about the canopy's axis (axisymmetric: it does not change the motion). The 
 period and damping are the planar model's of the same system (the spatial swing in a plane). A
 noise-free coning flight (porosity 0.096 perturbed as the planar tests' tables, gamma0 = 0.3 rad,
 omega0_vertical = 0.5 rad/s, 40 s at 25 Hz, all eleven channels, apparent mass started 10 % off)
-gives every default quantity back within 1e-6 relative, all identifiable: the coning separates m_c
-and C_N_alpha2, which a planar swing does not.
+gives every default quantity back within 1e-6 relative, all identifiable: in that design the coning
+separates m_c and C_N_alpha2, which the planar swings tried do not (a coning start on the shipped
+porosity 0.042 table leaves them correlated +0.997, reported not identifiable).
 
 Not modelled: events after t0 (kicks, gusts, resets, parameter changes) and turbulence; the air is
 the parameters' steady wind.

@@ -4,11 +4,16 @@ the parachute identified from a measured or recorded flight (:mod:`parachute_sim
 FLIGHT is an MCAP recording (the node's or ``simulate --mcap``; read by
 :func:`parachute_sim.recording.runs.read_run`, the known parameters from its start event) or a CSV
 with a ``t`` column (s) and any of gamma, omega, v_x, v_y, x, y (SI units, radians, the report's
-definitions); an empty cell is a gap (that channel has no sample at that time). ``-p`` sets or
-overrides known parameters (load_mass, line_length, canopy_radius, air_density, porosity: the start
-table is the shipped table of the nearest porosity). Writes into ``--out`` (default
-``out/identify``): ``identified.json``, ``coefficients.csv`` (fly it with
-``-p coefficients_file=DIR/coefficients.csv``) and the figures ``histories.png`` (measured against
+definitions); an empty cell is a gap (that channel has no sample at that time). A flight of the
+spatial model (a recording of model spatial, or a CSV with a column east, north, up, azimuth or
+q_w, as ``simulate -p model=spatial --csv`` writes) is fitted with the spatial model on any of
+gamma, azimuth, omega_x, omega_y, omega_z, v_east, v_north, v_up, east, north, up
+(:data:`~parachute_sim.analysis.identification.SPATIAL_CHANNELS`); ``-p model=...`` must then name
+the flight's model. ``-p`` sets or overrides known parameters (load_mass, line_length,
+canopy_radius, air_density, porosity: the start table is the shipped table of the nearest
+porosity). Writes into ``--out`` (default ``out/identify``): ``identified.json`` (with the model),
+``coefficients.csv`` (fly it with ``-p coefficients_file=DIR/coefficients.csv``, and
+``-p model=spatial`` for a spatial flight) and the figures ``histories.png`` (measured against
 fitted) and ``residuals.png``. Bad input exits with status 2 and one line.
 """
 
@@ -22,18 +27,23 @@ from pathlib import Path
 import numpy as np
 
 from parachute_sim.analysis.identification import (
-    CHANNEL_UNITS,
     CHANNELS,
     DEFAULT_FIT,
     FIT_NAMES,
+    SPATIAL_CHANNELS,
+    SPATIAL_FIT_NAMES,
     IdentificationError,
+    channel_misses,
+    channel_units,
+    channels_of,
+    columns,
+    default_fit,
     identify,
     make_flight,
     nearest_porosity,
 )
 from parachute_sim.cli.options import add_parameter_option
 from parachute_sim.cli.output import strict_json, user_path
-from parachute_sim.physics.equations import COL
 from parachute_sim.physics.parameters import Parameters, parameter_specs, parse_assignments
 
 MCAP_MAGIC = b"\x89MCAP"
@@ -41,10 +51,12 @@ MCAP_MAGIC = b"\x89MCAP"
 
 def add_arguments(parser) -> None:
     """Options of ``parachute-sim identify``."""
-    parser.add_argument("flight", help="MCAP recording or CSV (t and any of " + ", ".join(CHANNELS) + ")")
-    parser.add_argument("--fit", metavar="NAMES", default=",".join(DEFAULT_FIT),
-                        help="comma-separated quantities to fit (default %(default)s; also "
-                             + ", ".join(n for n in FIT_NAMES if n not in DEFAULT_FIT) + ")")
+    parser.add_argument("flight", help="MCAP recording or CSV (t and any of " + ", ".join(CHANNELS)
+                        + "; of the spatial model any of " + ", ".join(SPATIAL_CHANNELS) + ")")
+    parser.add_argument("--fit", metavar="NAMES", default=None,
+                        help="comma-separated quantities to fit (default " + ",".join(DEFAULT_FIT)
+                             + "; also " + ", ".join(n for n in FIT_NAMES if n not in DEFAULT_FIT)
+                             + "; a spatial flight's from " + ", ".join(SPATIAL_FIT_NAMES) + ")")
     parser.add_argument("--channels", metavar="NAMES", default=None,
                         help="comma-separated measured channels to use (default: all in the flight)")
     parser.add_argument("--out", metavar="DIR", default="out/identify",
@@ -53,8 +65,13 @@ def add_arguments(parser) -> None:
                                  "air_density, porosity, ...), repeatable; wins over the recording's")
 
 
-def read_csv_flight(path) -> dict:
-    """channel -> (times, values) from a CSV flight; gaps (empty cells) left out. Raises
+#: Columns only a flight of the spatial model has.
+SPATIAL_MARKS = ("east", "north", "up", "azimuth", "q_w")
+
+
+def read_csv_flight(path) -> tuple[dict, str]:
+    """(channel -> (times, values), the flight's model) from a CSV flight; gaps (empty cells) left
+    out. A header with a column of :data:`SPATIAL_MARKS` is a spatial flight. Raises
     :class:`IdentificationError` for a file without ``t`` or with a value that is not a number."""
     try:
         text = Path(path).read_text(encoding="utf-8")
@@ -66,12 +83,9 @@ def read_csv_flight(path) -> dict:
         raise IdentificationError(f"{path}: not a flight: expected a CSV header with a 't' column and "
                                   f"any of {', '.join(CHANNELS)}")
     header = [h.strip() for h in rows[0]]
-    if "east" in header or "q_w" in header:
-        raise IdentificationError(f"{path}: a flight of the spatial model (columns east, q_w, ...); "
-                                  "identify fits the planar model: expected the columns t and any of "
-                                  f"{', '.join(CHANNELS)}")
+    model = "spatial" if any(c in header for c in SPATIAL_MARKS) else "planar"
     it = header.index("t")
-    cols = {c: header.index(c) for c in CHANNELS if c in header}
+    cols = {c: header.index(c) for c in channels_of(model) if c in header}
     data = {c: ([], []) for c in cols}
     for lineno, row in enumerate(rows[1:], start=2):
         def number(k, name):
@@ -87,34 +101,38 @@ def read_csv_flight(path) -> dict:
             if k < len(row) and row[k].strip():
                 data[c][0].append(t)
                 data[c][1].append(number(k, c))
-    return data
+    return data, model
 
 
-def read_flight(path) -> tuple[dict, dict]:
-    """(channels, known parameter values) of FLIGHT (MCAP or CSV)."""
+def read_flight(path) -> tuple[dict, dict, str]:
+    """(channels, the flight's model: 'planar' or 'spatial', known parameter values) of FLIGHT (MCAP
+    or CSV; a CSV knows no parameters)."""
     try:
         with open(path, "rb") as f:
             magic = f.read(len(MCAP_MAGIC))
     except OSError as exc:
         raise IdentificationError(f"{path}: cannot read the flight ({exc.strerror})") from None
     if magic != MCAP_MAGIC:
-        return read_csv_flight(path), {}
+        return *read_csv_flight(path), {}
     from parachute_sim.recording.runs import read_run
     recorded = read_run(path)
-    if recorded.model != "planar":
-        raise IdentificationError(f"{path}: a flight of the {recorded.model} model; identify fits "
-                                  "the planar model only (a recording of model planar)")
-    table = recorded.table
-    channels = {c: (table[:, 0], table[:, COL[c]]) for c in CHANNELS}
+    model = recorded.model
+    if model not in ("planar", "spatial"):
+        raise IdentificationError(f"{path}: a flight of the {model} model; identify fits the planar "
+                                  "or the spatial model")
+    table, col = recorded.table, columns(model)
+    channels = {c: (table[:, 0], table[:, col[c]]) for c in channels_of(model)}
     start = next((e["values"] for e in recorded.events if e["kind"] == "start"), {})
     physics = {n for n, s in parameter_specs().items() if s.group == "physics"}
-    return channels, {n: v for n, v in start.items() if n in physics}
+    return channels, model, {n: v for n, v in start.items() if n in physics}
 
 
-def known_parameters(recorded: dict, assignments: dict) -> Parameters:
-    """The known parameters: the recording's, then ``-p``; the porosity taken to the nearest shipped
-    one and coefficients_file dropped (the start table is shipped)."""
-    values = {**recorded, **assignments}
+def known_parameters(recorded: dict, assignments: dict, model: str = "planar") -> Parameters:
+    """The known parameters of a flight of ``model``: the recording's, then ``-p``; the porosity
+    taken to the nearest shipped one and coefficients_file dropped (the start table is shipped).
+    Raises :class:`IdentificationError` when ``-p model=...`` (or the recording) names another model
+    than the flight's."""
+    values = {"model": model, **recorded, **assignments}
     values.pop("coefficients_file", None)
     if "porosity" in values:
         try:
@@ -122,26 +140,27 @@ def known_parameters(recorded: dict, assignments: dict) -> Parameters:
         except ValueError:
             pass                                 # Parameters.create names the bad value
     params = Parameters.create(values)
-    if params.model != "planar":
-        raise IdentificationError(f"model '{params.model}': identify fits the planar model only; "
-                                  "expected model=planar")
+    if params.model != model:
+        raise IdentificationError(f"model '{params.model}': the flight is one of the {model} model; "
+                                  f"expected model={model}")
     return params
 
 
 def run(args) -> int:
     """``parachute-sim identify``: fit, write identified.json, coefficients.csv and the figures,
     print a summary; exit status."""
-    channels, recorded = read_flight(args.flight)
+    channels, model, recorded = read_flight(args.flight)
     if args.channels:
         wanted = [c.strip() for c in args.channels.split(",") if c.strip()]
         for c in wanted:
-            if c not in CHANNELS:
-                raise IdentificationError(f"--channels: unknown channel {c!r}; channels: "
-                                          f"{', '.join(CHANNELS)}")
+            if c not in channels_of(model):
+                raise IdentificationError(f"--channels: unknown channel {c!r} of a {model} flight; "
+                                          f"channels: {', '.join(channels_of(model))}")
         channels = {c: v for c, v in channels.items() if c in wanted}
-    params = known_parameters(recorded, parse_assignments(args.param))
-    flight = make_flight(channels)
-    fit = tuple(n.strip() for n in args.fit.split(",") if n.strip())
+    params = known_parameters(recorded, parse_assignments(args.param), model)
+    flight = make_flight(channels, model)
+    fit = (default_fit(model) if args.fit is None
+           else tuple(n.strip() for n in args.fit.split(",") if n.strip()))
     result = identify(flight, params, fit)
     out = Path(args.out)
     summary = result.as_dict()
@@ -158,7 +177,8 @@ def run(args) -> int:
                     "with " + ", ".join(f"{n} = {getattr(result.form, n):.6g}" for n in
                                         ("C_D0", "C_N_alpha", "C_N_alpha2", "C_MC_alpha", "t2")) + ".",
                     f"Fly it with apparent_mass = {result.params.apparent_mass:.6g} kg and "
-                    f"inertia_radius_sq = {result.params.inertia_radius_sq:.6g} m^2.",
+                    f"inertia_radius_sq = {result.params.inertia_radius_sq:.6g} m^2"
+                    + (" and -p model=spatial." if model == "spatial" else "."),
                     f"porosity: {result.start_porosity}"]
         (out / "coefficients.csv").write_text(result.form.csv_text(comments), encoding="utf-8")
         figures = write_figures(result, out)
@@ -188,26 +208,28 @@ def run(args) -> int:
 
 
 def write_figures(result, out: Path) -> list[Path]:
-    """histories.png (measured and fitted, per channel) and residuals.png."""
+    """histories.png (measured and fitted, per channel) and residuals.png (measured - fitted; the
+    azimuth's wrapped and times sin gamma, as the fit weighs it)."""
     from parachute_sim.analysis.plots import pyplot, save_figure
     plt = pyplot()
     names = list(result.flight.channels)
-    scale = {c: (180.0 / np.pi if c in ("gamma", "omega") else 1.0) for c in names}
-    unit = {c: {"rad": "deg", "rad/s": "deg/s"}.get(CHANNEL_UNITS[c], CHANNEL_UNITS[c]) for c in names}
+    units, col = channel_units(result.flight.model), columns(result.flight.model)
+    misses = channel_misses({c: f for c, (_, f) in result.fitted.items()}, result.flight)
+    scale = {c: (180.0 / np.pi if units[c] in ("rad", "rad/s") else 1.0) for c in names}
+    unit = {c: {"rad": "deg", "rad/s": "deg/s"}.get(units[c], units[c]) for c in names}
     paths = []
     for kind in ("histories", "residuals"):
         fig, axes = plt.subplots(len(names), 1, figsize=(9, 2.4 * len(names) + 0.6), sharex=True,
                                  squeeze=False)
         for ax, c in zip(axes[:, 0], names):
             t, y = result.flight.channels[c]
-            fitted = result.fitted[c][1]
             if kind == "histories":
                 ax.plot(t, y * scale[c], ".", ms=2, color="0.5", label="measured")
                 rows = result.model_rows
-                ax.plot(rows[:, 0], rows[:, COL[c]] * scale[c], "-", lw=1, label="fitted")
+                ax.plot(rows[:, 0], rows[:, col[c]] * scale[c], "-", lw=1, label="fitted")
                 ax.legend(loc="best", fontsize=8)
             else:
-                ax.plot(t, (y - fitted) * scale[c], ".", ms=2)
+                ax.plot(t, -misses[c] * scale[c], ".", ms=2)
                 ax.axhline(0.0, color="k", lw=0.5)
             ax.set_ylabel(f"{c} [{unit[c]}]")
             ax.grid(True, alpha=0.3)
