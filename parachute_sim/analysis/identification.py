@@ -85,9 +85,13 @@ spin about the canopy's axis (axisymmetric: it does not change the motion). The 
 period and damping are the planar model's of the same system (the spatial swing in a plane). A
 noise-free coning flight (porosity 0.096 perturbed as the planar tests' tables, gamma0 = 0.3 rad,
 omega0_vertical = 0.5 rad/s, 40 s at 25 Hz, all eleven channels, apparent mass started 10 % off)
-gives every default quantity back within 1e-6 relative, all identifiable: in that design the coning
-separates m_c and C_N_alpha2, which the planar swings tried do not (a coning start on the shipped
-porosity 0.042 table leaves them correlated +0.997, reported not identifiable).
+gives every default quantity back within 1e-6 relative, all identifiable (its residuals, of rounding
+size, weigh the channels; a coning start on the shipped porosity 0.042 table leaves m_c and
+C_N_alpha2 correlated +0.997 even so). With noise the coning does not separate them either: the same
+flight over 60 s at 50 Hz on gamma (0.5 deg), azimuth (0.02 rad), east, north, up (0.2 m) gives
+m_c and C_N_alpha2 correlated +0.996 (reported not identifiable, as in the planar fit), v_up0 and up0
+-0.951; the other quantities within 1.1 standard errors of the truth (C_D0 se 0.01 %, C_N_alpha
+2 %, C_MC_alpha 3 %), the residual RMS at the noise levels.
 
 Not modelled: events after t0 (kicks, gusts, resets, parameter changes) and turbulence; the air is
 the parameters' steady wind.
