@@ -357,3 +357,22 @@ def test_the_cli_refuses_a_distribution_over_the_model_with_exit_2(tmp_path):
     assert r.stderr.strip().count("\n") == 0
     assert "parameters.model" in r.stderr and "planar or spatial" in r.stderr
     assert not (tmp_path / "out" / "cases.parquet").exists()
+
+
+def test_the_spatial_swing_figures_are_read_in_the_swing_s_own_plane():
+    """A still-air spatial flight at the defaults (wind_direction 0: north) swings toward azimuth0
+    0 (east): its T1 and k1 are the planar run's (they were NaN when read in the plane of the wind
+    direction, across the swing); the same with the wind toward east, a swing toward another
+    azimuth0, and a deflection to the other side (gamma0 < 0, the planar run's signed gamma)."""
+    from parachute_sim.physics.parameters import Parameters
+    from parachute_sim.physics.simulator import simulate
+    base = {"altitude": 200.0, "porosity": 0.096}
+
+    def figures(values):
+        return case_outputs(simulate(Parameters.create(values), 60.0, 0.1, method="rk4"))
+    for extra in ({}, {"wind_direction": 90.0}, {"azimuth0": 2.0}, {"gamma0": -0.2}):
+        planar = figures({**base, **{k: v for k, v in extra.items() if k == "gamma0"}})
+        assert math.isfinite(planar["T1_s"]) and math.isfinite(planar["k1_per_s"])
+        flown = figures({**base, "model": "spatial", **extra})
+        assert flown["T1_s"] == pytest.approx(planar["T1_s"], abs=1e-6), extra
+        assert flown["k1_per_s"] == pytest.approx(planar["k1_per_s"], abs=1e-6), extra

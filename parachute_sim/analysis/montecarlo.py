@@ -59,15 +59,17 @@ case refused by the simulator, e.g. a kick past pi/2: its outputs are NaN). A di
 flagged, never fatal.
 
 A spatial case has the same columns (:func:`spatial_case_outputs`): gamma is the axis's angle from
-the vertical (>= 0); T1_s, k1_per_s and drift_mps are those of its swing in the vertical plane of
-psi, gamma_psi = atan2(e3 . h, e3 . up) with h = (sin psi, cos psi) the wind's heading (the planar
-gamma when the flight stays in that plane), and the drift is the load's velocity along h over whole
-oscillations of gamma_psi; max_lateral_speed_mps is the load's largest horizontal speed
-hypot(v_east, v_north) (m/s, the planar |dy'/dt| in that plane); diverged as the planar case, the
-speed limit on each velocity component and the angular speed |omega|. One more column,
-``max_vertical_omega_rad_per_s`` (the largest |omega_z| over the rows, rad/s: how fast the axis
-cones or spins about the vertical), is the spatial model's own (in a spatial run's table only,
-after the others: :meth:`Spec.output_columns`).
+the vertical (>= 0); T1_s, k1_per_s and drift_mps are those of its swing in its own vertical plane,
+as ``analyze`` reads it (:func:`~parachute_sim.analysis.coning.swing_direction`: the principal
+direction d of the axis tip's path seen from above), d oriented toward the deflection's azimuth0
+(else toward the wind's heading h = (sin psi, cos psi), else the first tilt): the swing angle
+atan2(e3 . d, e3 . up) is the planar gamma when the flight stays in the plane of azimuth0 0 (the
+planar reduction), and the drift is the load's velocity along d over whole oscillations of it;
+max_lateral_speed_mps is the load's largest horizontal speed hypot(v_east, v_north) (m/s, the planar
+|dy'/dt| in that plane); diverged as the planar case, the speed limit on each velocity component and
+the angular speed |omega|. One more column, ``max_vertical_omega_rad_per_s`` (the largest |omega_z|
+over the rows, rad/s: how fast the axis cones or spins about the vertical), is the spatial model's
+own (in a spatial run's table only, after the others: :meth:`Spec.output_columns`).
 
 Running (:func:`run_cases`): ``client=None`` flies the chunks in this process (``simulate_batch``'s
 threads); a :class:`concurrent.futures.Executor` or a ``dask.distributed.Client`` gets one task per
@@ -93,6 +95,7 @@ from typing import Any
 
 import numpy as np
 
+from parachute_sim.analysis.coning import swing_direction
 from parachute_sim.analysis.oscillations import oscillations
 from parachute_sim.physics import batch as batch_module
 from parachute_sim.physics import spatial
@@ -461,7 +464,7 @@ def case_outputs(result, wind_direction_deg: float | None = None) -> dict:
 def spatial_case_outputs(result) -> dict:
     """The per-case outputs (:data:`OUTPUT_COLUMNS`, :data:`SPATIAL_OUTPUT_COLUMNS` and ``status``)
     of one spatial flight, as the module says: the landing point its own (east, north) in m, the
-    swing's figures in the vertical plane of the flight's ``wind_direction``."""
+    swing's figures in the swing's own vertical plane (oriented toward azimuth0)."""
     table, c = result.table, spatial.COL
     out = dict.fromkeys(OUTPUT_COLUMNS + SPATIAL_OUTPUT_COLUMNS, math.nan)
     g = table[:, c["gamma"]]
@@ -476,11 +479,17 @@ def spatial_case_outputs(result) -> dict:
     out["max_abs_alpha_c_rad"] = float(np.max(np.abs(table[:, c["alpha_c"]])))
     out["max_lateral_speed_mps"] = float(np.max(np.hypot(v[:, 0], v[:, 1])))
     out["max_vertical_omega_rad_per_s"] = float(np.max(np.abs(omega[:, 2])))
-    psi = math.radians(result.params.wind_direction)
-    he, hn = math.sin(psi), math.cos(psi)                       # the wind's heading
     axis = [table[:, c[f"{n}_c"]] - table[:, c[n]] for n in ("east", "north", "up")]   # s e3
-    _swing_figures(out, table[:, c["t"]], np.arctan2(axis[0] * he + axis[1] * hn, axis[2]),
-                   table[:, c["east"]] * he + table[:, c["north"]] * hn)
+    d = swing_direction(axis[0], axis[1])          # the swing's plane, then its orientation:
+    psi = math.radians(result.params.wind_direction)
+    for toward in (result.params.azimuth0, 0.5 * math.pi - psi):   # azimuth0, the wind's heading
+        dot = math.cos(d - toward)
+        if abs(dot) > 1e-9:
+            d = d + math.pi if dot < 0.0 else d
+            break
+    de, dn = math.cos(d), math.sin(d)
+    _swing_figures(out, table[:, c["t"]], np.arctan2(axis[0] * de + axis[1] * dn, axis[2]),
+                   table[:, c["east"]] * de + table[:, c["north"]] * dn)
     if result.ground_contact is None:
         out["status"] = "no_touchdown"
         return out
