@@ -306,3 +306,18 @@ def simulate_spatial_mcap(tmp_path, cli):
     r = cli("simulate", "-p", "model=spatial", "--duration", 1, *RK4, "--mcap", rec)
     assert r.returncode == 0, r.stderr
     return rec
+
+
+def test_rerun_mcap_keeps_the_events_so_that_it_can_be_re_flown(flown, cli, tmp_path):
+    """``rerun --mcap`` writes the re-flown run with the recording's kick, gust, set and reset at
+    their times: its own rerun reproduces it (without them it differed from the kick on)."""
+    _, _, mcap, _ = flown
+    again = tmp_path / "again.mcap"
+    r = cli("rerun", mcap, "-p", "load_mass=95", "--mcap", again, timeout=600)
+    assert r.returncode == 0, r.stderr
+    kinds = [e["kind"] for e in read_run(again).events]
+    for kind in ("gust", "wind_gust", "parameter", "reset"):
+        assert kind in kinds, kinds
+    r = cli("rerun", again, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "reproduced" in r.stdout

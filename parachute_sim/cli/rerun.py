@@ -127,15 +127,19 @@ def _columns(table: np.ndarray, names: tuple = OUTPUT_NAMES) -> dict:
     return {n: table[:, i] for i, n in enumerate(names)}
 
 
-def _write_mcap(path, result: Resimulation) -> None:
+def _write_mcap(path, result: Resimulation, flight) -> None:
+    """The re-flown run as the node records it, with the recording's events (kicks, wind gusts,
+    wind inputs, sets, resets) at the times they were played, so that it can be re-flown too."""
     from parachute_sim.physics.simulator import SimulationResult
     from parachute_sim.ros.export import write_result_mcap
     contact = result.ground_contact
     ended_at_contact = contact is not None and abs(result.table[-1, 0] - contact) < 1e-9
+    end = result.table[-1, 0]
+    events = [(e.t, e) for e in flight.events if e.t < end - 1e-12]
     with user_path("--mcap", path):
         write_result_mcap(path, SimulationResult(result.table, result.params,
                                                  contact if ended_at_contact else None, "rk4",
-                                                 result.output_names))
+                                                 result.output_names), events=events)
 
 
 def run(args) -> int:
@@ -149,7 +153,7 @@ def run(args) -> int:
     if args.csv:
         write_csv(args.csv, result.output_names, result.table)
     if args.mcap:
-        _write_mcap(args.mcap, result)
+        _write_mcap(args.mcap, result, flight)
     out = sys.stderr if args.csv == "-" else sys.stdout
     status = 0
     if changes:

@@ -48,7 +48,12 @@ def _event_record(event, model: str) -> tuple[str, str, dict]:
             f"{v['duration']:g} s (scenario)", dict(v)
     if event.kind == "set":
         return "parameter", ", ".join(f"{k} = {x}" for k, x in v.items()), dict(v)
-    return "reset", "scenario reset", {}
+    if event.kind == "wind_input":                  # a re-flown recording's (rerun --mcap)
+        return "wind_input", (f"wind input w_y = {v['w_y']:g} m/s, w_up = {v['w_up']:g} m/s in "
+                              "force (replaces the steady wind)"), dict(v)
+    if event.kind == "reset":
+        return "reset", "scenario reset", {}
+    raise ValueError(f"no event record for a {event.kind!r} event")
 
 
 def write_result_mcap(path, result, node_name: str = NODE_NAME, frame_id: str = "world",
@@ -58,7 +63,8 @@ def write_result_mcap(path, result, node_name: str = NODE_NAME, frame_id: str = 
     Topics ``/<node>/load/pose`` etc., ``/clock``, ``/diagnostics`` (every ``diagnostics_period`` s
     of simulation time) and ``/<node>/events``: start (every parameter, ``model`` among them, and
     the method), the scenario's ``events`` as (t in s, ScenarioEvent) at the times they were applied
-    (:func:`applied_events`; kick as ``gust``, ``wind_gust``, set as ``parameter``, ``reset``; after
+    (:func:`applied_events`; kick as ``gust``, ``wind_gust``, set as ``parameter``, ``reset``,
+    and a re-flown recording's ``wind_input``; after
     the row of their time, which is before them), ground contact, end. Returns the count of
     messages per topic.
     """
