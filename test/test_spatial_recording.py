@@ -321,3 +321,31 @@ def test_rerun_mcap_keeps_the_events_so_that_it_can_be_re_flown(flown, cli, tmp_
     r = cli("rerun", again, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "reproduced" in r.stdout
+
+
+def test_a_planar_recording_without_the_spatial_parameters_reads_without_a_warning(tmp_path):
+    """A planar recording of a build before the spatial model has no wind_direction, azimuth0, ...
+    in its start event; the planar flight does not depend on them: no warning. Leaving out a
+    parameter it does depend on still warns."""
+    from parachute_sim.recording.definitions import QosDescription
+    from parachute_sim.recording.flight import PLANAR_IGNORED
+    from parachute_sim.recording.rosbag2 import McapRecorder
+    from parachute_sim.ros import cdr
+    from parachute_sim.ros.messages import event_message
+    row = simulate(Parameters.create(), 0.1, 0.1, method="rk4").table[0]
+
+    def recording(name, left_out):
+        params = {k: v for k, v in Parameters.create().as_dict().items() if k not in left_out}
+        path = tmp_path / name
+        with McapRecorder(path) as rec:
+            state = rec.add_topic(STATE, "std_msgs/msg/Float64MultiArray", QosDescription())
+            events = rec.add_topic("/parachute_sim/events", "diagnostic_msgs/msg/DiagnosticStatus",
+                                   QosDescription())
+            rec.write(events, event_message(0, "start", "started", "OK", params), 0)
+            rec.write(state, cdr.Float64MultiArraySerializer(",".join(PLANAR_NAMES), 18)(row), 0)
+        return recorded_flight(path)
+    old = recording("old.mcap", PLANAR_IGNORED)
+    assert not [w for w in old.warnings for n in PLANAR_IGNORED if n in w], old.warnings
+    assert old.values["wind_direction"] == 0.0
+    lacking = recording("lacking.mcap", PLANAR_IGNORED | {"load_mass"})
+    assert any("carries no" in w and "load_mass" in w for w in lacking.warnings), lacking.warnings

@@ -50,6 +50,11 @@ FLIGHT_EVENT_KINDS = {"gust": "kick", "wind_gust": "wind_gust", "wind_input": "w
 EVENT_VALUES = {"kick": ("delta_gamma", "delta_omega", "azimuth"),
                 "wind_gust": ("amplitude", "duration", "direction"),
                 "wind_input": ("w_y", "w_up"), "reset": ()}
+#: Parameters the planar model's flight does not depend on (the spatial model's own, the wind's
+#: direction, the kick's azimuth): a planar recording of a build before them lacks them, and that
+#: is no reason for a warning.
+PLANAR_IGNORED = frozenset({"wind_direction", "axial_inertia_radius_sq", "azimuth0",
+                            "omega0_vertical", "gust.azimuth"})
 #: The fields of :data:`EVENT_VALUES` a recorded event may lack (recordings of the planar model and
 #: of older builds): their values then.
 OPTIONAL_VALUES = {"kick": {"azimuth": 0.0}}
@@ -132,6 +137,8 @@ def recorded_flight(path, node_name: str | None = None) -> RecordedFlight:
     for name, text in start["values"].items():
         if name in specs:
             values[name] = _typed(name, text, f"{path}: the start event")
+    if values["model"] == "planar":       # parameters the planar dynamics ignore: no warning
+        missing = [n for n in missing if n not in PLANAR_IGNORED]
     if missing and all(specs[n].group != "physics" for n in missing):
         warnings.append("the start event carries no node parameters (a simulate --mcap recording?): "
                         f"their defaults are used (publish_rate = {values['publish_rate']:g} Hz, "
