@@ -187,6 +187,8 @@ def test_a_deflection_toward_another_azimuth_is_the_same_cone_turned():
     ("t,a,b\n1,2,3\n", "not a run table"),
     (",".join(OUTPUT_NAMES) + "\n", "no rows"),
     (",".join(OUTPUT_NAMES) + "\n" + ",".join(["x"] * len(OUTPUT_NAMES)) + "\n", "not a number"),
+    (",".join(OUTPUT_NAMES) + "\n" + ",".join(["0"] * len(OUTPUT_NAMES)) + "\n" + "0,0\n",
+     "does not have the header's values"),
 ])
 def test_a_table_analyze_cannot_use_is_one_line(cli, tmp_path, content, message):
     path = tmp_path / "bad.csv"

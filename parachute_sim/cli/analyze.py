@@ -9,7 +9,8 @@ whose header is the planar model's 18 columns or the spatial model's 24 (``simul
 :func:`parachute_sim.analysis.oscillations.summarize`, which gives, per oscillation of gamma, the mean
 time t_m, the period T, the damping k and the amplitude; the ratio of the velocity to the angle
 oscillation frequency (the report finds 2:1); the largest |beta| and |beta_c| and their ratio; the mean
-lateral drift velocity; touchdown; the events. A spatial run is summarised by
+lateral drift velocity; touchdown and the events (of a recording: a CSV has no events). A spatial
+run is summarised by
 :func:`parachute_sim.analysis.coning.summarize_spatial`: per oscillation of the swing angle (gamma signed
 in its swing plane) the same t_m, T, k and amplitude; the swing direction; the largest gamma and
 alpha_c; the horizontal drift; the ground track's end, distance and length; a coning motion with its
@@ -147,8 +148,10 @@ def read_csv_run(path, header: list[str]) -> tuple[tuple, np.ndarray]:
                 warnings.simplefilter("ignore", UserWarning)
                 table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
         except ValueError as exc:
-            raise UsageError(f"{path}: a value of the {known[names]} run table is not a number "
-                             f"({exc})") from None
+            what = ("a row does not have the header's values" if "number of columns" in str(exc)
+                    else "a value is not a number")
+            raise UsageError(f"{path}: {what} in the {known[names]} run table ({exc}); expected "
+                             f"{len(names)} numbers a row") from None
     if table.shape[0] == 0 or table.shape[1] != len(names):
         raise UsageError(f"{path}: the {known[names]} run table has no rows of {len(names)} values")
     return names, table

@@ -116,10 +116,7 @@ def read_flight(path) -> tuple[dict, dict, str]:
         return *read_csv_flight(path), {}
     from parachute_sim.recording.runs import read_run
     recorded = read_run(path)
-    model = recorded.model
-    if model not in ("planar", "spatial"):
-        raise IdentificationError(f"{path}: a flight of the {model} model; identify fits the planar "
-                                  "or the spatial model")
+    model = recorded.model                        # 'planar' or 'spatial' (read_run refuses others)
     table, col = recorded.table, columns(model)
     channels = {c: (table[:, 0], table[:, col[c]]) for c in channels_of(model)}
     start = next((e["values"] for e in recorded.events if e["kind"] == "start"), {})

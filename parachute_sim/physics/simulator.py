@@ -274,8 +274,9 @@ class Simulator:
         :data:`~parachute_sim.physics.model.OUTPUT_NAMES`, or the spatial model's 24). Each period
         is what :meth:`step` would take (the same steps, the same results, the same turbulence
         samples); the lists stop before a period that reaches the ground or ends outside the
-        limits (speeds in m/s, omega in rad/s; planar v_x > 0, |gamma| < pi/2; spatial gamma and
-        alpha_c < pi/2; finite), which :meth:`step` must then take. Setting ``t`` and then
+        look-ahead's limits (speeds in m/s, omega in rad/s; planar v_x > 0, |gamma| < pi/2; spatial
+        gamma and alpha_c < pi/2, which may be inside the model's own domain; finite), which
+        :meth:`step` must then take. Setting ``t`` and then
         ``state`` to a period's values takes that period (the turbulence's samples follow). None
         without the compiled integrator (no numba, or ``PARACHUTE_SIM_COMPILED=0``).
         """
