@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from parachute_sim.analysis.oscillations import Oscillations, frequency_ratio, oscillations
+from parachute_sim.physics import spatial
 from parachute_sim.physics.spatial import OUTPUT_NAMES
 
 #: Least gamma (rad, 1 deg) over the analysis window for a coning motion.
@@ -60,9 +61,8 @@ def body_axis(run: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(east, north, up) parts of the unit body axis e3 (from the load to the canopy) at each row,
     from the attitude quaternion (x, y, z, w; body to world), renormalised."""
     qx, qy, qz, qw = (np.asarray(run[k], float) for k in ("q_x", "q_y", "q_z", "q_w"))
-    n2 = qx * qx + qy * qy + qz * qz + qw * qw
-    return (2.0 * (qx * qz + qw * qy) / n2, 2.0 * (qy * qz - qw * qx) / n2,
-            1.0 - 2.0 * (qx * qx + qy * qy) / n2)
+    n = np.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    return spatial.body_axis(qx / n, qy / n, qz / n, qw / n)
 
 
 def axis_tip(run: dict) -> tuple[np.ndarray, np.ndarray]:
