@@ -95,7 +95,7 @@ from typing import Any
 
 import numpy as np
 
-from parachute_sim.analysis.coning import swing_direction
+from parachute_sim.analysis import coning
 from parachute_sim.analysis.oscillations import oscillations
 from parachute_sim.physics import batch as batch_module
 from parachute_sim.physics import spatial
@@ -479,17 +479,16 @@ def spatial_case_outputs(result) -> dict:
     out["max_abs_alpha_c_rad"] = float(np.max(np.abs(table[:, c["alpha_c"]])))
     out["max_lateral_speed_mps"] = float(np.max(np.hypot(v[:, 0], v[:, 1])))
     out["max_vertical_omega_rad_per_s"] = float(np.max(np.abs(omega[:, 2])))
-    axis = [table[:, c[f"{n}_c"]] - table[:, c[n]] for n in ("east", "north", "up")]   # s e3
-    d = swing_direction(axis[0], axis[1])          # the swing's plane, then its orientation:
+    run = coning.columns(table)
+    d = coning.swing_direction(*coning.axis_tip(run))   # the swing's plane, then its orientation:
     psi = math.radians(result.params.wind_direction)
     for toward in (result.params.azimuth0, 0.5 * math.pi - psi):   # azimuth0, the wind's heading
         dot = math.cos(d - toward)
         if abs(dot) > 1e-9:
             d = d + math.pi if dot < 0.0 else d
             break
-    de, dn = math.cos(d), math.sin(d)
-    _swing_figures(out, table[:, c["t"]], np.arctan2(axis[0] * de + axis[1] * dn, axis[2]),
-                   table[:, c["east"]] * de + table[:, c["north"]] * dn)
+    _swing_figures(out, run["t"], coning.swing_angle(run, d),
+                   run["east"] * math.cos(d) + run["north"] * math.sin(d))
     if result.ground_contact is None:
         out["status"] = "no_touchdown"
         return out
