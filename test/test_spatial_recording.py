@@ -248,13 +248,15 @@ def test_a_planar_recording_reads_as_before(tmp_path, cli):
     assert r.returncode == 0 and "azimuth:" not in r.stdout.replace("gust.azimuth", ""), r.stdout
 
 
-def _recording(path, label: str, rows, model: str = "spatial"):
-    """A recording with a start event of ``model`` and ``rows`` on ~/state under ``label``."""
+def _recording(path, label: str, rows, model: str = "spatial", left_out=()):
+    """A recording with a start event of ``model`` (its parameters but ``left_out``) and ``rows``
+    on ~/state under ``label``."""
     from parachute_sim.recording.definitions import QosDescription
     from parachute_sim.recording.rosbag2 import McapRecorder
     from parachute_sim.ros import cdr
     from parachute_sim.ros.messages import event_message
-    params = Parameters.create({"model": model}).as_dict()
+    params = {k: v for k, v in Parameters.create({"model": model}).as_dict().items()
+              if k not in left_out}
     with McapRecorder(path) as rec:
         state = rec.add_topic(STATE, "std_msgs/msg/Float64MultiArray", QosDescription())
         events = rec.add_topic("/parachute_sim/events", "diagnostic_msgs/msg/DiagnosticStatus",
@@ -327,25 +329,12 @@ def test_a_planar_recording_without_the_spatial_parameters_reads_without_a_warni
     """A planar recording of a build before the spatial model has no wind_direction, azimuth0, ...
     in its start event; the planar flight does not depend on them: no warning. Leaving out a
     parameter it does depend on still warns."""
-    from parachute_sim.recording.definitions import QosDescription
     from parachute_sim.recording.flight import PLANAR_IGNORED
-    from parachute_sim.recording.rosbag2 import McapRecorder
-    from parachute_sim.ros import cdr
-    from parachute_sim.ros.messages import event_message
-    row = simulate(Parameters.create(), 0.1, 0.1, method="rk4").table[0]
-
-    def recording(name, left_out):
-        params = {k: v for k, v in Parameters.create().as_dict().items() if k not in left_out}
-        path = tmp_path / name
-        with McapRecorder(path) as rec:
-            state = rec.add_topic(STATE, "std_msgs/msg/Float64MultiArray", QosDescription())
-            events = rec.add_topic("/parachute_sim/events", "diagnostic_msgs/msg/DiagnosticStatus",
-                                   QosDescription())
-            rec.write(events, event_message(0, "start", "started", "OK", params), 0)
-            rec.write(state, cdr.Float64MultiArraySerializer(",".join(PLANAR_NAMES), 18)(row), 0)
-        return recorded_flight(path)
-    old = recording("old.mcap", PLANAR_IGNORED)
+    rows = [list(simulate(Parameters.create(), 0.1, 0.1, method="rk4").table[0])]
+    label = ",".join(PLANAR_NAMES)
+    old = recorded_flight(_recording(tmp_path / "old.mcap", label, rows, "planar", PLANAR_IGNORED))
     assert not [w for w in old.warnings for n in PLANAR_IGNORED if n in w], old.warnings
     assert old.values["wind_direction"] == 0.0
-    lacking = recording("lacking.mcap", PLANAR_IGNORED | {"load_mass"})
+    lacking = recorded_flight(_recording(tmp_path / "lacking.mcap", label, rows, "planar",
+                                         PLANAR_IGNORED | {"load_mass"}))
     assert any("carries no" in w and "load_mass" in w for w in lacking.warnings), lacking.warnings
