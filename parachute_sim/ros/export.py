@@ -14,7 +14,12 @@ import math
 
 from parachute_sim.physics.simulator import model_of
 from parachute_sim.recording.rosbag2 import McapRecorder
-from parachute_sim.ros.messages import StateMessages, diagnostics_message, event_message
+from parachute_sim.ros.messages import (
+    StateMessages,
+    diagnostics_message,
+    event_message,
+    wind_input_text,
+)
 from parachute_sim.ros.run import CONTACT_VALUES
 from parachute_sim.ros.topics import TOPIC_QOS, TOPIC_TYPES
 
@@ -49,8 +54,7 @@ def _event_record(event, model: str) -> tuple[str, str, dict]:
     if event.kind == "set":
         return "parameter", ", ".join(f"{k} = {x}" for k, x in v.items()), dict(v)
     if event.kind == "wind_input":                  # a re-flown recording's (rerun --mcap)
-        return "wind_input", (f"wind input w_y = {v['w_y']:g} m/s, w_up = {v['w_up']:g} m/s in "
-                              "force (replaces the steady wind)"), dict(v)
+        return "wind_input", wind_input_text(v["w_y"], v["w_up"]), dict(v)
     if event.kind == "reset":
         return "reset", "scenario reset", {}
     raise ValueError(f"no event record for a {event.kind!r} event")

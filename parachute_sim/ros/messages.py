@@ -100,6 +100,11 @@ def diagnostics_message(t_ns: int, name: str, level: str, message: str, values: 
                                 [(k, _text(v)) for k, v in values.items()])
 
 
+def wind_input_text(w_y: float, w_up: float) -> str:
+    """The message of a ``wind_input`` event (the node's, and a re-flown recording's)."""
+    return f"wind input w_y = {w_y:g} m/s, w_up = {w_up:g} m/s in force (replaces the steady wind)"
+
+
 def event_message(t_ns: int, kind: str, message: str, level: str = "OK",
                   values: dict | None = None) -> bytes:
     """Serialized ``~/events`` message: diagnostic_msgs/DiagnosticStatus with name = the event kind,

@@ -43,7 +43,12 @@ from parachute_sim.physics.errors import ParachuteSimError
 from parachute_sim.physics.model import MAX_OMEGA, MAX_SPEED
 from parachute_sim.physics.parameters import ParameterError
 from parachute_sim.physics.simulator import GammaLimitError, Simulator
-from parachute_sim.ros.messages import StateMessages, diagnostics_message, event_message
+from parachute_sim.ros.messages import (
+    StateMessages,
+    diagnostics_message,
+    event_message,
+    wind_input_text,
+)
 from parachute_sim.ros.settings import Settings
 from parachute_sim.ros.visualization import PLANE_AXES, SPACE_AXES, VisualizationMessages
 
@@ -619,8 +624,7 @@ class SimulationRun:
                                 "the wind input must be finite (m/s)")
         self.sim.set_wind_input(w_y, w_up)
         self.ahead = None                      # the air changed: the periods computed ahead too
-        self.event("wind_input", f"wind input w_y = {w_y:g} m/s, w_up = {w_up:g} m/s in force "
-                   "(replaces the steady wind)", w_y=w_y, w_up=w_up)
+        self.event("wind_input", wind_input_text(w_y, w_up), w_y=w_y, w_up=w_up)
         req.finish(True, "applied")
         return False
 
