@@ -404,3 +404,31 @@ def test_visualization_topics_live_and_in_the_recording(start_node, ros_client, 
                 msg = reader.deserialize(raw, conn.msgtype)
                 rosbags_tf.append([(t.child_frame_id, t.transform.translation.z) for t in msg.transforms])
     assert rosbags_counts == counts and rosbags_tf == tf_values
+
+
+def test_visualization_is_published_while_watched_and_recorded_always(start_node, ros_client,
+                                                                      tmp_path):
+    """The visualization topics go out only while they have a subscription (volatile: nobody
+    else could get them): a viewer gets the markers, leaves, and a new one gets them again from
+    its start; the recording has every visualization tick of the run, watched or not."""
+    from mcap.reader import make_reader
+    from visualization_msgs.msg import MarkerArray
+    rec = tmp_path / "watched.mcap"
+    node = start_node("-p", "real_time_factor:=4.0", record_path=rec)
+    c = ros_client
+    first = c.subscribe(MarkerArray, "/parachute_sim/markers", 100)
+    assert c.wait_for(lambda: len(first) > 5, 30), node.log
+    c.node.destroy_subscription(list(c.node.subscriptions)[-1])
+    time.sleep(1.0)                                  # unwatched: 40 visualization ticks
+    left = stamp_s(first[-1].markers[0].header)
+    second = c.subscribe(MarkerArray, "/parachute_sim/markers", 100)
+    assert c.wait_for(lambda: len(second) > 5, 30), node.log
+    assert stamp_s(second[0].markers[0].header) > left + 2.0     # 4x: sim time ran on meanwhile
+    stamps = [stamp_s(m.markers[0].header) for m in second]
+    assert all(abs(b - a - 0.1) < 1e-6 for a, b in zip(stamps, stamps[1:])), stamps
+    assert node.signal() == 0, node.log
+    with open(rec, "rb") as f:
+        recorded = [message.log_time for _, channel, message in make_reader(f).iter_messages()
+                    if channel.topic == "/parachute_sim/markers"]
+    assert recorded[0] == 0 and len(recorded) > 40
+    assert all(b - a == 100_000_000 for a, b in zip(recorded, recorded[1:]))   # none missing

@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import os
 import struct
+import sys
 import zlib
+from array import array
 from collections.abc import Iterable
 
 __all__ = ["END_WITHOUT_SUMMARY", "MCAP_MAGIC", "ContainerWriter", "FileSink"]
@@ -103,7 +105,12 @@ def _mcap_record(opcode: int, body: bytes) -> bytes:
 
 
 def _u64_array(values: list[int]) -> bytes:
-    return struct.pack(f"<{len(values)}Q", *values)
+    """``values`` as little-endian u64 (array's C loop: a tenth of the time of struct.pack with
+    the values as arguments, for a chunk's message indexes)."""
+    packed = array("Q", values)
+    if sys.byteorder != "little":
+        packed.byteswap()
+    return packed.tobytes()
 
 
 class ContainerWriter:
@@ -316,8 +323,9 @@ class ContainerWriter:
         if not index:
             return False
         records = self.chunk
-        start = min(min(entries[0::2]) for entries in index.values())
-        end = max(max(entries[0::2]) for entries in index.values())
+        # log times never decrease (add_message refuses it): each channel's first and last
+        start = min(entries[0] for entries in index.values())
+        end = max(entries[-2] for entries in index.values())
         size = len(records)
         crc = zlib.crc32(records)
         payload = self._compress(bytes(records)) if self._compress is not None else records

@@ -11,9 +11,10 @@ Topics (relative to the node): ``~/load/pose``, ``~/canopy/pose`` (PoseStamped),
 of the CSV contract of the model: the planar 18, or the spatial 24 with the read-only
 ``model:=spatial``), ``~/wind`` (Vector3Stamped: the air velocity at the canopy centre, world
 frame), ``~/events`` (DiagnosticStatus, latched), ``/diagnostics``, ``/clock``
-(:mod:`parachute_sim.ros.topics`); the visualization topics (/tf recorded always, published where
-tf2_msgs is installed; :mod:`parachute_sim.ros.visualization`). Services: ``~/apply_gust``,
-``~/apply_wind_gust``, ``~/reset``, ``~/step`` (Trigger), ``~/set_paused`` (SetBool). Subscriptions:
+(:mod:`parachute_sim.ros.topics`); the visualization topics (:mod:`parachute_sim.ros.visualization`;
+recorded always, published while they have a subscriber, /tf only where tf2_msgs is installed).
+Services: ``~/apply_gust``, ``~/apply_wind_gust``, ``~/reset``, ``~/step`` (Trigger), ``~/set_paused``
+(SetBool). Subscriptions:
 ``~/gust`` (Float64: delta_gamma, toward ``gust.azimuth`` as ``~/apply_gust``), ``~/wind_input``
 (Vector3Stamped: x horizontal, z up, m/s; replaces the steady wind). The read-only parameter
 ``scenario_file`` plays a scenario in simulation time. See README.md for the full contract.
@@ -45,6 +46,7 @@ import time
 import rclpy
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.event_handler import PublisherEventCallbacks, UnsupportedEventTypeError
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -60,7 +62,14 @@ from parachute_sim.ros.pacing import RunThread
 from parachute_sim.ros.parameters import ParameterCallbacks
 from parachute_sim.ros.run import Request, SimulationRun
 from parachute_sim.ros.settings import Settings
-from parachute_sim.ros.topics import NODE_TOPICS, SERVICE_QOS, TOPIC_QOS, message_class, qos_profile
+from parachute_sim.ros.topics import (
+    NODE_TOPICS,
+    SERVICE_QOS,
+    TOPIC_QOS,
+    VISUALIZATION_TOPICS,
+    message_class,
+    qos_profile,
+)
 
 
 def _guarded(method):
@@ -88,16 +97,23 @@ class ParachuteSimNode(Node):
                                              self._queue_parameter_change)
         values = self.parameters.declare()
         settings = Settings.from_values(values)
+        # visualization topic -> its subscriptions (published only while it has one; see _publisher)
+        self._lazy: dict[str, int] = {}
         self._pubs = {name: self._publisher(name) for name in NODE_TOPICS
                       if name != "/clock" or values["publish_clock"]}
         self._recorder: McapRecorder | None = None
         self._channels: dict[str, int] = {}
         self._recording_off = False
         self.record_path = self._open_recorder(values["record_path"]) if values["record"] else None
-        # per topic: (its raw publish, None for a /tf recorded only; its recorder channel); the
-        # run's thread is stopped before the publishers are destroyed
-        self._routes = {name: (raw_publish(pub) if pub is not None else None,
-                               self._channels.get(name)) for name, pub in self._pubs.items()}
+        # per topic: (its raw publish, None for a /tf recorded only or a visualization topic
+        # without a subscriber; its recorder channel); the run's thread is stopped before the
+        # publishers are destroyed
+        self._routes = {name: (raw_publish(pub) if pub is not None and name not in self._lazy
+                               else None, self._channels.get(name))
+                        for name, pub in self._pubs.items()}
+        for name, count in self._lazy.items():
+            if count:                       # matched before the routes existed
+                self._on_matched(name, count)
         namespace = self.get_namespace().strip("/")           # prefix of the child frames
         self.run = SimulationRun(settings, values, self._outlet, self.get_fully_qualified_name(),
                                  self.get_logger(), record_path=self.record_path,
@@ -133,14 +149,44 @@ class ParachuteSimNode(Node):
     # -- output: publishers and the recorder -----------------------------------------------------
 
     def _publisher(self, name: str):
-        """The publisher of topic ``name``, or None for /tf where tf2_msgs is not installed."""
+        """The publisher of topic ``name``, or None for /tf where tf2_msgs is not installed.
+
+        A visualization topic (volatile, as every topic but ~/events: a message sent while no
+        subscription is matched reaches nobody, now or later) is published only while it has a
+        subscription, which its publisher's matched event tells (:meth:`_on_matched`); its
+        messages are built and recorded always. Without matched events (an rmw that has none) it
+        is published always."""
         try:
-            return self.create_publisher(message_class(NODE_TOPICS[name]), name,
-                                         qos_profile(TOPIC_QOS[name]))
+            kind = message_class(NODE_TOPICS[name])
         except ImportError:
             if name == "/tf":
                 return None
             raise
+        qos = qos_profile(TOPIC_QOS[name])
+        if name not in VISUALIZATION_TOPICS:
+            return self.create_publisher(kind, name, qos)
+        try:
+            publisher = self.create_publisher(kind, name, qos, event_callbacks=PublisherEventCallbacks(
+                matched=functools.partial(self._on_matched_event, name)))
+        except UnsupportedEventTypeError:
+            return self.create_publisher(kind, name, qos)
+        self._lazy[name] = 0
+        return publisher
+
+    def _on_matched_event(self, name: str, info) -> None:
+        """A visualization topic's publisher gained or lost a subscription (executor thread)."""
+        self._lazy[name] = info.current_count
+        if hasattr(self, "_routes"):
+            self._on_matched(name, info.current_count)
+
+    def _on_matched(self, name: str, count: int) -> None:
+        """Publish the visualization topic ``name`` from now on when it has ``count`` > 0
+        subscriptions, else record it only (one dict item replaced: the simulation thread reads
+        either route)."""
+        publisher = self._pubs.get(name)
+        if publisher is not None:
+            self._routes[name] = (raw_publish(publisher) if count > 0 else None,
+                                  self._channels.get(name))
 
     def _open_recorder(self, record_path: str) -> str:
         """Open the recorder (a new timestamped file for ''), one channel per published topic;
