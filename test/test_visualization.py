@@ -432,3 +432,89 @@ def test_planar_markers_are_the_bytes_of_before_the_3d_arrows():
         sec, nanosec = divmod(t_ns, 1_000_000_000)
         ours = plane(sec, nanosec, *canopy_pose, *load_pose, *old)
         assert space(sec, nanosec, *canopy_pose, *load_pose, *xyz_) == ours == markers[t_ns]
+
+
+# -- the visualization ticks of a look-ahead, made at once -----------------------------------------
+
+def _runs_alike(**overrides):
+    """The same flight twice: with the look-ahead's visualization ticks made at once (the node's
+    way) and with each made at its tick (VisualizationMessages.shown), their outlet batches."""
+    batches, served = {}, []
+    for block in (True, False):
+        run, sent = run_of(real_time_factor=0.0, altitude=3000.0, **overrides)
+        shown_ahead = run._shown_ahead
+        if block:
+            run._shown_ahead = lambda visualization, row: served.append(
+                shown_ahead(visualization, row)) or served[-1]
+        else:
+            run._shown_ahead = lambda visualization, row: None
+        for _ in range(400):
+            run.tick()
+        batches[block] = sent
+    return batches, served
+
+
+@pytest.mark.parametrize("overrides", [{}, {"model": "spatial", "gamma0": 0.3, "azimuth0": 0.7},
+                                       {"turbulence": "moderate", "wind_speed": 6.0,
+                                        "visualization_rate": 7.0, "publish_rate": 80.0}],
+                         ids=["planar", "spatial", "turbulence-odd-rates"])
+def test_lookahead_visualization_ticks_are_the_bytes_of_one_at_a_time(overrides):
+    """Every message of every tick, the visualization's included, the same bytes whether the
+    look-ahead's visualization ticks were made at once (TemplateBlock, Model.world_block) or one
+    at a time (struct templates, world_motion and world_vectors); the look-ahead served them."""
+    batches, served = _runs_alike(**overrides)
+    assert batches[True] == batches[False]
+    shown = sum(1 for name, _, _ in batches[True] if name == "~/markers")
+    assert shown > 30 and sum(s is not None for s in served) >= shown - 2    # not the first
+
+
+def test_world_block_is_world_motion_and_world_vectors_row_by_row():
+    """Model.world_block (the planar model's compiled kernel; the spatial model's rows one by one)
+    equals the poses of world_motion and the vectors of world_vectors, bit for bit."""
+    from parachute_sim.physics.model import Model
+    for overrides in ({}, {"model": "spatial", "gamma0": 0.4, "omega0_vertical": 0.5}):
+        run, _ = run_of(**overrides)
+        rows = []
+        for _ in range(60):
+            run.tick()
+            rows.append(list(run.last_row))
+        model = run.sim.model
+        block = model.world_block(rows)
+        assert block.tolist() == Model.world_block(model, rows).tolist()
+        for row, values in zip(rows, block.tolist()):
+            load_pose, _, canopy_pose, _ = model.world_motion(row)
+            assert values == [*load_pose, *canopy_pose, *(c for v in model.world_vectors(row) for c in v)]
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.integers(min_value=0, max_value=2**31 * 10**9 - 1), st.lists(
+    finite, min_size=32, max_size=32)), min_size=1, max_size=70), st.sampled_from([False, True]))
+def test_template_block_is_the_compiled_templates(rows, compiled):
+    """TemplateBlock's rows are the bytes of each template's compiled struct function at their
+    stamp and values (numba's kernel, and the same function in Python)."""
+    import numpy as np
+    if compiled and cdr.numba is None:
+        pytest.skip("numba is not installed")
+    messages = viz.VisualizationMessages("world", "drop/load", "drop/canopy", 3.6, 7.4, 60.0,
+                                         100_000_000, viz.SPACE_AXES)
+    block = messages._block
+    stamps = [t for t, _ in rows]
+    source = np.array([v for _, v in rows])
+    fill = cdr._fill_rows
+    if not compiled and cdr.numba is not None:
+        cdr._fill_rows = cdr._fill_rows.py_func
+    try:
+        got = block.messages(stamps, source)
+    finally:
+        cdr._fill_rows = fill
+    for t_ns, values, shown in zip(stamps, source.tolist(), got):
+        sec, nanosec = divmod(t_ns, 1_000_000_000)
+        load, canopy = values[0:7], values[7:14]
+        points = [values[14 + 3 * i:17 + 3 * i] for i in range(6)]
+        arrow_values = []
+        for point, vector, scale in viz._ARROWS:
+            arrow_values += points[point] + [p + v * scale for p, v in zip(points[point], points[vector])]
+        assert shown == (messages._markers(sec, nanosec, *canopy, *load, *arrow_values),
+                         messages._load_transform(sec, nanosec, *load),
+                         messages._canopy_transform(sec, nanosec, *canopy),
+                         messages._tf(sec, nanosec, *load, *canopy))

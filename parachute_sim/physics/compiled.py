@@ -24,7 +24,7 @@ import numpy as np
 
 from parachute_sim.physics import equations, turbulence, wind
 from parachute_sim.physics.atmosphere import isa_density_scalar
-from parachute_sim.physics.equations import X
+from parachute_sim.physics.equations import X, bind
 from parachute_sim.physics.integrators import AB6, AM6, rk4
 from parachute_sim.physics.parameters import RHO0
 from parachute_sim.physics.wind import NO_GUSTS
@@ -158,6 +158,31 @@ if numba is not None:
          rows[j, 7], rows[j, 8], rows[j, 9], rows[j, 10], rows[j, 11], rows[j, 12], rows[j, 13],
          rows[j, 14], rows[j, 15], rows[j, 16], rows[j, 17]) = _output_row(
             t, v_x, v_y, omega, gamma, x, yy, s, w_y, w_up)
+
+    _world_poses = _inline(equations.world_poses)
+    _world_vectors = _inline(bind(equations.world_vectors,
+                                  aerodynamic_force=_inline(equations.aerodynamic_force)))
+
+    @_jit
+    def _world_block(rows, c, knots, poly, out):
+        """out[k] = ParachuteModel.world_block's 32 values of the output row rows[k]: the load's
+        and the canopy's pose (world_motion's) and equations.world_vectors at the row's
+        coefficients and the density at the load's depth."""
+        altitude0 = c[_ALTITUDE0]
+        for k in range(rows.shape[0]):
+            r = rows[k]
+            gamma, x, y, alpha_c, x_c, y_c = r[4], r[8], r[9], r[12], r[14], r[15]
+            C_D, C_L, _ = _coefficients(alpha_c, knots, poly)
+            rho = _isa(altitude0 - x) if c[_ISA] != 0.0 else c[_RHO]
+            vectors = _world_vectors(r[1], r[2], gamma, r[6], x, y, r[10], r[11], r[13], x_c,
+                                     y_c, r[16], r[17], altitude0, C_D, C_L, rho, c[_AREA])
+            load, canopy = _world_poses(gamma, x, y, x_c, y_c, altitude0)
+            for i in range(7):
+                out[k, i] = load[i]
+                out[k, 7 + i] = canopy[i]
+            for i in range(6):
+                for j in range(3):
+                    out[k, 14 + 3 * i + j] = vectors[i][j]
 
     @_jit
     def _run_ahead(y0, y1, y2, y3, y4, y5, t, h, n, max_speed, max_omega, c, knots, poly,
@@ -401,6 +426,13 @@ class CompiledModel:
         k = _run_ahead(y0, y1, y2, y3, y4, y5, t, h, n, max_speed, max_omega, self._consts,
                        self._knots, self._poly, steady, gusts, turb, k0, times, states, rows, runs)
         return times[:k].tolist(), states[:k].tolist(), rows[:k].tolist(), runs[:k]
+
+    def world_block(self, rows) -> np.ndarray:
+        """ParachuteModel.world_block of output rows (n, 18) in one call."""
+        rows = np.array(rows, float)
+        out = np.empty((rows.shape[0], 32))
+        _world_block(rows, self._consts, self._knots, self._poly, out)
+        return out
 
     def fly(self, t: float, state, times: np.ndarray, k: int, h_max: float, step_mode: bool,
             next_event: float, air, rows: np.ndarray, states: np.ndarray):

@@ -175,6 +175,31 @@ def aerodynamic_force(v_x, v_cy, v_c, C_D, C_L, rho, S):
     return (-half_rho_S_vc * (C_D * v_x - C_L * v_cy), -half_rho_S_vc * (C_D * v_cy + C_L * v_x))
 
 
+def world_poses(gamma, x, y, x_c, y_c, altitude0):
+    """The load's and the canopy centre's pose (x, y, z, qx, qy, qz, qw) in the world frame (ENU,
+    m) of the planar model: world x = y', z = altitude0 - x', the rotation about +y by gamma."""
+    qy, qw = sin(0.5 * gamma), cos(0.5 * gamma)
+    return (y, 0.0, altitude0 - x, 0.0, qy, 0.0, qw), (y_c, 0.0, altitude0 - x_c, 0.0, qy, 0.0, qw)
+
+
+def world_vectors(v, v_x, gamma, beta, x, y, v_c, v_cy, beta_c, x_c, y_c, w_y, w_up, altitude0,
+                  C_D, C_L, rho, S):
+    """The planar model's world-frame vectors from an output row's values (ENU, the motion in the
+    x-z plane, y = 0; world x = y', z = altitude0 - x'): the load's and the canopy centre's
+    position (m), their velocities relative to the air (m/s; A.15, A.16 without the air: turned by
+    beta and beta_c from the downward vertical), the air velocity (w_y, 0, w_up) and the
+    aerodynamic force on the canopy (N; (A.8), (A.10) by :func:`aerodynamic_force` at the
+    coefficients C_D, C_L and the density rho, in body axes e_x = (-sin gamma, -cos gamma),
+    e_y = (-cos gamma, sin gamma)): six (x, y, z)."""
+    F_x, F_y = aerodynamic_force(v_x, v_cy, v_c, C_D, C_L, rho, S)
+    sin_g, cos_g = sin(gamma), cos(gamma)
+    return ((y, 0.0, altitude0 - x), (y_c, 0.0, altitude0 - x_c),
+            (-(v * sin(beta)), 0.0, -(v * cos(beta))),
+            (-(v_c * sin(beta_c)), 0.0, -(v_c * cos(beta_c))),
+            (w_y, 0.0, w_up),
+            (-(F_x * sin_g + F_y * cos_g), 0.0, F_y * sin_g - F_x * cos_g))
+
+
 def accelerations(v_x, v_y, omega, sin_g, cos_g, v_cy, v_c, C_D, C_L, C_M_C, rho,
                   m_l, m_c, s, S, two_R, i2, g, dw_y=0.0, dw_up=0.0):
     """dv_x/dt, dv_y/dt (m/s^2), domega/dt (rad/s^2) from (A.11)-(A.13): the first three values of

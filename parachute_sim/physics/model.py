@@ -34,7 +34,6 @@ from parachute_sim.physics.equations import (
     STATE_NAMES,
     X,
     accelerations,
-    aerodynamic_force,
     canopy_height,
     canopy_kinematics,
     kick,
@@ -42,6 +41,8 @@ from parachute_sim.physics.equations import (
     output_row,
     state_derivative,
     within_limits,
+    world_poses,
+    world_vectors,
 )
 from parachute_sim.physics.integrators import rk4
 from parachute_sim.physics.parameters import RHO0, ParameterError, Parameters
@@ -122,6 +123,17 @@ class Model(abc.ABC):
         """(load_pose, load_twist, canopy_pose, canopy_twist) in the world frame from an output row:
         a pose is (x, y, z, qx, qy, qz, qw) in m, a twist (v_x, v_y, v_z, w_x, w_y, w_z) in m/s
         and rad/s (REP 103, ENU)."""
+
+    def world_block(self, rows) -> np.ndarray:
+        """For output rows ``rows`` (n, len(output_names)): (n, 32) of the load's and the canopy's
+        pose (7 each, :meth:`world_motion`) and the six vectors of :meth:`world_vectors` (18),
+        the same numbers row by row (a model may compute them in one compiled call)."""
+        out = np.empty((len(rows), 32))
+        for k, row in enumerate(rows):
+            load_pose, _, canopy_pose, _ = self.world_motion(row)
+            out[k] = (*load_pose, *canopy_pose, *(c for vector in self.world_vectors(row)
+                                                  for c in vector))
+        return out
 
     @abc.abstractmethod
     def world_vectors(self, row) -> tuple:
@@ -308,33 +320,31 @@ class ParachuteModel(Model):
         points), angular y = omega.
         """
         (_, v, _, _, gamma, omega, beta, _, x, y, v_c, _, _, beta_c, x_c, y_c, w_y, w_up) = row
-        altitude0 = self.altitude0
-        qy, qw = math.sin(0.5 * gamma), math.cos(0.5 * gamma)
+        load_pose, canopy_pose = world_poses(gamma, x, y, x_c, y_c, self.altitude0)
         # dx'/dt = v cos beta - w_up, dy'/dt = -v sin beta + w_y (A.15, A.16); the same for the canopy
-        return ((y, 0.0, altitude0 - x, 0.0, qy, 0.0, qw),
+        return (load_pose,
                 (-v * math.sin(beta) + w_y, 0.0, -v * math.cos(beta) + w_up, 0.0, omega, 0.0),
-                (y_c, 0.0, altitude0 - x_c, 0.0, qy, 0.0, qw),
+                canopy_pose,
                 (-v_c * math.sin(beta_c) + w_y, 0.0, -v_c * math.cos(beta_c) + w_up, 0.0, omega,
                  0.0))
 
     def world_vectors(self, row) -> tuple:
         """The world-frame vectors of :meth:`Model.world_vectors` from an output row, in the x-z
-        plane (y = 0) as :meth:`world_motion`: the velocities relative to the air turn by beta and
-        beta_c from the downward vertical (A.15, A.16 without the air), the air velocity is the
-        row's (w_y, 0, w_up), the force is (A.8), (A.10) (:func:`~parachute_sim.physics.equations.
-        aerodynamic_force`, body axes e_x = (-sin gamma, -cos gamma), e_y = (-cos gamma, sin gamma)
-        in world x-z) at the row's alpha_c and the density at the load's depth."""
+        plane (y = 0) as :meth:`world_motion`: :func:`~parachute_sim.physics.equations.world_vectors`
+        at the row's alpha_c's coefficients and the density at the load's depth."""
         (_, v, v_x, _, gamma, _, beta, _, x, y, v_c, v_cy, alpha_c, beta_c, x_c, y_c, w_y,
          w_up) = row
-        altitude0 = self.altitude0
         C_D, C_L, _ = self.table(alpha_c)
-        F_x, F_y = aerodynamic_force(v_x, v_cy, v_c, C_D, C_L, self.density(x), self.S)
-        sin_g, cos_g = math.sin(gamma), math.cos(gamma)
-        return ((y, 0.0, altitude0 - x), (y_c, 0.0, altitude0 - x_c),
-                (-(v * math.sin(beta)), 0.0, -(v * math.cos(beta))),
-                (-(v_c * math.sin(beta_c)), 0.0, -(v_c * math.cos(beta_c))),
-                (w_y, 0.0, w_up),
-                (-(F_x * sin_g + F_y * cos_g), 0.0, F_y * sin_g - F_x * cos_g))
+        return world_vectors(v, v_x, gamma, beta, x, y, v_c, v_cy, beta_c, x_c, y_c, w_y, w_up,
+                             self.altitude0, C_D, C_L, self.density(x), self.S)
+
+    def world_block(self, rows) -> np.ndarray:
+        """:meth:`Model.world_block`, by the compiled backend when there is one (the same
+        functions: :func:`~parachute_sim.physics.equations.world_vectors`)."""
+        compiled = self.compiled
+        if compiled is None:
+            return super().world_block(rows)
+        return compiled.world_block(rows)
 
     # -- the 15 quantities and the wind ---------------------------------------------------------------
 

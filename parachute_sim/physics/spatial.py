@@ -73,7 +73,7 @@ import numpy as np
 from parachute_sim.physics.air import AirState
 from parachute_sim.physics.atmosphere import isa_density_scalar
 from parachute_sim.physics.equations import HALF_PI, MAX_OMEGA, MAX_SPEED
-from parachute_sim.physics.model import ParachuteModel
+from parachute_sim.physics.model import Model, ParachuteModel
 from parachute_sim.physics.parameters import RHO0
 from parachute_sim.physics.turbulence import DrydenLateral, advance_to_kernel, lateral_advance_to_kernel
 from parachute_sim.physics.wind import NO_GUSTS, air_velocity_scalar
@@ -467,6 +467,11 @@ class SpatialModel(ParachuteModel):
         a0 = self.altitude0
         return ((east, north, a0 + up) + q, v + omega,
                 (row[c["east_c"]], row[c["north_c"]], a0 + row[c["up_c"]]) + q, v_c + omega)
+
+    def world_block(self, rows) -> np.ndarray:
+        """:meth:`~parachute_sim.physics.model.Model.world_block`: the rows one by one (the spatial
+        model has no compiled kernel of it)."""
+        return Model.world_block(self, rows)
 
     def world_vectors(self, row) -> tuple:
         """The world-frame vectors of :meth:`~parachute_sim.physics.model.Model.world_vectors` from

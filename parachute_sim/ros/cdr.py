@@ -12,6 +12,13 @@ from __future__ import annotations
 import struct
 from itertools import islice
 
+import numpy as np
+
+try:
+    import numba
+except ImportError:                     # optional: TemplateBlock then fills its rows in Python
+    numba = None
+
 ENCAPSULATION = b"\x00\x01\x00\x00"       # CDR_LE, options 0
 
 
@@ -260,6 +267,101 @@ class Template:
                   f"    return _pack({', '.join(args)})\n")
         exec(source, namespace)                 # noqa: S102 - generated from the field list above
         return namespace["serialize"]
+
+
+    def layout(self) -> tuple[bytes, list[tuple[str, str, int]]]:
+        """(the message's bytes with its variable fields zero, [(struct code, name, byte position
+        in those bytes) of each variable field]): what :class:`TemplateBlock` fills."""
+        parts, fields, position = [], [], 0
+        for code, value, variable in self._items:
+            size = struct.calcsize("<" + code)
+            if variable:
+                fields.append((code, value, position))
+                parts.append(bytes(size))
+            else:
+                parts.append(struct.pack("<" + code, *(() if value is None else (value,))))
+            position += size
+        return b"".join(parts), fields
+
+
+def _fill_rows(words, doubles, source, positions, first, second, scale, stamps, sec_at, nsec_at):
+    """Write the variables of :class:`TemplateBlock`'s rows: ``doubles[k, positions[j]]`` =
+    ``source[k, first[j]]`` (+ ``source[k, second[j]] * scale[j]`` where ``second[j]`` >= 0), and
+    the stamp ``stamps[k]`` (ns) as sec and nanosec at the u32 words ``sec_at``, ``nsec_at``."""
+    for k in range(source.shape[0]):
+        for j in range(positions.shape[0]):
+            value = source[k, first[j]]
+            if second[j] >= 0:
+                value = value + source[k, second[j]] * scale[j]
+            doubles[k, positions[j]] = value
+        sec, nanosec = stamps[k] // 1_000_000_000, stamps[k] % 1_000_000_000
+        for j in range(sec_at.shape[0]):
+            words[k, sec_at[j]] = sec
+        for j in range(nsec_at.shape[0]):
+            words[k, nsec_at[j]] = nanosec
+
+
+if numba is not None:
+    _fill_rows = numba.njit(cache=True, nogil=True)(_fill_rows)
+
+
+class TemplateBlock:
+    """Several messages of fixed layout (:class:`Template` s with the encapsulation header) for
+    many rows at once: the bytes :meth:`Template.compile`'s functions give, from one buffer whose
+    constant bytes are written once, the variables of all rows by one call of :func:`_fill_rows`
+    (numba when installed), instead of one ``struct`` pack per message and row.
+
+    ``sources`` maps the name of every variable double of the templates to (first, second,
+    scale): its value is ``source[:, first]`` (+ ``source[:, second] * scale`` when second >= 0)
+    of the source array :meth:`messages` takes; the integer variables must be the stamp's ``sec``
+    and ``nanosec``. Each message sits in a row of one ``uint8`` buffer where its CDR body (after
+    the 4-byte header) is 8-aligned, so that every double is an element of its float64 view.
+    """
+
+    def __init__(self, templates, sources):
+        spans, positions, first, second, scale, seconds, nanoseconds = [], [], [], [], [], [], []
+        base = bytearray()
+        for template in templates:
+            data, fields = template.layout()
+            base += bytes((-(len(base) + 4)) % 8)          # the body (after the header) 8-aligned
+            start = len(base)
+            spans.append((start, start + len(data)))
+            base += data
+            for code, name, position in fields:
+                at = start + position
+                if code == "d":
+                    a, b, k = sources[name]
+                    positions.append(at // 8)
+                    first.append(a)
+                    second.append(b)
+                    scale.append(k)
+                elif code in "iI" and name in ("sec", "nanosec"):
+                    (seconds if name == "sec" else nanoseconds).append(at // 4)
+                else:
+                    raise ValueError(f"TemplateBlock takes doubles and the stamp, not {code} {name}")
+        base += bytes((-len(base)) % 8)
+        self.spans = spans
+        self._base = np.frombuffer(bytes(base), np.uint8)
+        self._fields = (np.array(positions, np.int64), np.array(first, np.int64),
+                        np.array(second, np.int64), np.array(scale, float))
+        self._stamps = (np.array(seconds, np.int64), np.array(nanoseconds, np.int64))
+        self._buffer = np.tile(self._base, (0, 1))
+
+    def messages(self, stamps_ns, source) -> list[tuple[bytes, ...]]:
+        """For each row k: the messages' bytes (a tuple in the order of the templates) at the
+        stamp ``stamps_ns[k]`` (int ns) with the doubles of ``source[k]`` (see ``sources``)."""
+        n = len(stamps_ns)
+        if len(self._buffer) < n:              # kept: only the variables change
+            self._buffer = np.tile(self._base, (max(n, 64), 1))
+        buffer = self._buffer[:n]
+        _fill_rows(buffer.view("<u4"), buffer.view("<f8"), np.asarray(source, float),
+                   *self._fields, np.asarray(stamps_ns, np.int64), *self._stamps)
+        whole, stride = buffer.tobytes(), buffer.shape[1]
+        if len(self.spans) == 4:                # spelt out: the visualization's four messages
+            (a0, b0), (a1, b1), (a2, b2), (a3, b3) = self.spans
+            return [(whole[k + a0:k + b0], whole[k + a1:k + b1], whole[k + a2:k + b2],
+                     whole[k + a3:k + b3]) for k in range(0, n * stride, stride)]
+        return [tuple(whole[k + a:k + b] for a, b in self.spans) for k in range(0, n * stride, stride)]
 
 
 def transform_body(t: Template, prefix: str, frame_id: str, child_frame_id: str) -> None:

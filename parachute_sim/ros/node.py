@@ -13,23 +13,16 @@ of the CSV contract of the model: the planar 18, or the spatial 24 with the read
 frame), ``~/events`` (DiagnosticStatus, latched), ``/diagnostics``, ``/clock``
 (:mod:`parachute_sim.ros.topics`); the visualization topics (:mod:`parachute_sim.ros.visualization`;
 recorded always, published while they have a subscriber, /tf only where tf2_msgs is installed).
-Services: ``~/apply_gust``, ``~/apply_wind_gust``, ``~/reset``, ``~/step`` (Trigger), ``~/set_paused``
-(SetBool). Subscriptions:
-``~/gust`` (Float64: delta_gamma, toward ``gust.azimuth`` as ``~/apply_gust``), ``~/wind_input``
-(Vector3Stamped: x horizontal, z up, m/s; replaces the steady wind). The read-only parameter
-``scenario_file`` plays a scenario in simulation time. See README.md for the full contract.
+Services: ``~/apply_gust``, ``~/apply_wind_gust``, ``~/reset``, ``~/step`` (Trigger),
+``~/set_paused`` (SetBool). Subscriptions: ``~/gust`` (Float64: delta_gamma, toward
+``gust.azimuth`` as ``~/apply_gust``), ``~/wind_input`` (Vector3Stamped: x horizontal, z up, m/s;
+replaces the steady wind). The read-only parameter ``scenario_file`` plays a scenario in
+simulation time. See README.md for the full contract.
 
 Events: ``~/events`` is diagnostic_msgs/msg/DiagnosticStatus, reliable, transient-local, depth
-1000 (a late subscriber with transient-local durability gets the last 1000 events). One message per
-event: ``name`` = the kind (``start``, ``gust``, ``wind_gust``, ``wind_input``, ``parameter``,
-``reset``, ``pause``, ``resume``, ``ground_contact``, ``refused``, ``error``, ``recording_error``,
-``end``), ``message`` = what
-happened, ``level`` OK, WARN (``ground_contact``, ``refused``) or ERROR (``error``,
-``recording_error``), ``hardware_id`` = ``parachute_sim``, ``values[0]`` = ``t`` (simulation time
-in s, 9 decimals), then details by kind (``gust``: delta_gamma, delta_omega, gamma, and azimuth
-for the spatial model; ``ground_contact``: v, v_x, v_y, y, spatial v_east, v_north, v_up, east,
-north; ``wind_gust``: t0, amplitude, duration, direction; ``wind_input``: w_y, w_up; ``parameter``:
-the changed parameters; ``refused``: request, reason; ``end``: reason; ``start``: every parameter).
+1000 (a late subscriber with transient-local durability gets the last 1000 events), one message
+per event: its kinds, levels and values are README.md's "Events" (made by
+:func:`~parachute_sim.ros.messages.event_message`, sent by the run).
 Errors and recovery: see :mod:`parachute_sim.ros.run`.
 """
 
@@ -46,7 +39,6 @@ import time
 import rclpy
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.event_handler import PublisherEventCallbacks, UnsupportedEventTypeError
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -67,7 +59,7 @@ from parachute_sim.ros.topics import (
     SERVICE_QOS,
     TOPIC_QOS,
     VISUALIZATION_TOPICS,
-    message_class,
+    create_publisher,
     qos_profile,
 )
 
@@ -97,23 +89,18 @@ class ParachuteSimNode(Node):
                                              self._queue_parameter_change)
         values = self.parameters.declare()
         settings = Settings.from_values(values)
-        # visualization topic -> its subscriptions (published only while it has one; see _publisher)
-        self._lazy: dict[str, int] = {}
-        self._pubs = {name: self._publisher(name) for name in NODE_TOPICS
-                      if name != "/clock" or values["publish_clock"]}
+        self._watched: dict[str, int] = {}     # visualization topic -> its subscriptions
+        self._pubs = {name: create_publisher(self, name, functools.partial(self._on_matched, name)
+                                             if name in VISUALIZATION_TOPICS else None)
+                      for name in NODE_TOPICS if name != "/clock" or values["publish_clock"]}
         self._recorder: McapRecorder | None = None
         self._channels: dict[str, int] = {}
         self._recording_off = False
         self.record_path = self._open_recorder(values["record_path"]) if values["record"] else None
-        # per topic: (its raw publish, None for a /tf recorded only or a visualization topic
-        # without a subscriber; its recorder channel); the run's thread is stopped before the
-        # publishers are destroyed
-        self._routes = {name: (raw_publish(pub) if pub is not None and name not in self._lazy
-                               else None, self._channels.get(name))
-                        for name, pub in self._pubs.items()}
-        for name, count in self._lazy.items():
-            if count:                       # matched before the routes existed
-                self._on_matched(name, count)
+        # per topic: (its raw publish, None for /tf recorded only or an unwatched visualization
+        # topic; its recorder channel); the publishers outlive the run's thread
+        self._routes = {name: (raw_publish(pub) if pub is not None and self._watched.get(name, 1) else None,
+                               self._channels.get(name)) for name, pub in self._pubs.items()}
         namespace = self.get_namespace().strip("/")           # prefix of the child frames
         self.run = SimulationRun(settings, values, self._outlet, self.get_fully_qualified_name(),
                                  self.get_logger(), record_path=self.record_path,
@@ -148,54 +135,21 @@ class ParachuteSimNode(Node):
 
     # -- output: publishers and the recorder -----------------------------------------------------
 
-    def _publisher(self, name: str):
-        """The publisher of topic ``name``, or None for /tf where tf2_msgs is not installed.
-
-        A visualization topic (volatile, as every topic but ~/events: a message sent while no
-        subscription is matched reaches nobody, now or later) is published only while it has a
-        subscription, which its publisher's matched event tells (:meth:`_on_matched`); its
-        messages are built and recorded always. Without matched events (an rmw that has none) it
-        is published always."""
-        try:
-            kind = message_class(NODE_TOPICS[name])
-        except ImportError:
-            if name == "/tf":
-                return None
-            raise
-        qos = qos_profile(TOPIC_QOS[name])
-        if name not in VISUALIZATION_TOPICS:
-            return self.create_publisher(kind, name, qos)
-        try:
-            publisher = self.create_publisher(kind, name, qos, event_callbacks=PublisherEventCallbacks(
-                matched=functools.partial(self._on_matched_event, name)))
-        except UnsupportedEventTypeError:
-            return self.create_publisher(kind, name, qos)
-        self._lazy[name] = 0
-        return publisher
-
-    def _on_matched_event(self, name: str, info) -> None:
-        """A visualization topic's publisher gained or lost a subscription (executor thread)."""
-        self._lazy[name] = info.current_count
-        if hasattr(self, "_routes"):
-            self._on_matched(name, info.current_count)
-
     def _on_matched(self, name: str, count: int) -> None:
-        """Publish the visualization topic ``name`` from now on when it has ``count`` > 0
-        subscriptions, else record it only (one dict item replaced: the simulation thread reads
-        either route)."""
-        publisher = self._pubs.get(name)
-        if publisher is not None:
-            self._routes[name] = (raw_publish(publisher) if count > 0 else None,
-                                  self._channels.get(name))
+        """The visualization topic ``name`` has ``count`` subscriptions (executor thread): it is
+        published while it has one (volatile: a message sent to nobody reaches nobody, now or
+        later), recorded always; one route replaced (the simulation thread reads either)."""
+        self._watched[name] = count
+        if name in getattr(self, "_routes", ()):
+            self._routes[name] = (raw_publish(self._pubs[name]) if count else None,
+                                  self._routes[name][1])
 
     def _open_recorder(self, record_path: str) -> str:
         """Open the recorder (a new timestamped file for ''), one channel per published topic;
         returns the absolute path. An unwritable path raises ParameterError on record_path."""
         if not record_path:
-            stamp = datetime.datetime.now().strftime("%Y%m%d_%H%M%S")
-            base = f"{self.get_name()}_{stamp}"
-            record_path = f"{base}.mcap"
-            k = 1
+            base = f"{self.get_name()}_{datetime.datetime.now():%Y%m%d_%H%M%S}"
+            record_path, k = f"{base}.mcap", 1
             while os.path.exists(record_path):
                 record_path, k = f"{base}_{k}.mcap", k + 1
         try:

@@ -93,13 +93,16 @@ class Lookahead:
     afresh.
     """
 
-    __slots__ = ("after", "model", "period_ns", "step", "times", "states", "rows", "index")
+    __slots__ = ("after", "model", "period_ns", "step", "times", "states", "rows", "index", "shown")
 
     def __init__(self, sim: Simulator, period_ns: int, computed):
         self.after, self.model = sim.state, sim.model
         self.period_ns, self.step = period_ns, sim.integration_step
         self.times, self.states, self.rows = computed
         self.index = 0
+        #: (the VisualizationMessages that made them, {row index: (stamp ns, the four messages of
+        #: VisualizationMessages.shown)}) for the visualization ticks ahead, or None.
+        self.shown = None
 
 
 # -- building and configuring the Simulator (through its methods) ---------------------------------
@@ -383,11 +386,40 @@ class SimulationRun:
         motion = model.world_motion(row)
         batch = self._messages.fill(self.t_ns, row, model, motion)
         if self.t_ns >= self._next_visualization_ns and self.settings.visualization_period_ns:
-            batch += self._visualization_messages().fill(self.t_ns, row, model, motion)
-            period = self.settings.visualization_period_ns        # on the grid of its period
-            due = self._next_visualization_ns + period
-            self._next_visualization_ns = due if due > self.t_ns else self.t_ns + period
+            visualization = self._visualization_messages()
+            batch += visualization.fill(self.t_ns, row, model, motion,
+                                        self._shown_ahead(visualization, row))
+            self._next_visualization_ns = self._next_visualization(self._next_visualization_ns,
+                                                                   self.t_ns)
         self.outlet(batch)
+
+    def _next_visualization(self, due_ns: int, t_ns: int) -> int:
+        """The next visualization tick's time after one at ``t_ns`` that was due at ``due_ns``: on
+        the grid of visualization_period_ns, or a period after ``t_ns`` when that is past."""
+        period = self.settings.visualization_period_ns
+        due = due_ns + period
+        return due if due > t_ns else t_ns + period
+
+    def _shown_ahead(self, visualization: VisualizationMessages, row):
+        """The markers, transforms and /tf of this tick (VisualizationMessages.shown) when ``row``
+        is the look-ahead's current row: made at the first visualization tick of the look-ahead
+        for all its visualization ticks at once (VisualizationMessages.shown_block); else None."""
+        ahead = self.ahead
+        if ahead is None or ahead.index == 0 or ahead.rows[ahead.index - 1] is not row:
+            return None
+        i, t_ns = ahead.index - 1, self.t_ns
+        if ahead.shown is None or ahead.shown[0] is not visualization or i not in ahead.shown[1]:
+            ticks, stamps, due = [], [], self._next_visualization_ns    # this tick's and the next
+            for j in range(i, len(ahead.rows)):
+                t_j = t_ns + (j - i) * ahead.period_ns
+                if t_j >= due:
+                    ticks.append(j)
+                    stamps.append(t_j)
+                    due = self._next_visualization(due, t_j)
+            shown = visualization.shown_block(stamps, [ahead.rows[j] for j in ticks], ahead.model)
+            ahead.shown = (visualization, dict(zip(ticks, zip(stamps, shown))))
+        stamp, shown = ahead.shown[1][i]
+        return shown if stamp == t_ns else None
 
     def _visualization_messages(self) -> VisualizationMessages:
         """The visualization serializers of the current settings (made again, with new trails,

@@ -68,3 +68,29 @@ def message_class(type_name: str):
     import importlib
     package, _, name = type_name.split("/")
     return getattr(importlib.import_module(f"{package}.msg"), name)
+
+
+def create_publisher(node, name: str, matched=None):
+    """``node``'s publisher of the topic ``name`` of :data:`NODE_TOPICS` with its QoS of
+    :data:`TOPIC_QOS`, or None for /tf where tf2_msgs is not installed. With ``matched``, a
+    callable of the publisher's subscription count: called with 0 now and with the count at each
+    of its matched events (executor thread), or with 1 now where the middleware has no matched
+    events (the topic is then taken as watched always)."""
+    from rclpy.event_handler import PublisherEventCallbacks, UnsupportedEventTypeError
+    try:
+        kind = message_class(NODE_TOPICS[name])
+    except ImportError:
+        if name == "/tf":
+            return None
+        raise
+    qos = qos_profile(TOPIC_QOS[name])
+    if matched is not None:
+        try:
+            publisher = node.create_publisher(kind, name, qos, event_callbacks=(
+                PublisherEventCallbacks(matched=lambda info: matched(info.current_count))))
+        except UnsupportedEventTypeError:
+            matched(1)
+        else:
+            matched(0)
+            return publisher
+    return node.create_publisher(kind, name, qos)

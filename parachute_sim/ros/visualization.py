@@ -2,7 +2,9 @@
 
 Published at ``visualization_rate`` (Hz of simulation time; 0 = off) by the run
 (:class:`~parachute_sim.ros.run.SimulationRun`), stamped with the simulation time, in ``frame_id``
-(the world frame of :mod:`parachute_sim.ros.messages`); every message is also recorded:
+(the world frame of :mod:`parachute_sim.ros.messages`); every message is also recorded (the node
+publishes them only while they have a subscriber:
+:meth:`~parachute_sim.ros.node.ParachuteSimNode._publisher`):
 
 * ``~/markers`` (visualization_msgs/MarkerArray), always the same markers (action ADD, lifetime 0,
   frame_locked false), so a display never flickers. Namespace, id, type and colour (RGBA):
@@ -77,6 +79,9 @@ MARKERS = (("canopy", 0, TRIANGLE_LIST, (1.0, 0.45, 0.1, 0.9)),
            ("wind", 0, ARROW, (0.95, 0.95, 0.95, 1.0)),
            ("force", 0, ARROW, (0.9, 0.1, 0.1, 1.0)))
 _POSE = ("x", "y", "z", "qx", "qy", "qz", "qw")
+#: Each arrow of :func:`arrows`: its point and its vector (indices among Model.world_vectors'
+#: six) and the vector's scale.
+_ARROWS = ((0, 2, VELOCITY_SCALE), (1, 3, VELOCITY_SCALE), (1, 4, VELOCITY_SCALE), (1, 5, FORCE_SCALE))
 #: The world axes of the arrows' points: all three (the spatial model), or x and z with y = 0
 #: (the planar model moves in the world x-z plane).
 SPACE_AXES, PLANE_AXES = (0, 1, 2), (0, 2)
@@ -225,7 +230,12 @@ class Trail:
 
 class VisualizationMessages:
     """Serializers of the visualization topics for one set of frames, canopy and trail;
-    :meth:`fill` returns their (topic, bytes, stamp) at one time."""
+    :meth:`fill` returns their (topic, bytes, stamp) at one time.
+
+    The four messages of every visualization tick (the markers, the two transforms, /tf) come
+    from one output row (:meth:`shown`); :meth:`shown_block` makes them for several rows at once
+    (:class:`~parachute_sim.ros.cdr.TemplateBlock`), the same bytes, for the ticks of a
+    look-ahead (:class:`~parachute_sim.ros.run.Lookahead`) at a fraction of the cost."""
 
     def __init__(self, frame_id: str, load_frame: str, canopy_frame: str, canopy_radius: float,
                  line_length: float, trail_length: float, period_ns: int, axes=PLANE_AXES):
@@ -234,10 +244,27 @@ class VisualizationMessages:
         self.key = (frame_id, load_frame, canopy_frame, canopy_radius, line_length, trail_length,
                     period_ns, axes)
         self.axes = axes
-        self._markers = marker_array_template(frame_id, canopy_radius, line_length, axes).compile()
-        self._load_transform = cdr.transform_stamped(frame_id, load_frame)
-        self._canopy_transform = cdr.transform_stamped(frame_id, canopy_frame)
-        self._tf = cdr.tf_message(frame_id, (load_frame, canopy_frame))
+        markers = marker_array_template(frame_id, canopy_radius, line_length, axes)
+        load_transform, canopy_transform = cdr.Template(), cdr.Template()
+        cdr.transform_body(load_transform, "l_", frame_id, load_frame)
+        cdr.transform_body(canopy_transform, "c_", frame_id, canopy_frame)
+        tf = cdr.Template()
+        tf.const("I", 2)
+        cdr.transform_body(tf, "l_", frame_id, load_frame)
+        cdr.transform_body(tf, "c_", frame_id, canopy_frame)
+        templates = (markers, load_transform, canopy_transform, tf)
+        self._markers, self._load_transform, self._canopy_transform, self._tf = (
+            t.compile() for t in templates)
+        # each double from Model.world_block's columns (load pose 0-6, canopy pose 7-13, the six
+        # vectors 14-31): the poses copied, an arrow's start its point, its end the point plus
+        # scale * vector, axis by axis (as arrows computes them)
+        sources = {**{"c_" + n: (7 + i, -1, 0.0) for i, n in enumerate(_POSE)},
+                   **{"l_" + n: (i, -1, 0.0) for i, n in enumerate(_POSE)}}
+        for k, (point, vector, scale) in enumerate(_ARROWS):
+            for i, c in enumerate("xyz"):
+                a, b = 14 + 3 * point + i, 14 + 3 * vector + i
+                sources[f"a{k}_{c}0"], sources[f"a{k}_{c}1"] = (a, -1, 0.0), (a, b, scale)
+        self._block = cdr.TemplateBlock(templates, sources)
         spacing_ns = max(period_ns, int(round(TRAIL_SPACING * 1e9)))
         length_ns = int(round(trail_length * 1e9))
         self.trails = (Trail(cdr.PathSerializer(frame_id), length_ns, spacing_ns),
@@ -247,21 +274,36 @@ class VisualizationMessages:
         for trail in self.trails:
             trail.clear()
 
-    def fill(self, t_ns: int, row, model, motion=None) -> list[tuple[str, bytes, int]]:
-        """(topic, serialized message, ``t_ns``) of the visualization topics for one output row of
-        ``model`` (the poses of its :meth:`~parachute_sim.physics.model.ParachuteModel.world_motion`,
-        ``motion`` when the caller has it already): the markers, the transforms and /tf, then the
-        two Paths when a pose joins the trails."""
+    def shown(self, t_ns: int, row, model, motion=None) -> tuple[bytes, bytes, bytes, bytes]:
+        """The markers, the load's and the canopy's transform and /tf at ``t_ns`` for one output
+        row of ``model`` (``motion``: its world_motion when the caller has it)."""
         sec, nanosec = divmod(t_ns, 1_000_000_000)
         load_pose, _, canopy_pose, _ = model.world_motion(row) if motion is None else motion
-        markers = self._markers(sec, nanosec, *canopy_pose, *load_pose, *arrows(row, model, self.axes))
-        batch = [("~/markers", markers, t_ns),
-                 ("~/load/transform", self._load_transform(sec, nanosec, *load_pose), t_ns),
-                 ("~/canopy/transform", self._canopy_transform(sec, nanosec, *canopy_pose), t_ns),
-                 ("/tf", self._tf(sec, nanosec, *load_pose, *canopy_pose), t_ns)]
+        return (self._markers(sec, nanosec, *canopy_pose, *load_pose, *arrows(row, model, self.axes)),
+                self._load_transform(sec, nanosec, *load_pose),
+                self._canopy_transform(sec, nanosec, *canopy_pose),
+                self._tf(sec, nanosec, *load_pose, *canopy_pose))
+
+    def shown_block(self, stamps_ns, rows, model) -> list[tuple[bytes, bytes, bytes, bytes]]:
+        """:meth:`shown` for several output rows at once (their stamps ``stamps_ns``), the same
+        bytes."""
+        return self._block.messages(stamps_ns, model.world_block(rows))
+
+    def fill(self, t_ns: int, row, model, motion=None, shown=None) -> list[tuple[str, bytes, int]]:
+        """(topic, serialized message, ``t_ns``) of the visualization topics for one output row of
+        ``model``: the markers, the transforms and /tf (``shown``: these four when the caller has
+        them already from :meth:`shown_block`, else :meth:`shown` with ``motion``), then the two
+        Paths when a pose joins the trails."""
+        load_pose, _, canopy_pose, _ = model.world_motion(row) if motion is None else motion
+        markers, load_transform, canopy_transform, tf = (
+            self.shown(t_ns, row, model, (load_pose, None, canopy_pose, None)) if shown is None
+            else shown)
+        batch = [("~/markers", markers, t_ns), ("~/load/transform", load_transform, t_ns),
+                 ("~/canopy/transform", canopy_transform, t_ns), ("/tf", tf, t_ns)]
         load_trail, canopy_trail = self.trails
-        path = load_trail.message(t_ns, sec, nanosec, load_pose)
-        if path is not None:                    # both trails take their poses at the same times
-            batch += [("~/trajectory", path, t_ns), ("~/canopy/trajectory", canopy_trail.message(
-                t_ns, sec, nanosec, canopy_pose), t_ns)]
+        if t_ns >= load_trail.next_ns:          # both trails take their poses at the same times
+            sec, nanosec = divmod(t_ns, 1_000_000_000)
+            batch += [("~/trajectory", load_trail.message(t_ns, sec, nanosec, load_pose), t_ns),
+                      ("~/canopy/trajectory", canopy_trail.message(t_ns, sec, nanosec, canopy_pose),
+                       t_ns)]
         return batch
