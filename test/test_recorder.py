@@ -526,6 +526,10 @@ def test_enospc_raises_then_drops_and_keeps_file_readable(tiny_fs):
         except RecordingWriteError as exc:
             error = exc
             break
+    if error is None:       # the chunk thread's failure comes with the next call: flush waits
+        with pytest.raises(RecordingWriteError) as raised:
+            rec.flush()
+        error = raised.value
     assert error is not None, "tmpfs of 64 KiB never filled up"
     assert str(path) in str(error) and "No space left" in str(error)
     assert error.cause_errno == errno.ENOSPC
@@ -727,16 +731,18 @@ def _container_calls(w, add_batch):
 
 
 @same_mcap_as_pinned
+@pytest.mark.parametrize("background", [False, True], ids=["in-caller", "chunk-thread"])
 @pytest.mark.parametrize("compression", ["", "zstd", "lz4"])
-def test_container_writer_is_byte_identical_to_mcap_writer(tmp_path, compression):
+def test_container_writer_is_byte_identical_to_mcap_writer(tmp_path, compression, background):
     from mcap.writer import CompressionType, Writer
 
     from parachute_sim.recording.container import ContainerWriter, FileSink
     ours, ref = tmp_path / "ours.mcap", tmp_path / "ref.mcap"
     fd = os.open(ours, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
     try:
-        w = ContainerWriter(FileSink(fd), 256, compression)
+        w = ContainerWriter(FileSink(fd), 256, compression, background=background)
         _container_calls(w, w.add_messages)
+        assert w._worker is None                    # finish stopped the chunk thread
     finally:
         os.close(fd)
     with open(ref, "wb") as f:
@@ -926,11 +932,15 @@ def test_write_many_enospc(tiny_fs):
         except RecordingWriteError as exc:
             error = exc
             break
+    if error is None:       # the chunk thread's failure comes with the next call: flush waits
+        with pytest.raises(RecordingWriteError) as raised:
+            rec.flush()
+        error = raised.value
     assert error is not None and error.cause_errno == errno.ENOSPC
     accepted = rec.counts["/chatter"]
-    # the message that failed was accepted (and lost), the rest of its batch dropped
-    assert accepted + rec.dropped == offered and rec.lost > 0
-    assert rec.dropped == (7 - accepted % 7) % 7
+    # the messages of the failed chunks were accepted (and lost), the rest of the failing call's
+    # batch dropped (all of it when a chunk the chunk thread wrote had failed before the call)
+    assert accepted + rec.dropped == offered and rec.lost > 0 and rec.dropped <= 7
     rec.write_many([(c, payloads[0], 10**6)] * 3)
     assert accepted + rec.dropped == offered + 3
     rec.close()

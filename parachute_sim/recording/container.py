@@ -9,14 +9,18 @@ statistics, summary offsets), several times faster per message.
 
 It writes through a :class:`FileSink`, which knows which bytes reached the file: the rosbag2
 recorder (:mod:`parachute_sim.recording.rosbag2`) uses that to salvage a file after a storage
-fault. Needs only the standard library (``zstandard`` or ``lz4`` for compressed chunks).
+fault. With ``background`` (the recorder's choice) the chunks that fill up are written by a
+thread of their own (their CRC and the write release the GIL), in order, the same bytes. Needs
+only the standard library (``zstandard`` or ``lz4`` for compressed chunks).
 """
 
 from __future__ import annotations
 
 import os
+import queue
 import struct
 import sys
+import threading
 import zlib
 from array import array
 from collections.abc import Iterable
@@ -144,8 +148,25 @@ class ContainerWriter:
     flat ``[log_time, offset, ...]`` index list.
     """
 
-    def __init__(self, sink: FileSink, chunk_size: int, compression: str = ""):
+    def __init__(self, sink: FileSink, chunk_size: int, compression: str = "",
+                 background: bool = False):
+        """``background``: the uncompressed chunks that :meth:`add_message` and
+        :meth:`add_messages` fill are handed to a thread of their own, which computes their CRC
+        and writes them (zlib.crc32 and the write release the GIL: on a second core the caller
+        does not wait for them); an OSError of that thread is raised by the next call here.
+        :meth:`flush`, :meth:`add_metadata` and :meth:`finish` write everything before they
+        return."""
         self._sink = sink
+        self._background = background and compression == ""
+        self._worker: threading.Thread | None = None
+        self._jobs: queue.SimpleQueue = queue.SimpleQueue()
+        self._done = threading.Condition()
+        self._queued = 0                    # chunks handed to the thread and not yet written
+        self._queued_messages = 0           # their messages
+        self._queued_end = 0                # the file offset after them
+        self._halted = False
+        #: The OSError the chunk thread met (it writes nothing more after it), or None.
+        self.failure: OSError | None = None
         self.chunk_size = chunk_size
         self.compression = compression
         if compression == "zstd":
@@ -225,6 +246,8 @@ class ContainerWriter:
         ``struct.error``; both before anything changes.  An ``OSError`` from writing the full chunk
         comes after the message was accepted.
         """
+        if self.failure is not None:
+            raise self.failure
         count = self.message_counts.get(channel_id)
         if count is None:
             self._refuse(channel_id)
@@ -251,7 +274,7 @@ class ContainerWriter:
         if self.first_log_time is None:
             self.first_log_time = log_time
         if len(chunk) > self.chunk_size:
-            self.flush()
+            self._finish_chunk(wait=False)
 
     def add_messages(self, messages: Iterable[tuple[int, bytes, int]]) -> None:
         """Several messages ``(channel_id, data, log_time)`` in order, each as
@@ -261,6 +284,8 @@ class ContainerWriter:
         On an error the messages before the bad one are added, the rest of ``messages`` is not
         consumed (so a caller holding the iterator can count what was not written).
         """
+        if self.failure is not None:
+            raise self.failure
         counts = self.message_counts
         chunk = self.chunk
         index = self.index
@@ -293,7 +318,7 @@ class ContainerWriter:
                 chunk += head
                 chunk += data
                 if len(chunk) > limit:
-                    self.flush()
+                    self._finish_chunk(wait=False)
                     chunk = self.chunk
                     index = self.index
         finally:
@@ -302,8 +327,9 @@ class ContainerWriter:
 
     @property
     def buffered_messages(self) -> int:
-        """Messages in the open chunk (not yet handed to the OS)."""
-        return sum(len(entries) for entries in self.index.values()) // 2
+        """Messages not yet handed to the OS: in the open chunk and in the chunks the chunk
+        thread has not written (or failed to write)."""
+        return sum(len(entries) for entries in self.index.values()) // 2 + self._queued_messages
 
     @property
     def last_buffered_channel(self) -> int | None:
@@ -312,13 +338,82 @@ class ContainerWriter:
         return None if last is None else last[0]
 
     def discard(self) -> None:
-        """Forget the open chunk (storage failed)."""
+        """Forget the open chunk and the chunks not yet written (storage failed)."""
+        self.halt()
         self.chunk = bytearray()
         self.index = {}
+        self._queued_messages = 0
+
+    def halt(self) -> None:
+        """Stop the chunk thread: it ends the write it is in and writes nothing more (the chunks
+        it did not write stay counted in :attr:`buffered_messages`)."""
+        self._halted = True
+        self._stop_worker()
+
+    def _stop_worker(self) -> None:
+        if self._worker is not None:
+            self._jobs.put(None)
+            self._worker.join()
+            self._worker = None
+
+    def drain(self) -> None:
+        """Wait until the chunk thread has written every chunk handed to it; its OSError."""
+        if self._worker is not None:
+            with self._done:
+                while self._queued and self.failure is None:
+                    self._done.wait()
+        if self.failure is not None:
+            raise self.failure
 
     def flush(self) -> bool:
-        """Write the open chunk and its message indexes; False if it holds no
-        message (then it stays open, like mcap's Writer.flush)."""
+        """Write the open chunk and its message indexes after every chunk before it; False if
+        it holds no message (then it stays open, like mcap's Writer.flush)."""
+        return self._finish_chunk(wait=True)
+
+    def _chunk_thread(self) -> None:
+        """Write the chunks handed over, in order, until one fails or :meth:`halt` (None)."""
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            failure, written = None, False
+            if not self._halted:
+                try:
+                    self._write_chunk(*job[:5])
+                    written = True
+                except OSError as exc:
+                    failure = exc
+            with self._done:
+                self._queued -= 1
+                if failure is not None:
+                    self.failure = failure
+                elif written:
+                    self._queued_messages -= job[5]
+                self._done.notify_all()
+            if failure is not None:
+                return
+
+    def _write_chunk(self, start: int, end: int, records, payload, message_indexes: bytes) -> None:
+        """The Chunk record of ``records`` (their CRC computed here; ``payload``: compressed, or
+        None) and its message indexes in one write: the file only ever holds whole chunks with
+        their indexes, so a failure here loses (and counts as lost) exactly this chunk's
+        messages."""
+        crc = zlib.crc32(records)
+        payload = records if payload is None else payload
+        comp = self._compression_str
+        head = (_CHUNK_HEAD.pack(_OP_CHUNK, 8 + 8 + 8 + 4 + len(comp) + 8 + len(payload),
+                                 start, end, len(records), crc)
+                + comp + _U64.pack(len(payload)))
+        self._sink.write(head, payload, message_indexes)
+
+    def _finish_chunk(self, wait: bool) -> bool:
+        """Close the open chunk: its message indexes, chunk index and statistics made here; the
+        chunk written here (``wait``, a compressed chunk, or no chunk thread), else handed to
+        the chunk thread."""
+        if wait:
+            self.drain()
+        if self.failure is not None:
+            raise self.failure
         index = self.index
         if not index:
             return False
@@ -327,15 +422,12 @@ class ContainerWriter:
         start = min(entries[0] for entries in index.values())
         end = max(entries[-2] for entries in index.values())
         size = len(records)
-        crc = zlib.crc32(records)
-        payload = self._compress(bytes(records)) if self._compress is not None else records
         comp = self._compression_str
-        sink = self._sink
-        chunk_start = sink.pos
-        head = (_CHUNK_HEAD.pack(_OP_CHUNK, 8 + 8 + 8 + 4 + len(comp) + 8 + len(payload),
-                                 start, end, size, crc)
-                + comp + _U64.pack(len(payload)))
-        chunk_length = len(head) + len(payload)
+        background = self._background and not wait
+        payload = self._compress(bytes(records)) if self._compress is not None else None
+        payload_length = size if payload is None else len(payload)
+        chunk_start = self._queued_end if self._worker is not None else self._sink.pos
+        chunk_length = _CHUNK_HEAD.size + len(comp) + 8 + payload_length
         parts = []
         offsets = []
         pos = chunk_start + chunk_length
@@ -347,10 +439,21 @@ class ContainerWriter:
             offsets.append(_ID_U64.pack(channel_id, pos))
             pos += 9 + 6 + 8 * n
         message_indexes = b"".join(parts)
-        # Chunk and message indexes in one write: the file only ever holds
-        # whole chunks with their indexes, so a failure here loses (and counts
-        # as lost) exactly this chunk's messages.
-        sink.write(head, payload, message_indexes)
+        if background:
+            if self._worker is None:
+                self._worker = threading.Thread(target=self._chunk_thread, daemon=True,
+                                                name="mcap-chunks")
+                self._worker.start()
+            messages = sum(len(entries) for entries in index.values()) // 2
+            with self._done:
+                self._queued += 1
+                self._queued_messages += messages
+            self._queued_end = pos
+            self._jobs.put((start, end, records, None, message_indexes, messages))
+        else:
+            self._write_chunk(start, end, records, payload, message_indexes)
+            if self._worker is not None:
+                self._queued_end = self._sink.pos
 
         self.chunk = bytearray()
         self.index = {}
@@ -363,7 +466,7 @@ class ContainerWriter:
         counts = self.channel_message_counts
         for channel_id, entries in index.items():
             counts[channel_id] = counts.get(channel_id, 0) + len(entries) // 2
-        body_tail = (_U64.pack(len(message_indexes)) + comp + _U64.pack(len(payload))
+        body_tail = (_U64.pack(len(message_indexes)) + comp + _U64.pack(payload_length)
                      + _U64.pack(size))
         offsets_raw = b"".join(offsets)
         self._chunk_indexes.append(
@@ -373,18 +476,21 @@ class ContainerWriter:
         return True
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        self.drain()
         record = _mcap_record(_OP_METADATA, _mcap_str(name) + _mcap_map(data))
         offset = self._sink.pos
         self._metadata_count += 1
         self._metadata_indexes.append(_mcap_record(
             _OP_METADATA_INDEX, _U64.pack(offset) + _U64.pack(len(record)) + _mcap_str(name)))
         self._sink.write(record)
+        self._queued_end = self._sink.pos
 
     # -- summary ----------------------------------------------------------------
 
     def finish(self) -> None:
         """Write the open chunk, DataEnd, summary, footer and magic."""
         self.flush()
+        self._stop_worker()
         summary_start = self._sink.pos + len(_DATA_END)
         counts = self.channel_message_counts
         statistics = _STATISTICS_BODY.pack(

@@ -139,7 +139,8 @@ class McapRecorder:
                 self.path) from exc
         self._sink = FileSink(self._fd)
         try:
-            self._writer = ContainerWriter(self._sink, int(chunk_size), _COMPRESSION[comp_key])
+            self._writer = ContainerWriter(self._sink, int(chunk_size), _COMPRESSION[comp_key],
+                                           background=True)
             # mcap-python's identifier stays: the layout is byte-for-byte its Writer's.
             self._writer.start(profile="ros2",
                                library=f"parachute_sim.recording.rosbag2; {LIBRARY_IDENTIFIER}")
@@ -232,8 +233,10 @@ class McapRecorder:
               publish_time_ns: int | None = None) -> None:
         """Write one CDR-serialized message.
 
-        Raises :class:`RecordingWriteError` once when storage fails; afterwards (and
-        after close) messages are silently dropped and counted in ``dropped``.
+        Raises :class:`RecordingWriteError` once when storage fails (a full chunk is written
+        by the writer's chunk thread: its failure is raised by the next call, this one, a
+        :meth:`flush` or :meth:`close`); afterwards (and after close) messages are silently
+        dropped and counted in ``dropped``.
         Raises ``ValueError`` for an unknown channel or a log time that is
         negative or earlier than the previous one.  The sequence number is the
         message's number on its topic (newer rosbag2 stores the publisher's
@@ -246,8 +249,7 @@ class McapRecorder:
             try:
                 self._writer.add_message(channel_id, log_time_ns, data, publish_time_ns)
             except OSError as exc:  # the message was accepted, then its chunk failed
-                raise self._fail(exc, f"writing a message on {self._topics[channel_id].name}"
-                                 ) from exc
+                raise self._fail(exc, self._writing(exc, channel_id)) from exc
             if time.monotonic() - self._last_flush >= self.flush_period:
                 self._flush_locked()
 
@@ -259,8 +261,8 @@ class McapRecorder:
         Same rules as :meth:`write` for each item, in order.  On a
         ``ValueError`` the items before the bad one are written and the rest
         are not.  When storage fails :class:`RecordingWriteError` is raised and the
-        items not yet accepted are counted in ``dropped``; after a failure or
-        close all items are dropped silently.
+        items not yet accepted are counted in ``dropped`` (all of them when the chunk thread
+        had failed before the call); after a failure or close all items are dropped silently.
         """
         with self._lock:
             if self._closed or self.error is not None:
@@ -273,14 +275,20 @@ class McapRecorder:
             it = iter(items)
             try:
                 writer.add_messages(it)
-            except OSError as exc:  # the last accepted message's chunk failed
-                topic = self._topics[writer.last_buffered_channel].name
-                error = self._fail(exc, f"writing a message on {topic}")
+            except OSError as exc:  # the last accepted message's chunk failed (or an earlier one)
+                error = self._fail(exc, self._writing(exc, writer.last_buffered_channel))
                 for _ in it:
                     self.dropped += 1
                 raise error from exc
             if time.monotonic() - self._last_flush >= self.flush_period:
                 self._flush_locked()
+
+    def _writing(self, exc: OSError, channel_id) -> str:
+        """What was being written when ``exc`` came: a chunk the writer's chunk thread wrote, or
+        the chunk of a message on ``channel_id``."""
+        if exc is self._writer.failure or channel_id not in self._topics:
+            return "writing a chunk"
+        return f"writing a message on {self._topics[channel_id].name}"
 
     def flush(self) -> None:
         """Finish the open chunk and hand everything to the OS (no fsync)."""
@@ -315,6 +323,7 @@ class McapRecorder:
         if exc is not None:
             err.__cause__ = exc
         self.error = err
+        self._writer.halt()                # nothing more is written; what is not, is lost
         self.lost += self._writer.buffered_messages
         self._writer.discard()
         fd, self._fd = self._fd, None
