@@ -416,7 +416,8 @@ class CompiledModel:
                   max_omega: float, air=None):
         """``count`` periods of ``n`` RK4 steps of ``h`` s from (t, state) in one call, for as
         long as the motion stays inside the limits and above the ground (see ``_run_ahead``).
-        Returns (times, states, rows, runs): lists of the periods computed (possibly none);
+        Returns (times, states, rows, runs): times and states lists of the periods computed
+        (possibly none), rows their (k, 18) array;
         ``runs`` the turbulence's run array and filter state after each period (9 floats; meaningless
         without turbulence), for :meth:`~parachute_sim.physics.air.AirState.restore`."""
         times, states, rows = np.empty(count), np.empty((count, 6)), np.empty((count, 18))
@@ -425,11 +426,11 @@ class CompiledModel:
         steady, gusts, turb, k0 = self._air_args(air, n * count + 1, copy=True)
         k = _run_ahead(y0, y1, y2, y3, y4, y5, t, h, n, max_speed, max_omega, self._consts,
                        self._knots, self._poly, steady, gusts, turb, k0, times, states, rows, runs)
-        return times[:k].tolist(), states[:k].tolist(), rows[:k].tolist(), runs[:k]
+        return times[:k].tolist(), states[:k].tolist(), rows[:k], runs[:k]
 
     def world_block(self, rows) -> np.ndarray:
         """ParachuteModel.world_block of output rows (n, 18) in one call."""
-        rows = np.array(rows, float)
+        rows = np.ascontiguousarray(rows, float)
         out = np.empty((rows.shape[0], 32))
         _world_block(rows, self._consts, self._knots, self._poly, out)
         return out

@@ -265,7 +265,8 @@ class CompiledSpatial:
                   max_omega: float, air=None):
         """``count`` periods of ``n`` steps of ``h`` s from (t, state) in one call, for as long as
         the motion stays inside the limits and above the ground. Returns (times, states, rows,
-        runs): lists of the periods computed (possibly none); ``runs`` the turbulence's arrays
+        runs): times and states lists of the periods computed (possibly none), rows their (k, 24)
+        array; ``runs`` the turbulence's arrays
         after each period (14 floats; meaningless without turbulence), for
         :meth:`~parachute_sim.physics.spatial.SpatialAirState.restore`."""
         times, states, rows = np.empty(count), np.empty((count, 13)), np.empty((count, 24))
@@ -274,7 +275,7 @@ class CompiledSpatial:
         k = _run_ahead(tuple(state), float(t), h, n, max_speed, max_omega, self._consts,
                        self._knots, self._poly, steady, gusts, *self._axes, turb, k0, times, states,
                        rows, runs)
-        return times[:k].tolist(), states[:k].tolist(), rows[:k].tolist(), runs[:k]
+        return times[:k].tolist(), states[:k].tolist(), rows[:k], runs[:k]
 
     def compile_now(self, state) -> None:
         """Compile the loops (or load them from numba's cache) for the still air and for

@@ -129,7 +129,7 @@ class Model(abc.ABC):
         pose (7 each, :meth:`world_motion`) and the six vectors of :meth:`world_vectors` (18),
         the same numbers row by row (a model may compute them in one compiled call)."""
         out = np.empty((len(rows), 32))
-        for k, row in enumerate(rows):
+        for k, row in enumerate(rows.tolist() if isinstance(rows, np.ndarray) else rows):
             load_pose, _, canopy_pose, _ = self.world_motion(row)
             out[k] = (*load_pose, *canopy_pose, *(c for vector in self.world_vectors(row)
                                                   for c in vector))

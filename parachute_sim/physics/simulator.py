@@ -267,7 +267,7 @@ class Simulator:
         return duration / n, n
 
     def run_ahead(self, duration: float, count: int, max_speed: float, max_omega: float,
-                  max_steps: int | None = None):
+                  max_steps: int | None = None, table: bool = False):
         """The next ``count`` periods of ``duration`` s (fewer, at least one, when ``max_steps``
         RK4 steps would not cover them), computed in one call without changing the
         simulator: lists (times, states, rows), each row the model's output row (the 18 values of
@@ -278,7 +278,8 @@ class Simulator:
         gamma and alpha_c < pi/2, which may be inside the model's own domain; finite), which
         :meth:`step` must then take. Setting ``t`` and then
         ``state`` to a period's values takes that period (the turbulence's samples follow). None
-        without the compiled integrator (no numba, or ``PARACHUTE_SIM_COMPILED=0``).
+        without the compiled integrator (no numba, or ``PARACHUTE_SIM_COMPILED=0``). With
+        ``table``, the rows also as one array (n, columns), a fourth value.
         """
         compiled = self.model.compiled
         if compiled is None or self.ground_contact is not None:
@@ -289,7 +290,7 @@ class Simulator:
         times, states, rows, runs = compiled.run_ahead(self.t, self.state, h, n, count, max_speed,
                                                         max_omega, self.air)
         self._ahead = [times, states, runs, 0] if self.air.turbulence is not None else None
-        return times, states, rows
+        return (times, states, rows.tolist()) + ((rows,) if table else ())
 
     def _locate_contact(self, y0, t0: float, h: float, args):
         """(time, state) of ground contact within the RK4 step of ``h`` s from (t0, y0)."""

@@ -284,21 +284,23 @@ class Template:
         return b"".join(parts), fields
 
 
-def _fill_rows(words, doubles, source, positions, first, second, scale, stamps, sec_at, nsec_at):
-    """Write the variables of :class:`TemplateBlock`'s rows: ``doubles[k, positions[j]]`` =
-    ``source[k, first[j]]`` (+ ``source[k, second[j]] * scale[j]`` where ``second[j]`` >= 0), and
-    the stamp ``stamps[k]`` (ns) as sec and nanosec at the u32 words ``sec_at``, ``nsec_at``."""
+def _fill_rows(words, doubles, source, fields, scale, stamps, stamp_at):
+    """Write the variables of :class:`TemplateBlock`'s first ``len(source)`` rows: for each field
+    j (the columns of ``fields``: position, first, second) ``doubles[k, position]`` =
+    ``source[k, first]`` (+ ``source[k, second] * scale[j]`` where second >= 0); the stamp
+    ``stamps[k]`` (ns) as sec at the u32 words ``stamp_at[0]`` and nanosec at ``stamp_at[1]``."""
     for k in range(source.shape[0]):
-        for j in range(positions.shape[0]):
-            value = source[k, first[j]]
-            if second[j] >= 0:
-                value = value + source[k, second[j]] * scale[j]
-            doubles[k, positions[j]] = value
+        for j in range(fields.shape[1]):
+            value = source[k, fields[1, j]]
+            if fields[2, j] >= 0:
+                value = value + source[k, fields[2, j]] * scale[j]
+            doubles[k, fields[0, j]] = value
         sec, nanosec = stamps[k] // 1_000_000_000, stamps[k] % 1_000_000_000
-        for j in range(sec_at.shape[0]):
-            words[k, sec_at[j]] = sec
-        for j in range(nsec_at.shape[0]):
-            words[k, nsec_at[j]] = nanosec
+        for j in range(stamp_at.shape[1]):
+            if stamp_at[0, j] >= 0:
+                words[k, stamp_at[0, j]] = sec
+            if stamp_at[1, j] >= 0:
+                words[k, stamp_at[1, j]] = nanosec
 
 
 if numba is not None:
@@ -342,10 +344,12 @@ class TemplateBlock:
         base += bytes((-len(base)) % 8)
         self.spans = spans
         self._base = np.frombuffer(bytes(base), np.uint8)
-        self._fields = (np.array(positions, np.int64), np.array(first, np.int64),
-                        np.array(second, np.int64), np.array(scale, float))
-        self._stamps = (np.array(seconds, np.int64), np.array(nanoseconds, np.int64))
-        self._buffer = np.tile(self._base, (0, 1))
+        self._fields = np.array([positions, first, second], np.int64)
+        self._scale = np.array(scale, float)
+        width = max(len(seconds), len(nanoseconds))
+        self._stamp_at = np.array([seconds + [-1] * (width - len(seconds)),
+                                   nanoseconds + [-1] * (width - len(nanoseconds))], np.int64)
+        self._buffer = self._words = self._doubles = np.tile(self._base, (0, 1))
 
     def messages(self, stamps_ns, source) -> list[tuple[bytes, ...]]:
         """For each row k: the messages' bytes (a tuple in the order of the templates) at the
@@ -353,10 +357,10 @@ class TemplateBlock:
         n = len(stamps_ns)
         if len(self._buffer) < n:              # kept: only the variables change
             self._buffer = np.tile(self._base, (max(n, 64), 1))
-        buffer = self._buffer[:n]
-        _fill_rows(buffer.view("<u4"), buffer.view("<f8"), np.asarray(source, float),
-                   *self._fields, np.asarray(stamps_ns, np.int64), *self._stamps)
-        whole, stride = buffer.tobytes(), buffer.shape[1]
+            self._words, self._doubles = self._buffer.view("<u4"), self._buffer.view("<f8")
+        _fill_rows(self._words, self._doubles, np.asarray(source, float), self._fields,
+                   self._scale, np.array(stamps_ns, np.int64), self._stamp_at)
+        whole, stride = self._buffer[:n].tobytes(), self._buffer.shape[1]
         if len(self.spans) == 4:                # spelt out: the visualization's four messages
             (a0, b0), (a1, b1), (a2, b2), (a3, b3) = self.spans
             return [(whole[k + a0:k + b0], whole[k + a1:k + b1], whole[k + a2:k + b2],

@@ -93,12 +93,13 @@ class Lookahead:
     afresh.
     """
 
-    __slots__ = ("after", "model", "period_ns", "step", "times", "states", "rows", "index", "shown")
+    __slots__ = ("after", "model", "period_ns", "step", "times", "states", "rows", "table", "index",
+                 "shown")
 
     def __init__(self, sim: Simulator, period_ns: int, computed):
         self.after, self.model = sim.state, sim.model
         self.period_ns, self.step = period_ns, sim.integration_step
-        self.times, self.states, self.rows = computed
+        self.times, self.states, self.rows, self.table = computed      # table: the rows' array
         self.index = 0
         #: (the VisualizationMessages that made them, {row index: (stamp ns, the four messages of
         #: VisualizationMessages.shown)}) for the visualization ticks ahead, or None.
@@ -359,7 +360,7 @@ class SimulationRun:
             if period_ns != self.settings.publish_period_ns:
                 return None
             computed = sim.run_ahead(period_ns * 1e-9, count, MAX_SPEED, MAX_OMEGA,
-                                     LOOKAHEAD_STEPS)
+                                     LOOKAHEAD_STEPS, table=True)
             if not computed or not computed[0]:
                 self.ahead = None
                 return None
@@ -416,7 +417,7 @@ class SimulationRun:
                     ticks.append(j)
                     stamps.append(t_j)
                     due = self._next_visualization(due, t_j)
-            shown = visualization.shown_block(stamps, [ahead.rows[j] for j in ticks], ahead.model)
+            shown = visualization.shown_block(stamps, ahead.table[ticks], ahead.model)
             ahead.shown = (visualization, dict(zip(ticks, zip(stamps, shown))))
         stamp, shown = ahead.shown[1][i]
         return shown if stamp == t_ns else None
