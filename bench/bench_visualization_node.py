@@ -13,10 +13,11 @@ time per visualisation tick of its parts. No subscriber: the visualisation topic
 not published (the node publishes them only while they have a subscriber).
 
 ``--before COMMIT`` measures that commit's tree the same way, in alternating processes, side by
-side with this one.
+side with this one; ``--per-tick`` makes each visualisation tick's messages at its tick (the
+alternative to the look-ahead's made at once).
 
 Usage: python bench/bench_visualization_node.py [--blocks N] [--ticks N] [--rounds N]
-       [--before COMMIT] [--parts]
+       [--before COMMIT] [--parts] [--per-tick]
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from pathlib import Path
 from common import REPO, machine, print_table, ros_env, summary
 
 
-def measure(blocks: int, ticks: int, record_path: str, parts: bool) -> dict:
+def measure(blocks: int, ticks: int, record_path: str, parts: bool, per_tick: bool) -> dict:
     """In this process: the node, its run ticked in alternating blocks; per-tick CPU times."""
     from parachute_sim.ros.middleware import use_fastdds_profile
     print(f"tree {Path(use_fastdds_profile.__code__.co_filename).parents[2]}", file=sys.stderr)
@@ -49,6 +50,8 @@ def measure(blocks: int, ticks: int, record_path: str, parts: bool) -> dict:
                      "-p", "auto_reset:=true"])
     node = ParachuteSimNode()
     run = node.run
+    if per_tick:                                 # the alternative: each made at its tick
+        run._shown_ahead = lambda visualization, row: None
     timed: dict[str, list[int]] = {}
     if parts:
         from parachute_sim.ros import visualization
@@ -107,7 +110,8 @@ def child(tree: Path, args, record: Path, domain: int) -> dict:
     env.pop("PARACHUTE_SIM_CONFIG_DIR", None)
     out = subprocess.run([sys.executable, __file__, "--child", str(record), "--blocks",
                           str(args.blocks), "--ticks", str(args.ticks)]
-                         + (["--parts"] if args.parts else []),
+                         + (["--parts"] if args.parts else [])
+                         + (["--per-tick"] if args.per_tick else []),
                          env=env, capture_output=True, text=True, cwd=tree)
     if out.returncode != 0:
         raise SystemExit(f"{tree}: measurement failed:\n{out.stderr[-3000:]}")
@@ -121,12 +125,15 @@ def main() -> int:
     ap.add_argument("--rounds", type=int, default=3, help="processes per tree")
     ap.add_argument("--before", help="a commit to measure side by side")
     ap.add_argument("--parts", action="store_true", help="time the visualisation's parts too")
+    ap.add_argument("--per-tick", action="store_true",
+                    help="make each visualisation tick's messages at its tick, not the look-ahead's "
+                         "at once (the alternative, for a side-by-side figure)")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:                  # the tree of PYTHONPATH, not the one common.py put first
         tree = Path(os.environ["PYTHONPATH"]).resolve()
         sys.path[:] = [str(tree)] + [p for p in sys.path if Path(p).resolve() != REPO]
-        print(json.dumps(measure(args.blocks, args.ticks, args.child, args.parts)))
+        print(json.dumps(measure(args.blocks, args.ticks, args.child, args.parts, args.per_tick)))
         return 0
     domain = os.getpid() % 40 + 140
     with tempfile.TemporaryDirectory() as d:

@@ -7,7 +7,8 @@ every topic a channel) in this process, with ``visualization_rate`` 0 and 10 Hz,
 pair one after the other; the figure is the median of the ratios of the simulation thread's CPU time
 per tick (``time.thread_time``: other processes on the machine move it less than wall time). Then
 one flight at 10 Hz measures its parts: building the visualisation messages
-(``VisualizationMessages.fill``) and recording them, per visualisation tick.
+(``VisualizationMessages.fill`` and the look-ahead's ``SimulationRun._shown_ahead``) and recording
+them, per visualisation tick.
 
 What the node adds on top is publishing: three more messages a visualisation tick (/tf is recorded
 only where tf2_msgs is not installed), which bench_costs.py measures with the rest.
@@ -93,7 +94,7 @@ def main() -> int:
             print(f"pair {i + 1}: off {off:.2f} us/tick, on {on:.2f} us/tick, ratio {off / on:.3f}",
                   flush=True)
         parts = {"fill_ns": 0, "record_ns": 0, "ticks": 0}
-        fill = visualization.VisualizationMessages.fill
+        fill, shown_ahead = visualization.VisualizationMessages.fill, SimulationRun._shown_ahead
 
         def timed_fill(self, *a):
             t0 = time.perf_counter_ns()
@@ -101,11 +102,19 @@ def main() -> int:
             parts["fill_ns"] += time.perf_counter_ns() - t0
             parts["ticks"] += 1
             return out
+
+        def timed_shown_ahead(self, *a):        # the look-ahead's ticks made at once: building
+            t0 = time.perf_counter_ns()
+            out = shown_ahead(self, *a)
+            parts["fill_ns"] += time.perf_counter_ns() - t0
+            return out
         visualization.VisualizationMessages.fill = timed_fill
+        SimulationRun._shown_ahead = timed_shown_ahead
         try:
             fly(tmp / "parts.mcap", 10.0, args.duration, parts)
         finally:
             visualization.VisualizationMessages.fill = fill
+            SimulationRun._shown_ahead = shown_ahead
     ratios = [off / on for off, on in pairs]
     med = statistics.median(ratios)
     n = parts["ticks"]
