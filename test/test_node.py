@@ -432,3 +432,42 @@ def test_visualization_is_published_while_watched_and_recorded_always(start_node
                     if channel.topic == "/parachute_sim/markers"]
     assert recorded[0] == 0 and len(recorded) > 40
     assert all(b - a == 100_000_000 for a, b in zip(recorded, recorded[1:]))   # none missing
+
+
+def test_visualization_routes_follow_the_matched_subscriptions(ros_client):
+    """In this process, over DDS: the node's visualization topics have no publish route while
+    nobody subscribes (the state topics have theirs), get one when a subscription matches, so that
+    what the outlet sends reaches the subscriber, and lose it when the subscription goes."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from visualization_msgs.msg import MarkerArray
+
+    from parachute_sim.ros.node import ParachuteSimNode
+    context = rclpy.Context()
+    rclpy.init(context=context, args=["--ros-args", "-p", "record:=false"])
+    node = ParachuteSimNode(context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+
+    def spin_until(predicate, timeout=10.0):
+        end = time.monotonic() + timeout
+        while not predicate() and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        return predicate()
+    try:
+        routes = node._routes
+        assert routes["~/load/pose"][0] is not None
+        assert all(routes[name][0] is None for name in ("~/markers", "~/trajectory",
+                                                        "~/load/transform", "~/canopy/transform"))
+        got = ros_client.subscribe(MarkerArray, "/parachute_sim/markers", 10)
+        assert spin_until(lambda: routes["~/markers"][0] is not None), node._watched
+        assert routes["~/trajectory"][0] is None                  # only the watched topic
+        data = node.run._visualization_messages().shown(0, node.run.sim.model.output_row(
+            0.0, node.sim.state), node.sim.model)[0]
+        assert ros_client.wait_for(lambda: node._outlet([("~/markers", data, 0)]) or got, 10)
+        assert [(m.ns, m.id) for m in got[0].markers][:3] == [("canopy", 0), ("lines", 0), ("load", 0)]
+        ros_client.node.destroy_subscription(list(ros_client.node.subscriptions)[-1])
+        assert spin_until(lambda: routes["~/markers"][0] is None), node._watched
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)

@@ -519,8 +519,9 @@ def test_enospc_raises_then_drops_and_keeps_file_readable(tiny_fs):
     rec = McapRecorder(path, chunk_size=4096, flush_period=3600)
     c = rec.add_topic("/chatter", "std_msgs/msg/String")
     payloads = [_string_cdr(f"{i:06d}" + "x" * 1000) for i in range(200)]
-    error = None
+    error, offered = None, 0
     for i, data in enumerate(payloads):
+        offered += 1
         try:
             rec.write(c, data, i)
         except RecordingWriteError as exc:
@@ -541,7 +542,10 @@ def test_enospc_raises_then_drops_and_keeps_file_readable(tiny_fs):
     rec.flush()
     rec.close()
     rec.close()
-    assert rec.dropped == 5 and rec.counts["/chatter"] == accepted and rec.lost > 0
+    assert rec.counts["/chatter"] == accepted and rec.lost > 0
+    # every message offered is accepted or dropped: the one refused because the chunk thread had
+    # failed (when the failure came with a write) and the five after the failure
+    assert accepted + rec.dropped == offered + 5 and rec.dropped in (5, 6)
 
     recording = read_messages(path)
     assert recording.truncated  # no summary

@@ -14,6 +14,7 @@ from nav_msgs.msg import Path as PathMsg
 from rclpy.serialization import deserialize_message, serialize_message
 from visualization_msgs.msg import Marker, MarkerArray
 
+from parachute_sim.physics.compiled import available as compiled_available
 from parachute_sim.physics.equations import COL
 from parachute_sim.physics.parameters import parameter_specs
 from parachute_sim.ros import cdr
@@ -454,6 +455,7 @@ def _runs_alike(**overrides):
     return batches, served
 
 
+@pytest.mark.skipif(not compiled_available(), reason="the look-ahead needs the compiled integrator")
 @pytest.mark.parametrize("overrides", [{}, {"model": "spatial", "gamma0": 0.3, "azimuth0": 0.7},
                                        {"turbulence": "moderate", "wind_speed": 6.0,
                                         "visualization_rate": 7.0, "publish_rate": 80.0}],
@@ -480,10 +482,11 @@ def test_world_block_is_world_motion_and_world_vectors_row_by_row():
             rows.append(list(run.last_row))
         model = run.sim.model
         block = model.world_block(rows)
-        assert block.tolist() == Model.world_block(model, rows).tolist()
-        for row, values in zip(rows, block.tolist()):
+        assert block.tobytes() == Model.world_block(model, rows).tobytes()     # -0.0 too
+        for row, values in zip(rows, block):
             load_pose, _, canopy_pose, _ = model.world_motion(row)
-            assert values == [*load_pose, *canopy_pose, *(c for v in model.world_vectors(row) for c in v)]
+            one = [*load_pose, *canopy_pose, *(c for v in model.world_vectors(row) for c in v)]
+            assert values.tobytes() == struct.pack("<32d", *one)
 
 
 @settings(max_examples=40, deadline=None)

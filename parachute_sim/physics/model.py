@@ -126,8 +126,9 @@ class Model(abc.ABC):
 
     def world_block(self, rows) -> np.ndarray:
         """For output rows ``rows`` (n, len(output_names)): (n, 32) of the load's and the canopy's
-        pose (7 each, :meth:`world_motion`) and the six vectors of :meth:`world_vectors` (18),
-        the same numbers row by row (a model may compute them in one compiled call)."""
+        pose (7 each, :meth:`world_motion`: x, y, z in m, the quaternion) and the six vectors of
+        :meth:`world_vectors` (18: m, m, m/s, m/s, m/s, N), the same numbers row by row (a model
+        may compute them in one compiled call)."""
         out = np.empty((len(rows), 32))
         for k, row in enumerate(rows.tolist() if isinstance(rows, np.ndarray) else rows):
             load_pose, _, canopy_pose, _ = self.world_motion(row)
@@ -192,7 +193,8 @@ class ParachuteModel(Model):
             if self._compiled is not None:   # compile (or load from numba's cache) now, not
                 state = self.steady_state()  # in the first step of a run
                 self._compiled.advance(0.0, state, 0.02, 0)
-                self._compiled.run_ahead(0.0, state, 0.02, 1, 1, 1.0, 1.0)
+                rows = self._compiled.run_ahead(0.0, state, 0.02, 1, 1, 1.0, 1.0)[2]
+                self._compiled.world_block(rows)
         return self._compiled
 
     def make_air(self, dt: float) -> AirState:

@@ -60,6 +60,8 @@ _DATA_END = _RECORD_HEAD.pack(_OP_DATA_END, 4) + _U32.pack(0)
 #: DataEnd + Footer without summary + magic: what terminates a file cut back to a record boundary
 #: into a valid, summary-less MCAP.
 END_WITHOUT_SUMMARY = _DATA_END + _FOOTER.pack(_OP_FOOTER, 20, 0, 0, 0) + MCAP_MAGIC
+#: Chunks handed to the chunk thread and not yet written, at most (then the caller waits).
+MAX_QUEUED_CHUNKS = 4
 
 
 class FileSink:
@@ -244,7 +246,7 @@ class ContainerWriter:
         number on its channel (1, 2, ...; modulo 2**32).  ``ValueError`` for an unknown channel or
         a log time that is negative or earlier than the previous one; out-of-range numbers raise
         ``struct.error``; both before anything changes.  An ``OSError`` from writing the full chunk
-        comes after the message was accepted.
+        comes after the message was accepted; that of the chunk thread (:attr:`failure`) before.
         """
         if self.failure is not None:
             raise self.failure
@@ -348,6 +350,7 @@ class ContainerWriter:
         """Stop the chunk thread: it ends the write it is in and writes nothing more (the chunks
         it did not write stay counted in :attr:`buffered_messages`)."""
         self._halted = True
+        self._background = False
         self._stop_worker()
 
     def _stop_worker(self) -> None:
@@ -377,19 +380,20 @@ class ContainerWriter:
             if job is None:
                 return
             failure, written = None, False
-            if not self._halted:
-                try:
+            try:
+                if not self._halted:
                     self._write_chunk(*job[:5])
                     written = True
-                except OSError as exc:
-                    failure = exc
-            with self._done:
-                self._queued -= 1
-                if failure is not None:
-                    self.failure = failure
-                elif written:
-                    self._queued_messages -= job[5]
-                self._done.notify_all()
+            except BaseException as exc:        # noqa: BLE001 - the caller raises it
+                failure = exc if isinstance(exc, OSError) else OSError(f"chunk thread: {exc!r}")
+            finally:
+                with self._done:
+                    self._queued -= 1
+                    if failure is not None:
+                        self.failure = failure
+                    elif written:
+                        self._queued_messages -= job[5]
+                    self._done.notify_all()
             if failure is not None:
                 return
 
@@ -446,6 +450,8 @@ class ContainerWriter:
                 self._worker.start()
             messages = sum(len(entries) for entries in index.values()) // 2
             with self._done:
+                while self._queued >= MAX_QUEUED_CHUNKS and self.failure is None:
+                    self._done.wait()           # the disk is slower than the chunks come
                 self._queued += 1
                 self._queued_messages += messages
             self._queued_end = pos

@@ -246,9 +246,13 @@ class McapRecorder:
             if self._closed or self.error is not None:
                 self.dropped += 1
                 return
+            writer = self._writer
+            before = writer.message_counts.get(channel_id)
             try:
-                self._writer.add_message(channel_id, log_time_ns, data, publish_time_ns)
-            except OSError as exc:  # the message was accepted, then its chunk failed
+                writer.add_message(channel_id, log_time_ns, data, publish_time_ns)
+            except OSError as exc:  # the message was accepted, then its chunk failed, or the
+                if writer.message_counts.get(channel_id) == before:   # chunk thread had failed
+                    self.dropped += 1
                 raise self._fail(exc, self._writing(exc, channel_id)) from exc
             if time.monotonic() - self._last_flush >= self.flush_period:
                 self._flush_locked()

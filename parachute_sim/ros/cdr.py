@@ -268,7 +268,6 @@ class Template:
         exec(source, namespace)                 # noqa: S102 - generated from the field list above
         return namespace["serialize"]
 
-
     def layout(self) -> tuple[bytes, list[tuple[str, str, int]]]:
         """(the message's bytes with its variable fields zero, [(struct code, name, byte position
         in those bytes) of each variable field]): what :class:`TemplateBlock` fills."""
@@ -305,6 +304,14 @@ def _fill_rows(words, doubles, source, fields, scale, stamps, stamp_at):
 
 if numba is not None:
     _fill_rows = numba.njit(cache=True, nogil=True)(_fill_rows)
+
+
+def load_kernels() -> None:
+    """Compile :func:`_fill_rows` (or load it from numba's cache) now: the node calls this before
+    its clock runs, so that its first visualization tick does not wait for it."""
+    rows = np.zeros((1, 8), np.uint8)
+    _fill_rows(rows.view("<u4"), rows.view("<f8"), np.zeros((1, 1)), np.zeros((3, 1), np.int64),
+               np.zeros(1), np.zeros(1, np.int64), np.full((2, 1), -1, np.int64))
 
 
 class TemplateBlock:

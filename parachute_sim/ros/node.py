@@ -19,10 +19,8 @@ Services: ``~/apply_gust``, ``~/apply_wind_gust``, ``~/reset``, ``~/step`` (Trig
 replaces the steady wind). The read-only parameter ``scenario_file`` plays a scenario in
 simulation time. See README.md for the full contract.
 
-Events: ``~/events`` is diagnostic_msgs/msg/DiagnosticStatus, reliable, transient-local, depth
-1000 (a late subscriber with transient-local durability gets the last 1000 events), one message
-per event: its kinds, levels and values are README.md's "Events" (made by
-:func:`~parachute_sim.ros.messages.event_message`, sent by the run).
+Events: ``~/events`` (DiagnosticStatus, reliable, transient-local, depth 1000), one message per
+event, kinds, levels and values as README.md's "Events" (:func:`~.messages.event_message`).
 Errors and recovery: see :mod:`parachute_sim.ros.run`.
 """
 
@@ -48,6 +46,7 @@ from std_srvs.srv import SetBool, Trigger
 from parachute_sim.physics.parameters import ParameterError
 from parachute_sim.physics.scenario import ScenarioError
 from parachute_sim.recording.rosbag2 import McapRecorder, RecordingWriteError
+from parachute_sim.ros import cdr
 from parachute_sim.ros.messages import raw_publish
 from parachute_sim.ros.middleware import use_fastdds_profile
 from parachute_sim.ros.pacing import RunThread
@@ -119,6 +118,7 @@ class ParachuteSimNode(Node):
                                  callback_group=MutuallyExclusiveCallbackGroup())
         self.parameters.guard_services()
         settings.model.compiled                    # compile the integrator before the clock runs
+        cdr.load_kernels()                         # and the visualization's
 
     @property
     def sim(self):

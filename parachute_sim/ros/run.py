@@ -409,6 +409,8 @@ class SimulationRun:
         if ahead is None or ahead.index == 0 or ahead.rows[ahead.index - 1] is not row:
             return None
         i, t_ns = ahead.index - 1, self.t_ns
+        if t_ns + len(ahead.rows) * ahead.period_ns >= 2**31 * 1_000_000_000:
+            return None                   # a stamp's sec past int32: as the per-tick path does
         if ahead.shown is None or ahead.shown[0] is not visualization or i not in ahead.shown[1]:
             ticks, stamps, due = [], [], self._next_visualization_ns    # this tick's and the next
             for j in range(i, len(ahead.rows)):

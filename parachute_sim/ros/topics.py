@@ -1,7 +1,7 @@
 """The node's topic table: every topic it publishes (and records), its message type and offered QoS.
 
 Names are relative to the node (``~/...``) or absolute (``/clock``, ``/diagnostics``). Imports no
-rclpy (:func:`qos_profile` imports rclpy.qos when called).
+rclpy (:func:`qos_profile` and :func:`create_publisher` import it when called).
 """
 
 from __future__ import annotations

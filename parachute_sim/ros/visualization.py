@@ -4,7 +4,7 @@ Published at ``visualization_rate`` (Hz of simulation time; 0 = off) by the run
 (:class:`~parachute_sim.ros.run.SimulationRun`), stamped with the simulation time, in ``frame_id``
 (the world frame of :mod:`parachute_sim.ros.messages`); every message is also recorded (the node
 publishes them only while they have a subscriber:
-:meth:`~parachute_sim.ros.node.ParachuteSimNode._publisher`):
+:meth:`~parachute_sim.ros.node.ParachuteSimNode._on_matched`):
 
 * ``~/markers`` (visualization_msgs/MarkerArray), always the same markers (action ADD, lifetime 0,
   frame_locked false), so a display never flickers. Namespace, id, type and colour (RGBA):
