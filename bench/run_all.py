@@ -27,6 +27,8 @@ def main():
             ["bench_costs.py"] + (["--pairs", "2", "--duration", "60"] if args.quick else []),
             ["bench_visualization_parts.py"] + (["--pairs", "2", "--duration", "60"] if args.quick
                                                 else []),
+            ["bench_visualization_node.py"] + (["--rounds", "1", "--blocks", "40"] if args.quick
+                                               else []),
             ["bench_throughput.py"] + (["--duration", "120"] if args.quick else []),
             ["bench_realtime.py"] + (["--duration", "15", "--gusts", "50"] if args.quick else [])]
     rows = []
