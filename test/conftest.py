@@ -21,6 +21,19 @@ def run_cli(*args, timeout=120, **kw):
                           env={**os.environ, **kw.pop("env", {})}, **kw)
 
 
+@pytest.fixture(scope="session", autouse=True)
+def compiled_kernels():
+    """Compile the numba kernels (or load them from numba's cache) once, before any test: in a
+    clean clone the first compile of the spatial kernels takes about two minutes, which a test
+    that runs the command line (with its timeout) must not pay."""
+    from parachute_sim.physics.parameters import Parameters
+    from parachute_sim.physics.simulator import model_of
+    from parachute_sim.ros import cdr
+    for model in ("planar", "spatial"):
+        model_of(Parameters.create(model=model)).compiled
+    cdr.load_kernels()
+
+
 @pytest.fixture
 def cli():
     return run_cli

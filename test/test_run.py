@@ -519,9 +519,9 @@ def test_scenario_is_simulate_rk4_at_the_same_step(publish_rate, monkeypatch):
     counts = []
     real = Simulator.run_ahead
 
-    def counting(sim, duration, count, *args):
+    def counting(sim, duration, count, *args, **kw):
         counts.append(count)
-        return real(sim, duration, count, *args)
+        return real(sim, duration, count, *args, **kw)
     monkeypatch.setattr(Simulator, "run_ahead", counting)
     scenario = parse_scenario(SCENARIO)
     v = values(publish_rate=publish_rate, wind_speed=2.0, wind_profile="power_law",
