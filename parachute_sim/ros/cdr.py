@@ -382,21 +382,34 @@ def transform_body(t: Template, prefix: str, frame_id: str, child_frame_id: str)
     t.var("d", *(prefix + n for n in ("x", "y", "z", "qx", "qy", "qz", "qw")))
 
 
+def transform_stamped_template(frame_id: str, child_frame_id: str, prefix: str = "") -> Template:
+    """The Template of a TransformStamped: variables ``sec``, ``nanosec``, ``{prefix}x`` ...
+    ``{prefix}qw``."""
+    t = Template()
+    transform_body(t, prefix, frame_id, child_frame_id)
+    return t
+
+
 def transform_stamped(frame_id: str, child_frame_id: str):
     """Serializer (sec, nanosec, x, y, z, qx, qy, qz, qw) -> bytes of a TransformStamped."""
-    t = Template()
-    transform_body(t, "", frame_id, child_frame_id)
-    return t.compile()
+    return transform_stamped_template(frame_id, child_frame_id).compile()
 
 
-def tf_message(frame_id: str, child_frame_ids):
-    """Serializer of a tf2_msgs/TFMessage of one TransformStamped per child frame (all from
-    ``frame_id``, one stamp): (sec, nanosec, then x, y, z, qx, qy, qz, qw of each) -> bytes."""
+def tf_message_template(frame_id: str, child_frame_ids, prefixes=None) -> Template:
+    """The Template of a tf2_msgs/TFMessage of one TransformStamped per child frame (all from
+    ``frame_id``, one stamp): variables ``sec``, ``nanosec``, then ``{prefix}x`` ... of each, the
+    prefixes ``prefixes`` (default ``t0_``, ``t1_``, ...)."""
     t = Template()
     t.const("I", len(child_frame_ids))
     for k, child in enumerate(child_frame_ids):
-        transform_body(t, f"t{k}_", frame_id, child)
-    return t.compile()
+        transform_body(t, prefixes[k] if prefixes else f"t{k}_", frame_id, child)
+    return t
+
+
+def tf_message(frame_id: str, child_frame_ids):
+    """Serializer of :func:`tf_message_template`: (sec, nanosec, then x, y, z, qx, qy, qz, qw of
+    each) -> bytes."""
+    return tf_message_template(frame_id, child_frame_ids).compile()
 
 
 class PathSerializer:

@@ -244,15 +244,10 @@ class VisualizationMessages:
         self.key = (frame_id, load_frame, canopy_frame, canopy_radius, line_length, trail_length,
                     period_ns, axes)
         self.axes = axes
-        markers = marker_array_template(frame_id, canopy_radius, line_length, axes)
-        load_transform, canopy_transform = cdr.Template(), cdr.Template()
-        cdr.transform_body(load_transform, "l_", frame_id, load_frame)
-        cdr.transform_body(canopy_transform, "c_", frame_id, canopy_frame)
-        tf = cdr.Template()
-        tf.const("I", 2)
-        cdr.transform_body(tf, "l_", frame_id, load_frame)
-        cdr.transform_body(tf, "c_", frame_id, canopy_frame)
-        templates = (markers, load_transform, canopy_transform, tf)
+        templates = (marker_array_template(frame_id, canopy_radius, line_length, axes),
+                     cdr.transform_stamped_template(frame_id, load_frame, "l_"),
+                     cdr.transform_stamped_template(frame_id, canopy_frame, "c_"),
+                     cdr.tf_message_template(frame_id, (load_frame, canopy_frame), ("l_", "c_")))
         self._markers, self._load_transform, self._canopy_transform, self._tf = (
             t.compile() for t in templates)
         # each double from Model.world_block's columns (load pose 0-6, canopy pose 7-13, the six
@@ -294,6 +289,7 @@ class VisualizationMessages:
         ``model``: the markers, the transforms and /tf (``shown``: these four when the caller has
         them already from :meth:`shown_block`, else :meth:`shown` with ``motion``), then the two
         Paths when a pose joins the trails."""
+        sec, nanosec = divmod(t_ns, 1_000_000_000)
         load_pose, _, canopy_pose, _ = model.world_motion(row) if motion is None else motion
         markers, load_transform, canopy_transform, tf = (
             self.shown(t_ns, row, model, (load_pose, None, canopy_pose, None)) if shown is None
@@ -301,9 +297,8 @@ class VisualizationMessages:
         batch = [("~/markers", markers, t_ns), ("~/load/transform", load_transform, t_ns),
                  ("~/canopy/transform", canopy_transform, t_ns), ("/tf", tf, t_ns)]
         load_trail, canopy_trail = self.trails
-        if t_ns >= load_trail.next_ns:          # both trails take their poses at the same times
-            sec, nanosec = divmod(t_ns, 1_000_000_000)
-            batch += [("~/trajectory", load_trail.message(t_ns, sec, nanosec, load_pose), t_ns),
-                      ("~/canopy/trajectory", canopy_trail.message(t_ns, sec, nanosec, canopy_pose),
-                       t_ns)]
+        path = load_trail.message(t_ns, sec, nanosec, load_pose)
+        if path is not None:                    # both trails take their poses at the same times
+            batch += [("~/trajectory", path, t_ns), ("~/canopy/trajectory", canopy_trail.message(
+                t_ns, sec, nanosec, canopy_pose), t_ns)]
         return batch
