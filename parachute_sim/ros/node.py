@@ -96,10 +96,7 @@ class ParachuteSimNode(Node):
         self._channels: dict[str, int] = {}
         self._recording_off = False
         self.record_path = self._open_recorder(values["record_path"]) if values["record"] else None
-        # per topic: (its raw publish, None for /tf recorded only or an unwatched visualization
-        # topic; its recorder channel); the publishers outlive the run's thread
-        self._routes = {name: (raw_publish(pub) if pub is not None and self._watched.get(name, 1) else None,
-                               self._channels.get(name)) for name, pub in self._pubs.items()}
+        self._routes = {name: self._route(name) for name in self._pubs}
         namespace = self.get_namespace().strip("/")           # prefix of the child frames
         self.run = SimulationRun(settings, values, self._outlet, self.get_fully_qualified_name(),
                                  self.get_logger(), record_path=self.record_path,
@@ -135,14 +132,17 @@ class ParachuteSimNode(Node):
 
     # -- output: publishers and the recorder -----------------------------------------------------
 
+    def _route(self, name: str) -> tuple:
+        """(raw publish, None: /tf recorded only or an unwatched visualization topic; channel)."""
+        pub, channel = self._pubs[name], self._channels.get(name)
+        return (raw_publish(pub) if pub is not None and self._watched.get(name, 1) else None), channel
+
     def _on_matched(self, name: str, count: int) -> None:
-        """The visualization topic ``name`` has ``count`` subscriptions (executor thread): it is
-        published while it has one (volatile: a message sent to nobody reaches nobody, now or
-        later), recorded always; one route replaced (the simulation thread reads either)."""
+        """Topic ``name`` has ``count`` subscriptions (executor thread): published while it has one
+        (volatile: sent to nobody reaches nobody), recorded always; the thread reads either route."""
         self._watched[name] = count
         if name in getattr(self, "_routes", ()):
-            self._routes[name] = (raw_publish(self._pubs[name]) if count else None,
-                                  self._routes[name][1])
+            self._routes[name] = self._route(name)
 
     def _open_recorder(self, record_path: str) -> str:
         """Open the recorder (a new timestamped file for ''), one channel per published topic;
