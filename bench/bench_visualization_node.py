@@ -39,7 +39,6 @@ from common import REPO, machine, print_table, ros_env, summary
 def measure(blocks: int, ticks: int, record_path: str, parts: bool, per_tick: bool) -> dict:
     """In this process: the node, its run ticked in alternating blocks; per-tick CPU times."""
     from parachute_sim.ros.middleware import use_fastdds_profile
-    print(f"tree {Path(use_fastdds_profile.__code__.co_filename).parents[2]}", file=sys.stderr)
     use_fastdds_profile()
     import rclpy
 
