@@ -363,10 +363,11 @@ def test_visualization_topics_live_and_in_the_recording(start_node, ros_client, 
     poses = c.subscribe(PoseStamped, f"{base}/load/pose", 1000)
     cposes = c.subscribe(PoseStamped, f"{base}/canopy/pose", 1000)
     assert c.wait_for(lambda: len(markers) > 3 and len(paths) > 1, 30), node.log
-    n0, t0 = len(markers), time.monotonic()
     time.sleep(2.0)
-    rate = (len(markers) - n0) / (time.monotonic() - t0)
-    assert 14 < rate < 26, rate                          # 10 Hz of simulation time at 2x
+    # 10 Hz of simulation time, read from the stamps: the rate of arrival is this client's
+    # (a loaded machine's Python executor fell to half the node's 20 Hz at 2x once)
+    stamps = [stamp_s(m.markers[0].header) for m in markers]
+    assert len(stamps) > 20 and all(abs(b - a - 0.1) < 1e-6 for a, b in zip(stamps, stamps[1:])), stamps
     assert tfs[-1].header.frame_id == "earth" and tfs[-1].child_frame_id == "drop1/load"
     assert ctfs[-1].child_frame_id == "drop1/canopy"
     assert paths[-1].header.frame_id == cpaths[-1].header.frame_id == "earth"
