@@ -326,10 +326,11 @@ def _stepped_rows(run_values, ticks, edit=None):
 def test_lookahead_is_simulator_step_bit_for_bit():
     v = values(gamma0=0.3)
     run, out = make_run(**v)
-    for _ in range(120):                       # more than one look-ahead of LOOKAHEAD_TICKS
+    ticks = LOOKAHEAD_TICKS + LOOKAHEAD_TICKS // 2      # more than one look-ahead
+    for _ in range(ticks):
         run.tick()
     got = out.states()[1:]
-    want = _stepped_rows(v, 120)
+    want = _stepped_rows(v, ticks)
     assert [r[1:] for r in got] == [list(r[1:]) for r in want]
 
 

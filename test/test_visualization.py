@@ -458,8 +458,9 @@ def _runs_alike(**overrides):
 @pytest.mark.skipif(not compiled_available(), reason="the look-ahead needs the compiled integrator")
 @pytest.mark.parametrize("overrides", [{}, {"model": "spatial", "gamma0": 0.3, "azimuth0": 0.7},
                                        {"turbulence": "moderate", "wind_speed": 6.0,
-                                        "visualization_rate": 7.0, "publish_rate": 80.0}],
-                         ids=["planar", "spatial", "turbulence-odd-rates"])
+                                        "visualization_rate": 7.0, "publish_rate": 80.0},
+                                       {"visualization_rate": 70.0, "publish_rate": 50.0}],
+                         ids=["planar", "spatial", "turbulence-odd-rates", "faster-than-publish"])
 def test_lookahead_visualization_ticks_are_the_bytes_of_one_at_a_time(overrides):
     """Every message of every tick, the visualization's included, the same bytes whether the
     look-ahead's visualization ticks were made at once (TemplateBlock, Model.world_block) or one

@@ -59,7 +59,7 @@ EVENT_TIME_TOLERANCE = 1e-9
 #: Publish periods computed ahead in one call of the compiled integrator (see Lookahead), and
 #: the most RK4 steps one call may take (~3 ms; with many substeps a period, fewer periods), so
 #: that a request never waits long for the simulation thread.
-LOOKAHEAD_TICKS = 50
+LOOKAHEAD_TICKS = 200
 LOOKAHEAD_STEPS = 2_000
 #: The output columns the ``ground_contact`` event carries, by model (the batch run's recording,
 #: :mod:`parachute_sim.ros.export`, takes them from here).
@@ -413,12 +413,14 @@ class SimulationRun:
             return None                   # a stamp's sec past int32: as the per-tick path does
         if ahead.shown is None or ahead.shown[0] is not visualization or i not in ahead.shown[1]:
             ticks, stamps, due = [], [], self._next_visualization_ns    # this tick's and the next
-            for j in range(i, len(ahead.rows)):
-                t_j = t_ns + (j - i) * ahead.period_ns
-                if t_j >= due:
-                    ticks.append(j)
-                    stamps.append(t_j)
-                    due = self._next_visualization(due, t_j)
+            n, period = len(ahead.rows), ahead.period_ns
+            j = i + max(0, -((t_ns - due) // period))     # the first row at or after due
+            while j < n:
+                t_j = t_ns + (j - i) * period
+                ticks.append(j)
+                stamps.append(t_j)
+                due = self._next_visualization(due, t_j)           # > t_j
+                j = i - ((t_ns - due) // period)                   # the first row at or after it
             shown = visualization.shown_block(stamps, ahead.table[ticks], ahead.model)
             ahead.shown = (visualization, dict(zip(ticks, zip(stamps, shown))))
         stamp, shown = ahead.shown[1][i]
