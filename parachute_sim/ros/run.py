@@ -101,8 +101,9 @@ class Lookahead:
         self.period_ns, self.step = period_ns, sim.integration_step
         self.times, self.states, self.rows, self.table = computed      # table: the rows' array
         self.index = 0
-        #: (the VisualizationMessages that made them, {row index: (stamp ns, the four messages of
-        #: VisualizationMessages.shown)}) for the visualization ticks ahead, or None.
+        #: [the VisualizationMessages that made them, the row indexes of the visualization ticks
+        #: ahead, their stamps (ns), their four messages (VisualizationMessages.shown_block), the
+        #: position of the next to take], or None.
         self.shown = None
 
 
@@ -411,20 +412,28 @@ class SimulationRun:
         i, t_ns = ahead.index - 1, self.t_ns
         if t_ns + len(ahead.rows) * ahead.period_ns >= 2**31 * 1_000_000_000:
             return None                   # a stamp's sec past int32: as the per-tick path does
-        if ahead.shown is None or ahead.shown[0] is not visualization or i not in ahead.shown[1]:
-            ticks, stamps, due = [], [], self._next_visualization_ns    # this tick's and the next
-            n, period = len(ahead.rows), ahead.period_ns
-            j = i + max(0, -((t_ns - due) // period))     # the first row at or after due
+        shown = ahead.shown
+        if shown is not None and shown[0] is visualization:
+            k = shown[4]                  # the next one: they are taken in order
+            if k < len(shown[1]) and shown[1][k] == i:
+                shown[4] = k + 1
+                return shown[3][k] if shown[2][k] == t_ns else None
+        n, period = len(ahead.rows), ahead.period_ns
+        every = self.settings.visualization_period_ns
+        if every < period:                # every row is a visualization tick
+            ticks = list(range(i, n))
+        else:       # this row's, then the first row at or after each due time: less than a
+            # period past it, so that the next due time is due + every (_next_visualization)
+            ticks, due = [i], self._next_visualization(self._next_visualization_ns, t_ns)
+            j = i - ((t_ns - due) // period)
             while j < n:
-                t_j = t_ns + (j - i) * period
                 ticks.append(j)
-                stamps.append(t_j)
-                due = self._next_visualization(due, t_j)           # > t_j
-                j = i - ((t_ns - due) // period)                   # the first row at or after it
-            shown = visualization.shown_block(stamps, ahead.table[ticks], ahead.model)
-            ahead.shown = (visualization, dict(zip(ticks, zip(stamps, shown))))
-        stamp, shown = ahead.shown[1][i]
-        return shown if stamp == t_ns else None
+                due += every
+                j = i - ((t_ns - due) // period)
+        stamps = [t_ns + (j - i) * period for j in ticks]
+        ahead.shown = [visualization, ticks, stamps,
+                       visualization.shown_block(stamps, ahead.table[ticks], ahead.model), 1]
+        return ahead.shown[3][0]
 
     def _visualization_messages(self) -> VisualizationMessages:
         """The visualization serializers of the current settings (made again, with new trails,
