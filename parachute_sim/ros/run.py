@@ -101,9 +101,9 @@ class Lookahead:
         self.period_ns, self.step = period_ns, sim.integration_step
         self.times, self.states, self.rows, self.table = computed      # table: the rows' array
         self.index = 0
-        #: [the VisualizationMessages that made them, the row indexes of the visualization ticks
-        #: ahead, their stamps (ns), their four messages (VisualizationMessages.shown_block), the
-        #: position of the next to take], or None.
+        #: (the VisualizationMessages that made them, [for each row: None, or (the stamp in ns,
+        #: the outlet items of VisualizationMessages.shown_block) of a visualization tick]), or
+        #: None.
         self.shown = None
 
 
@@ -403,22 +403,20 @@ class SimulationRun:
         return due if due > t_ns else t_ns + period
 
     def _shown_ahead(self, visualization: VisualizationMessages, row):
-        """The markers, transforms and /tf of this tick (VisualizationMessages.shown) when ``row``
-        is the look-ahead's current row: made at the first visualization tick of the look-ahead
-        for all its visualization ticks at once (VisualizationMessages.shown_block); else None."""
+        """The outlet items of the markers, transforms and /tf of this tick when ``row`` is the
+        look-ahead's current row: made at the first visualization tick of the look-ahead for all
+        its visualization ticks at once (VisualizationMessages.shown_block); else None."""
         ahead = self.ahead
         if ahead is None or ahead.index == 0 or ahead.rows[ahead.index - 1] is not row:
             return None
-        i, t_ns = ahead.index - 1, self.t_ns
-        if t_ns + len(ahead.rows) * ahead.period_ns >= 2**31 * 1_000_000_000:
-            return None                   # a stamp's sec past int32: as the per-tick path does
-        shown = ahead.shown
+        shown, t_ns = ahead.shown, self.t_ns
         if shown is not None and shown[0] is visualization:
-            k = shown[4]                  # the next one: they are taken in order
-            if k < len(shown[1]) and shown[1][k] == i:
-                shown[4] = k + 1
-                return shown[3][k] if shown[2][k] == t_ns else None
-        n, period = len(ahead.rows), ahead.period_ns
+            made = shown[1][ahead.index - 1]
+            if made is not None and made[0] == t_ns:
+                return made[1]
+        i, n, period = ahead.index - 1, len(ahead.rows), ahead.period_ns
+        if t_ns + n * period >= 2**31 * 1_000_000_000:
+            return None                   # a stamp's sec past int32: as the per-tick path does
         every = self.settings.visualization_period_ns
         if every < period:                # every row is a visualization tick
             ticks = list(range(i, n))
@@ -431,9 +429,12 @@ class SimulationRun:
                 due += every
                 j = i - ((t_ns - due) // period)
         stamps = [t_ns + (j - i) * period for j in ticks]
-        ahead.shown = [visualization, ticks, stamps,
-                       visualization.shown_block(stamps, ahead.table[ticks], ahead.model), 1]
-        return ahead.shown[3][0]
+        made = [None] * n
+        for j, stamp, items in zip(ticks, stamps, visualization.shown_block(
+                stamps, ahead.table[ticks], ahead.model)):
+            made[j] = (stamp, items)
+        ahead.shown = (visualization, made)
+        return made[i][1]
 
     def _visualization_messages(self) -> VisualizationMessages:
         """The visualization serializers of the current settings (made again, with new trails,

@@ -279,26 +279,31 @@ class VisualizationMessages:
                 self._canopy_transform(sec, nanosec, *canopy_pose),
                 self._tf(sec, nanosec, *load_pose, *canopy_pose))
 
-    def shown_block(self, stamps_ns, rows, model) -> list[tuple[bytes, bytes, bytes, bytes]]:
-        """:meth:`shown` for several output rows at once (their stamps ``stamps_ns``), the same
-        bytes."""
-        return self._block.messages(stamps_ns, model.world_block(rows))
+    def shown_block(self, stamps_ns, rows, model) -> list[list[tuple[str, bytes, int]]]:
+        """For several output rows at once (their stamps ``stamps_ns``): the outlet items
+        (topic, bytes, stamp) of :meth:`shown`'s four messages, the same bytes."""
+        return [[("~/markers", markers, t_ns), ("~/load/transform", load_transform, t_ns),
+                 ("~/canopy/transform", canopy_transform, t_ns), ("/tf", tf, t_ns)]
+                for t_ns, (markers, load_transform, canopy_transform, tf)
+                in zip(stamps_ns, self._block.messages(stamps_ns, model.world_block(rows)))]
 
     def fill(self, t_ns: int, row, model, motion=None, shown=None) -> list[tuple[str, bytes, int]]:
         """(topic, serialized message, ``t_ns``) of the visualization topics for one output row of
-        ``model``: the markers, the transforms and /tf (``shown``: these four when the caller has
-        them already from :meth:`shown_block`, else :meth:`shown` with ``motion``), then the two
-        Paths when a pose joins the trails."""
-        sec, nanosec = divmod(t_ns, 1_000_000_000)
-        load_pose, _, canopy_pose, _ = model.world_motion(row) if motion is None else motion
-        markers, load_transform, canopy_transform, tf = (
-            self.shown(t_ns, row, model, (load_pose, None, canopy_pose, None)) if shown is None
-            else shown)
-        batch = [("~/markers", markers, t_ns), ("~/load/transform", load_transform, t_ns),
-                 ("~/canopy/transform", canopy_transform, t_ns), ("/tf", tf, t_ns)]
+        ``model``: the markers, the transforms and /tf (``shown``: their items from
+        :meth:`shown_block` when the caller has them, not changed here; else :meth:`shown` with
+        ``motion``), then the two Paths when a pose joins the trails."""
+        if shown is None:
+            load_pose, _, canopy_pose, _ = model.world_motion(row) if motion is None else motion
+            markers, load_transform, canopy_transform, tf = self.shown(
+                t_ns, row, model, (load_pose, None, canopy_pose, None))
+            shown = [("~/markers", markers, t_ns), ("~/load/transform", load_transform, t_ns),
+                     ("~/canopy/transform", canopy_transform, t_ns), ("/tf", tf, t_ns)]
         load_trail, canopy_trail = self.trails
-        path = load_trail.message(t_ns, sec, nanosec, load_pose)
-        if path is not None:                    # both trails take their poses at the same times
-            batch += [("~/trajectory", path, t_ns), ("~/canopy/trajectory", canopy_trail.message(
-                t_ns, sec, nanosec, canopy_pose), t_ns)]
+        if t_ns < load_trail.next_ns:           # the usual case: no pose joins the trails
+            return shown
+        load_pose, _, canopy_pose, _ = model.world_motion(row) if motion is None else motion
+        sec, nanosec = divmod(t_ns, 1_000_000_000)     # both trails take their poses together
+        batch = shown + [("~/trajectory", load_trail.message(t_ns, sec, nanosec, load_pose), t_ns),
+                         ("~/canopy/trajectory", canopy_trail.message(t_ns, sec, nanosec,
+                                                                      canopy_pose), t_ns)]
         return batch
