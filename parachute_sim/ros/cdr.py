@@ -361,18 +361,20 @@ class TemplateBlock:
     def messages(self, stamps_ns, source) -> list[tuple[bytes, ...]]:
         """For each row k: the messages' bytes (a tuple in the order of the templates) at the
         stamp ``stamps_ns[k]`` (int ns) with the doubles of ``source[k]`` (see ``sources``)."""
+        whole, stride = self.filled(stamps_ns, source)
+        return [tuple(whole[k + a:k + b] for a, b in self.spans)
+                for k in range(0, len(stamps_ns) * stride, stride)]
+
+    def filled(self, stamps_ns, source) -> tuple[bytes, int]:
+        """(the rows of :meth:`messages` in one piece, its stride): row k's message i is
+        ``whole[k * stride + a:k * stride + b]``, (a, b) = ``spans[i]``."""
         n = len(stamps_ns)
         if len(self._buffer) < n:              # kept: only the variables change
             self._buffer = np.tile(self._base, (max(n, 64), 1))
             self._words, self._doubles = self._buffer.view("<u4"), self._buffer.view("<f8")
         _fill_rows(self._words, self._doubles, np.asarray(source, float), self._fields,
                    self._scale, np.array(stamps_ns, np.int64), self._stamp_at)
-        whole, stride = self._buffer[:n].tobytes(), self._buffer.shape[1]
-        if len(self.spans) == 4:                # spelt out: the visualization's four messages
-            (a0, b0), (a1, b1), (a2, b2), (a3, b3) = self.spans
-            return [(whole[k + a0:k + b0], whole[k + a1:k + b1], whole[k + a2:k + b2],
-                     whole[k + a3:k + b3]) for k in range(0, n * stride, stride)]
-        return [tuple(whole[k + a:k + b] for a, b in self.spans) for k in range(0, n * stride, stride)]
+        return self._buffer[:n].tobytes(), self._buffer.shape[1]
 
 
 def transform_body(t: Template, prefix: str, frame_id: str, child_frame_id: str) -> None:

@@ -406,15 +406,17 @@ class SimulationRun:
         """The outlet items of the markers, transforms and /tf of this tick when ``row`` is the
         look-ahead's current row: made at the first visualization tick of the look-ahead for all
         its visualization ticks at once (VisualizationMessages.shown_block); else None."""
-        ahead = self.ahead
-        if ahead is None or ahead.index == 0 or ahead.rows[ahead.index - 1] is not row:
+        ahead, t_ns = self.ahead, self.t_ns
+        if ahead is None:
             return None
-        shown, t_ns = ahead.shown, self.t_ns
+        i, shown = ahead.index - 1, ahead.shown
+        if i < 0 or ahead.rows[i] is not row:
+            return None
         if shown is not None and shown[0] is visualization:
-            made = shown[1][ahead.index - 1]
+            made = shown[1][i]
             if made is not None and made[0] == t_ns:
                 return made[1]
-        i, n, period = ahead.index - 1, len(ahead.rows), ahead.period_ns
+        n, period = len(ahead.rows), ahead.period_ns
         if t_ns + n * period >= 2**31 * 1_000_000_000:
             return None                   # a stamp's sec past int32: as the per-tick path does
         every = self.settings.visualization_period_ns

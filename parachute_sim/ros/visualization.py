@@ -282,10 +282,12 @@ class VisualizationMessages:
     def shown_block(self, stamps_ns, rows, model) -> list[list[tuple[str, bytes, int]]]:
         """For several output rows at once (their stamps ``stamps_ns``): the outlet items
         (topic, bytes, stamp) of :meth:`shown`'s four messages, the same bytes."""
-        return [[("~/markers", markers, t_ns), ("~/load/transform", load_transform, t_ns),
-                 ("~/canopy/transform", canopy_transform, t_ns), ("/tf", tf, t_ns)]
-                for t_ns, (markers, load_transform, canopy_transform, tf)
-                in zip(stamps_ns, self._block.messages(stamps_ns, model.world_block(rows)))]
+        whole, stride = self._block.filled(stamps_ns, model.world_block(rows))
+        (a0, b0), (a1, b1), (a2, b2), (a3, b3) = self._block.spans     # the messages of a row
+        return [[("~/markers", whole[k + a0:k + b0], t_ns),
+                 ("~/load/transform", whole[k + a1:k + b1], t_ns),
+                 ("~/canopy/transform", whole[k + a2:k + b2], t_ns), ("/tf", whole[k + a3:k + b3], t_ns)]
+                for k, t_ns in zip(range(0, len(stamps_ns) * stride, stride), stamps_ns)]
 
     def fill(self, t_ns: int, row, model, motion=None, shown=None) -> list[tuple[str, bytes, int]]:
         """(topic, serialized message, ``t_ns``) of the visualization topics for one output row of
