@@ -145,10 +145,11 @@ class ContainerWriter:
     open chunk); ``first_log_time`` and ``last_log_time`` are those of the accepted messages
     (``None`` and 0 before the first).
 
-    The open chunk is a list of its records' parts, joined once when the chunk is finished (a
-    ``bytearray`` grown message by message is copied whenever its allocation cannot grow in
-    place); each message costs one precompiled ``struct`` pack, the parts appended and two ints
-    appended to its channel's flat ``[log_time, offset, ...]`` index list.
+    The open chunk is a list of its records' parts (joined when the chunk is finished: a
+    ``bytearray`` grown message by message was copied at each of its reallocations, which cost
+    the node's visualization ticks, the largest messages, 100-300 us each); each message costs one
+    precompiled ``struct`` pack, two list appends and two ints appended to its channel's flat
+    ``[log_time, offset, ...]`` index list.
     """
 
     def __init__(self, sink: FileSink, chunk_size: int, compression: str = "",
