@@ -145,11 +145,9 @@ class ContainerWriter:
     open chunk); ``first_log_time`` and ``last_log_time`` are those of the accepted messages
     (``None`` and 0 before the first).
 
-    The open chunk is a list of its records' parts (joined when the chunk is finished: a
-    ``bytearray`` grown message by message was copied at each of its reallocations, which cost
-    the node's visualization ticks, the largest messages, 100-300 us each); each message costs one
-    precompiled ``struct`` pack, two list appends and two ints appended to its channel's flat
-    ``[log_time, offset, ...]`` index list.
+    The open chunk is a ``bytearray``; each message costs one precompiled
+    ``struct`` pack plus the data, and two ints appended to its channel's
+    flat ``[log_time, offset, ...]`` index list.
     """
 
     def __init__(self, sink: FileSink, chunk_size: int, compression: str = "",
@@ -184,8 +182,7 @@ class ContainerWriter:
         else:
             raise ValueError(f"unsupported compression {compression!r}")
         self._compression_str = _mcap_str(compression)
-        self._parts: list[bytes] = []       # the records of the open chunk, in parts
-        self._chunk_len = 0                 # their length
+        self.chunk = bytearray()            # records of the open chunk
         self.index: dict[int, list[int]] = {}  # channel -> [log_time, offset, ...] in chunk
         self._schemas: list[bytes] = []     # encoded records, repeated in the summary
         self._channels: list[bytes] = []
@@ -228,9 +225,8 @@ class ContainerWriter:
         return channel_id
 
     def _add_to_chunk(self, record: bytes) -> None:
-        self._parts.append(record)
-        self._chunk_len += len(record)
-        if self._chunk_len > self.chunk_size:
+        self.chunk += record
+        if len(self.chunk) > self.chunk_size:
             self.flush()
 
     def _refuse(self, channel_id, log_time: int | None = None, last: int = 0) -> None:
@@ -268,17 +264,18 @@ class ContainerWriter:
         head = _MESSAGE_HEAD.pack(_OP_MESSAGE, _MESSAGE_HEAD_LEN + len(data), channel_id,
                                   count & 0xFFFFFFFF if sequence is None else sequence,
                                   log_time, publish_time)  # may raise struct.error
+        chunk = self.chunk
         entries = self.index.get(channel_id)
         if entries is None:
             entries = self.index[channel_id] = []
-        entries += (log_time, self._chunk_len)
-        self._parts += (head, data)
-        self._chunk_len += len(head) + len(data)
+        entries += (log_time, len(chunk))
+        chunk += head
+        chunk += data
         self.message_counts[channel_id] = count
         self.last_log_time = log_time
         if self.first_log_time is None:
             self.first_log_time = log_time
-        if self._chunk_len > self.chunk_size:
+        if len(chunk) > self.chunk_size:
             self._finish_chunk(wait=False)
 
     def add_messages(self, messages: Iterable[tuple[int, bytes, int]]) -> None:
@@ -292,8 +289,7 @@ class ContainerWriter:
         if self.failure is not None:
             raise self.failure
         counts = self.message_counts
-        parts = self._parts
-        size = self._chunk_len
+        chunk = self.chunk
         index = self.index
         limit = self.chunk_size
         pack = _MESSAGE_HEAD.pack
@@ -320,15 +316,14 @@ class ContainerWriter:
                 entries = index.get(channel_id)
                 if entries is None:
                     entries = index[channel_id] = []
-                entries += (log_time, size)
-                parts += (head, data)
-                size += len(head) + len(data)
-                if size > limit:
-                    self._chunk_len = size
-                    self._finish_chunk(wait=False)      # (an OSError leaves size as it is)
-                    parts, size, index = self._parts, self._chunk_len, self.index
+                entries += (log_time, len(chunk))
+                chunk += head
+                chunk += data
+                if len(chunk) > limit:
+                    self._finish_chunk(wait=False)
+                    chunk = self.chunk
+                    index = self.index
         finally:
-            self._chunk_len = size
             self.last_log_time = last
             self.first_log_time = first
 
@@ -347,7 +342,7 @@ class ContainerWriter:
     def discard(self) -> None:
         """Forget the open chunk and the chunks not yet written (storage failed)."""
         self.halt()
-        self._parts, self._chunk_len = [], 0
+        self.chunk = bytearray()
         self.index = {}
         self._queued_messages = 0
 
@@ -426,14 +421,14 @@ class ContainerWriter:
         index = self.index
         if not index:
             return False
-        records = b"".join(self._parts)
+        records = self.chunk
         # log times never decrease (add_message refuses it): each channel's first and last
         start = min(entries[0] for entries in index.values())
         end = max(entries[-2] for entries in index.values())
         size = len(records)
         comp = self._compression_str
         background = self._background and not wait
-        payload = self._compress(records) if self._compress is not None else None
+        payload = self._compress(bytes(records)) if self._compress is not None else None
         payload_length = size if payload is None else len(payload)
         chunk_start = self._queued_end if self._worker is not None else self._sink.pos
         chunk_length = _CHUNK_HEAD.size + len(comp) + 8 + payload_length
@@ -466,7 +461,7 @@ class ContainerWriter:
             if self._worker is not None:
                 self._queued_end = self._sink.pos
 
-        self._parts, self._chunk_len = [], 0
+        self.chunk = bytearray()
         self.index = {}
         self.chunk_count += 1
         if self.chunk_count == 1:
