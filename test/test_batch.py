@@ -74,6 +74,17 @@ def test_ground_contact_cases_leave_the_batch(batch):
     assert np.isfinite(arr[0]).all()
 
 
+@pytest.mark.parametrize("model, method", [("planar", m) for m in METHODS]
+                         + [("spatial", "rk4"), ("point_mass", "rk4")])
+def test_a_case_that_starts_on_the_ground_lands_at_its_start(model, method):
+    cases = [Parameters.create(altitude=0.0, model=model), Parameters.create(altitude=10.0, model=model)]
+    b = simulate_batch(cases, 5.0, 0.1, method=method)
+    alone = simulate(cases[0], 5.0, 0.1, method="rk4")
+    assert b.ground_contact[0] == 0.0 == alone.ground_contact and b.ground_contact[1] > 1.0
+    np.testing.assert_array_equal(b.result(0).table, alone.table)    # one row, at t = 0
+    assert np.isnan(b.states[0, 1:]).all()
+
+
 def test_rk4_equals_the_node_stepper(params):
     """The batch RK4 does the node's arithmetic: same steps, same results to rounding."""
     subset = [p for p in params if p.altitude > 1000.0 or p.atmosphere == "constant"][:4]

@@ -183,6 +183,14 @@ def test_ground_contact_is_an_event():
         assert np.all(np.diff(res["t"]) > 0)
 
 
+@pytest.mark.parametrize("model", ["planar", "spatial", "point_mass"])
+@pytest.mark.parametrize("method", ["adaptive", "rk4"])
+def test_a_start_on_the_ground_is_a_contact_at_its_start(model, method):
+    res = simulate(Parameters.create(altitude=0.0, model=model), 5.0, 0.1, method=method)
+    assert res.ground_contact == 0.0
+    assert len(res.table) == 1 and res["t"][0] == 0.0        # one row: nothing flown below it
+
+
 def test_ground_contact_with_varying_density_lands_at_zero_altitude():
     params = Parameters.create(altitude=300.0, atmosphere="isa", porosity=0.042)
     adaptive = simulate(params, 60.0, 0.1)

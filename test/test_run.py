@@ -290,6 +290,14 @@ def test_ground_contact(auto_reset):
     assert t == sorted(t)
 
 
+@pytest.mark.parametrize("auto_reset", [False, True])
+def test_a_start_on_the_ground_ends_the_run_at_once(auto_reset):
+    run, out = make_run(altitude=0.0, auto_reset=auto_reset, real_time_factor=0.0)
+    run.tick()
+    assert len(out.events("ground_contact")) == 1 and not out.events("reset")
+    assert run.ended == "ground_contact" and run.t_ns == 0   # a restart would land at once
+
+
 def test_duration_ends_the_run_at_its_time():
     run, out = make_run(duration=1.01, publish_rate=50.0)
     while not run.ended:

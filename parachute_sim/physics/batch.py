@@ -302,8 +302,24 @@ def simulate_batch(params_list, duration: float = 60.0, output_dt: float = 0.1,
         return _fly_batch(params_list, resolved, events, times, integration_step, progress)
     if (method == "abm6" and _compiled_enabled()
             and all(p.turbulence == "none" for p in params_list)):
-        return _abm6_compiled(params_list, resolved, times, integration_step, progress)
-    return _vectorised(params_list, resolved, times, method, integration_step, rtol, atol, progress)
+        return _on_the_ground_at_start(
+            _abm6_compiled(params_list, resolved, times, integration_step, progress))
+    return _on_the_ground_at_start(
+        _vectorised(params_list, resolved, times, method, integration_step, rtol, atol, progress))
+
+
+def _on_the_ground_at_start(result: BatchResult) -> BatchResult:
+    """``result`` with each case that starts at or below the ground (``altitude`` 0) landed at
+    t = 0 in its initial state, as the flight engine lands it (the vectorised kernels look for a
+    crossing of the ground only)."""
+    for i in [i for i, p in enumerate(result.params) if p.altitude <= 0.0]:
+        result.ground_contact[i] = 0.0
+        result.contact_states[i] = result.states[i, 0]
+        result.states[i, 1:] = np.nan
+        if result.winds is not None:
+            result.contact_winds[i] = result.winds[i, 0]
+            result.winds[i, 1:] = 0.0
+    return result
 
 
 def _check_options(params_list, duration, output_dt, method, integration_step, tables,
@@ -471,8 +487,8 @@ def _fly_batch(params_list, resolved, events, times, h_max, progress) -> BatchRe
         table = rows[i][~np.isnan(rows[i][:, 0])]
         gc = None
         if contact_rows[i] is not None:
-            table = np.vstack([table, contact_rows[i]])
             gc = contact_t[i] = float(contact_rows[i][0])
+            table = np.vstack([table[table[:, 0] < gc], contact_rows[i]])
             contact_w[i] = contact_rows[i][-n_air:]
         results.append(SimulationResult(table, p, gc, "batch-rk4", names))
     return BatchResult(params_list, times, states, contact_t, contact_y, "rk4", resolved,
@@ -534,6 +550,8 @@ def _fly_case(engine, times: np.ndarray, events: list, h_max: float, rows: np.nd
     the row at ground contact or None)."""
     n_t, sim = len(times), engine._sim
     rows[0], states[0] = sim.model.output_row(0.0, sim.state), sim.state
+    if sim.ground_contact is not None:                 # it starts on the ground
+        return 0, rows[0].copy()
     # simulate(method='rk4') takes one integration step at a time (as the node at its default
     # publish rate), so every interval is flown in step mode
     k, step_mode, taken = 1, True, 0

@@ -144,6 +144,10 @@ class FlightEngine:
         self._reset_due = False
         self._names = tuple(s.model.output_names)
         self._t_col = self._names.index("t")
+        #: the flight starts on the ground: the first advance reports the contact
+        self._landed_at_start = self._sim.ground_contact is not None
+        if self._landed_at_start:
+            self._landed()
 
     # -- what the flight is now ----------------------------------------------------------------
 
@@ -327,7 +331,8 @@ class FlightEngine:
         the flight has ended (:attr:`ended`) or the period failed (:attr:`failure`; the state is
         the last good one, a reset recovers)."""
         self._catch_up()
-        self.contact, self.failure = False, None
+        self.contact, self.failure = self._landed_at_start, None
+        self._landed_at_start = False
         if self.ended is not None:
             return None
         if self._timeline:
@@ -383,8 +388,8 @@ class FlightEngine:
         self.contact = True
         if self.first_contact is None:
             self.first_contact = self._sim.ground_contact
-        if self.setup.auto_reset:
-            self._reset_due = True
+        if self.setup.auto_reset and self._sim.model.altitude0 > 0.0:
+            self._reset_due = True          # (a restart from the ground would land at once)
         else:
             self.ended = "ground_contact"
 
@@ -504,6 +509,8 @@ def fly_adaptive(params: Parameters, model: Model, times: np.ndarray, integratio
     sim, timeline = engine._sim, list(events)
     end = float(times[-1])
     rows, next_out, contact = [engine.row()], 1, None
+    if sim.ground_contact is not None:             # it starts on the ground
+        return np.array(rows), sim.ground_contact
     while sim.t < end - 1e-12:
         while timeline and timeline[0].t <= sim.t + 1e-12:
             engine.apply_at_step(timeline.pop(0))

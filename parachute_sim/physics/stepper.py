@@ -73,6 +73,7 @@ class Simulator:
         self.air = self.model.make_air(self.integration_step)
         self.model.air = self.air
         self._state = self.model.initial_state()
+        self._contact_at_start()
 
     @property
     def state(self) -> tuple:
@@ -109,6 +110,12 @@ class Simulator:
         self.ground_contact = None
         self.air.forget_gusts_before(t)
         self.air.restart_turbulence_if_before(t, self.model.altitude0 - self.model.s)
+        self._contact_at_start()
+
+    def _contact_at_start(self) -> None:
+        """A start at or below the ground (``altitude`` 0) is a ground contact at its time."""
+        if self.altitude <= 0.0:
+            self.ground_contact = self.t
 
     def set_params(self, params: Parameters, model: ParachuteModel | None = None) -> None:
         """Change the parameters, keeping the current state (applies from the next step); the
