@@ -6,7 +6,9 @@
 * visualisation: ``visualization_rate`` 10 Hz (the default: markers, transforms, trails)
   against 0 (off); target >= 0.9;
 * the spatial model: ``model:=spatial`` against the planar model, both with the
-  defaults (visualisation at 10 Hz), and both in moderate turbulence; target >= 0.5.
+  defaults (visualisation at 10 Hz), and both in moderate turbulence; target >= 0.5;
+* the drop: ``start:=release`` against ``start:=steady`` (model point_mass); a release costs at
+  most 1.3x a steady flight of the same duration: target >= 1 / 1.3.
 
 Each figure is the median over ``--pairs`` of (with / without), the two flights of a pair flown one
 after the other (the machines here are noisy: a ratio of neighbours holds when absolute speeds
@@ -38,6 +40,8 @@ FEATURES = {
     "spatial model (vs planar)": (("model:=planar",), ("model:=spatial",), 0.5),
     "spatial model in moderate turbulence (vs planar in it)": (
         ("model:=planar", "turbulence:=moderate"), ("model:=spatial", "turbulence:=moderate"), 0.5),
+    "a drop from release, point_mass (vs its start at steady descent)": (
+        ("model:=point_mass",), ("model:=point_mass", "start:=release"), 1 / 1.3),
 }
 
 

@@ -23,7 +23,7 @@ def main():
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
     runs = [["bench_accuracy.py"], ["bench_recorder.py"], ["bench_batch.py"], ["bench_identify.py"],
-            ["bench_montecarlo.py"],
+            ["bench_montecarlo.py"], ["bench_drop.py"],
             ["bench_costs.py"] + (["--pairs", "2", "--duration", "60"] if args.quick else []),
             ["bench_visualization_parts.py"] + (["--pairs", "2", "--duration", "60"] if args.quick
                                                 else []),

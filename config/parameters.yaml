@@ -217,6 +217,119 @@ physics:
     description: >-
       Height of the ground point under the world frame's origin above the WGS-84 ellipsoid (the
       ground's, not the release altitude, which is altitude above it).
+  start:
+    default: steady
+    unit: ""
+    choices: [steady, release]
+    read_only: true
+    description: >-
+      How the flight starts: 'steady', at steady descent under the open canopy (the report's start),
+      or 'release', from an aircraft: free fall, deployment, inflation with its opening load, then
+      the open canopy (docs/drop.md). Model 'point_mass' flies 'release'; the planar and spatial
+      models start at steady descent. Read-only in the node.
+  release_speed:
+    default: 60.0
+    unit: m/s
+    min: 0.0
+    max: 300.0
+    description: >-
+      start 'release': the load's airspeed at release (the aircraft's airspeed; 0: a hover).
+  release_heading:
+    default: 0.0
+    unit: deg
+    min: -360.0
+    max: 360.0
+    description: >-
+      start 'release': where the aircraft flies toward at release, clockwise from north.
+  release_flight_path:
+    default: 0.0
+    unit: deg
+    min: -90.0
+    max: 90.0
+    description: >-
+      start 'release': the aircraft's flight-path angle at release, positive climbing (0: level).
+  load_drag_area:
+    default: 0.5
+    unit: m^2
+    min: 0.0
+    max: 100.0
+    description: >-
+      start 'release': drag area C_D S of the load and the packed parachute as one body, in free fall
+      and during deployment (about 0.5 m^2 for a person or a small container; representative).
+  deploy_trigger:
+    default: time
+    unit: ""
+    choices: [time, altitude, manual]
+    description: >-
+      start 'release': what deploys the parachute: 'time', deploy_delay after release (a static
+      line is a short delay); 'altitude', at the first integration step at or below deploy_altitude;
+      'manual', a deploy event (a scenario file's, or the node's ~/deploy service).
+  deploy_delay:
+    default: 1.0
+    unit: s
+    min: 0.0
+    max: 600.0
+    description: "deploy_trigger 'time': time from release to deploy."
+  deploy_altitude:
+    default: 300.0
+    unit: m
+    min: 0.0
+    max: 20000.0
+    description: "deploy_trigger 'altitude': the load's altitude above the ground at deploy."
+  deployment_time:
+    default: 1.0
+    unit: s
+    min: 0.0
+    max: 60.0
+    description: >-
+      start 'release': time from deploy to line stretch, while the lines pay out (the pack's drag as
+      in free fall plus pilot_drag_area).
+  pilot_drag_area:
+    default: 0.1
+    unit: m^2
+    min: 0.0
+    max: 50.0
+    description: >-
+      start 'release': drag area of the pilot chute (or deployment bag) pulling the lines out during
+      deployment, and the canopy's drag area at line stretch, where its fill starts.
+  nominal_diameter:
+    default: 9.7
+    unit: m
+    min: 0.1
+    max: 200.0
+    description: >-
+      Nominal diameter D0 of the canopy (its fill time is fill_constant D0 / v at line stretch); the
+      guide-surface canopy's (config/canopies/guide_surface.yaml).
+  fill_constant:
+    default: 8.0
+    unit: "1"
+    min: 0.01
+    max: 100.0
+    description: >-
+      Fill constant n of the canopy: the fill time is t_f = n D0 / v_ls (v_ls the airspeed at line
+      stretch); the guide-surface canopy's (representative).
+  inflation_exponent:
+    default: 2.0
+    unit: "1"
+    min: 0.05
+    max: 20.0
+    description: >-
+      Exponent j of the drag area's growth in the fill, (C_D S)(t) = (C_D S)_ls + ((C_D S)_open -
+      (C_D S)_ls) ((t - t_ls) / t_f)^j.
+  overinflation:
+    default: 1.0
+    unit: "1"
+    min: 1.0
+    max: 3.0
+    description: >-
+      Over-inflation C_k: the fill's curve goes on to C_k (C_D S)_open, then ramps back to
+      (C_D S)_open over overinflation_time (1: none).
+  overinflation_time:
+    default: 0.0
+    unit: s
+    min: 0.0
+    max: 60.0
+    description: "Time of the ramp back from the over-inflation peak to the open drag area."
 
 # Parameters of the ROS node only (parachute_sim_node). `read_only: true`: set at start only.
 node:

@@ -319,15 +319,21 @@ def test_live_parameter_changes(start_node, ros_client):
     events = c.subscribe(DiagnosticStatus, f"{NS}/events", EVENTS_QOS)
     ready(c, states)
 
-    def sim_rate(seconds=1.0):
-        time.sleep(0.2)
+    def lock_drift(rate, seconds=2.0):
+        """How far (s of simulation time) the time lock moved against ``rate`` times the wall
+        clock over ``seconds``: the least offset rate * wall - sim in the last quarter less that
+        in the first (DDS and scheduling only ever add latency, and a late tick catches up: the
+        minima are the clean samples)."""
+        time.sleep(0.3)
         n = len(clock)
         time.sleep(seconds)
-        (w0, m0), (w1, m1) = clock[n], clock[-1]
-        return (stamp_s(m1.clock) - stamp_s(m0.clock)) / (w1 - w0)
+        offset = np.array([rate * w - stamp_s(m.clock) for w, m in clock[n:]])
+        k = max(1, len(offset) // 4)
+        return offset[-k:].min() - offset[:k].min()
 
     assert c.set_parameters(NS, {"real_time_factor": 4})[0].successful     # an int
-    assert 3.5 < sim_rate() < 4.5
+    drift = lock_drift(4.0)
+    assert abs(drift) < 0.06, f"{drift:.3f} s over 1.5 s: not 4 s of simulation a wall second"
     assert c.set_parameters(NS, {"real_time_factor": 1.0, "publish_rate": 10.0})[0].successful
     time.sleep(0.3)
     n = len(states)

@@ -20,7 +20,7 @@ from parachute_sim.physics.simulator import Simulator, simulate
 from parachute_sim.recording.flight import compare, recorded_flight, resimulate
 from parachute_sim.recording.runs import read_run
 
-HEADER = "t,east,north,up,v_east,v_north,v_up,w_east,w_north,w_up"
+HEADER = "t,east,north,up,v_east,v_north,v_up,w_east,w_north,w_up,phase,drag_area,line_tension"
 COL = {n: i for i, n in enumerate(OUTPUT_NAMES)}
 RK4 = ("--method", "rk4", "--output-dt", 0.02)
 
@@ -258,7 +258,7 @@ def test_a_node_process_flies_it_refuses_the_kick_and_its_recording_reruns(start
     c = ros_client
     states = c.subscribe(Float64MultiArray, "/parachute_sim/state", 1000)
     assert c.wait_for(lambda: len(states) > 5, 60), node.log
-    assert states[-1].layout.dim[0].label == HEADER and len(states[-1].data) == 10
+    assert states[-1].layout.dim[0].label == HEADER and len(states[-1].data) == 13
     answer = c.call(Trigger, "/parachute_sim/apply_gust")
     assert not answer.success and "no swing angle" in answer.message
     assert node.wait(60) == 0, node.log

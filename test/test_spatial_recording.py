@@ -339,7 +339,9 @@ def test_a_planar_recording_without_the_spatial_parameters_reads_without_a_warni
     rows = [list(simulate(Parameters.create(), 0.1, 0.1, method="rk4").table[0])]
     label = ",".join(PLANAR_NAMES)
     old = recorded_flight(_recording(tmp_path / "old.mcap", label, rows, "planar", PLANAR_IGNORED))
-    assert not [w for w in old.warnings for n in PLANAR_IGNORED if n in w], old.warnings
+    listed = {n for w in old.warnings if w.endswith(": the defaults are used")
+              for n in w.removeprefix("the start event carries no ").split(":")[0].split(", ")}
+    assert not listed & PLANAR_IGNORED, old.warnings
     assert old.values["wind_direction"] == 0.0
     lacking = recorded_flight(_recording(tmp_path / "lacking.mcap", label, rows, "planar",
                                          PLANAR_IGNORED | {"load_mass"}))

@@ -15,9 +15,13 @@ import math
 import numpy as np
 
 from parachute_sim.analysis import coning
+from parachute_sim.analysis import drop as drop_analysis
 from parachute_sim.analysis.segments import summarize
 from parachute_sim.physics import registry
+from parachute_sim.physics.inflation import OPEN
 
+#: Standard gravity (m/s^2), the unit of a deceleration in g.
+STANDARD_GRAVITY = 9.80665
 #: What a summary of a model without swing says of the oscillations.
 NO_SWING = "none: the model has no swing angle"
 
@@ -35,23 +39,31 @@ def touchdown_of(columns: dict, analysis: registry.AnalysisColumns, events) -> d
     return None
 
 
-def summarize_descent(table, names, events=()) -> dict:
+def summarize_descent(table, names, events=(), params=None) -> dict:
     """The analysis of a run of a model without swing (its columns ``names``; keys carry their
     units): ``model``, ``duration_s``, ``samples``, ``oscillations`` (empty) and ``swing``
     (:data:`NO_SWING`); ``drift_velocity_mps`` (the load's mean horizontal speed over the run) and
     ``drift_<position>_mps`` per position column; ``ground_track``: each position column at the end
     (``<name>_end_m``), ``distance_m`` from the start and ``path_length_m``; ``descent_rate_mps``
-    (the mean of -v_up over the run's last tenth); ``touchdown`` (:func:`touchdown_of`); ``events``."""
+    (the mean of -v_up over the run's last tenth); ``touchdown`` (:func:`touchdown_of`); ``events``.
+    A drop from release: the drift and the descent rate of its open part, and ``phases``
+    (:func:`~parachute_sim.analysis.drop.phases`) and ``opening``
+    (:func:`~parachute_sim.analysis.drop.opening`, the density and start altitude of ``params``,
+    default the parameters' defaults)."""
     kind = registry.kind_of_columns(names)
     a = kind.analysis
-    col = {n: np.asarray(table, float)[:, i] for i, n in enumerate(names)}
-    t = col["t"]
+    table = np.asarray(table, float)
+    col = {n: table[:, i] for i, n in enumerate(names)}
+    released = drop_analysis.has_phases(names) and bool(np.any(col["phase"] < OPEN))
+    steady = {n: c[col["phase"] == OPEN] for n, c in col.items()} if released else col
+    t = steady["t"]
     span = float(t[-1] - t[0]) if len(t) else 0.0
-    position = [col[n] for n in a.position]
+    position = [steady[n] for n in a.position]
     drift = [float((p[-1] - p[0]) / span) if span > 0 else math.nan for p in position]
-    steps = np.sqrt(sum(np.diff(p) ** 2 for p in position))
+    track = [col[n] for n in a.position]
+    steps = np.sqrt(sum(np.diff(p) ** 2 for p in track))
     tail = t >= t[-1] - 0.1 * span
-    return {
+    out = {
         "model": kind.name,
         "duration_s": span,
         "samples": int(len(t)),
@@ -59,14 +71,39 @@ def summarize_descent(table, names, events=()) -> dict:
         "swing": NO_SWING,
         "drift_velocity_mps": float(math.hypot(*drift)),
         **{f"drift_{n}_mps": d for n, d in zip(a.position, drift, strict=True)},
-        "descent_rate_mps": float(-np.mean(col["v_up"][tail])) if "v_up" in col else math.nan,
-        "ground_track": {**{f"{n}_end_m": float(p[-1]) for n, p in zip(a.position, position,
+        "descent_rate_mps": (float(-np.mean(steady["v_up"][tail])) if "v_up" in col and len(t)
+                             else math.nan),
+        "ground_track": {**{f"{n}_end_m": float(p[-1]) for n, p in zip(a.position, track,
                                                                          strict=True)},
-                         "distance_m": float(math.hypot(*(p[-1] for p in position))),
+                         "distance_m": float(math.hypot(*(p[-1] for p in track))),
                          "path_length_m": float(np.sum(steps))},
         "touchdown": touchdown_of(col, a, events),
         "events": list(events),
     }
+    if released:
+        from parachute_sim.physics.parameters import Parameters
+        params = params if params is not None else Parameters.create(model=kind.name)
+        out["duration_s"] = float(col["t"][-1] - col["t"][0])
+        out["phases"] = drop_analysis.phases(table, names, STANDARD_GRAVITY)
+        out["opening"] = drop_analysis.opening(table, names, params.altitude,
+                                               registry.model_of(params).density)
+    return out
+
+
+def start_parameters(events):
+    """The physics parameters of a recording's ``start`` event (its values as text), or None when
+    it has none or they cannot be read."""
+    from parachute_sim.physics.errors import ParachuteSimError
+    from parachute_sim.physics.parameters import Parameters, parameter_specs
+    start = next((e for e in events if e.get("kind") == "start"), None)
+    if start is None:
+        return None
+    specs = parameter_specs()
+    try:
+        return Parameters.create({n: specs[n].coerce(v) for n, v in start["values"].items()
+                                  if n in specs and specs[n].group == "physics"})
+    except (ParachuteSimError, ValueError):
+        return None
 
 
 def summarize_run(table, names, events=()) -> dict:
@@ -74,7 +111,7 @@ def summarize_run(table, names, events=()) -> dict:
     module docstring)."""
     kind = registry.kind_of_columns(names)
     if kind.analysis.swing is None:
-        return summarize_descent(table, names, events)
+        return summarize_descent(table, names, events, start_parameters(events))
     if kind.analysis.in_space:
         return coning.summarize_spatial(table, events)
     return summarize(table, names, events)

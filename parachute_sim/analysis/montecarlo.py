@@ -28,6 +28,8 @@ from typing import Any
 import numpy as np
 
 from parachute_sim.analysis import coning, footprint, segments
+from parachute_sim.analysis import drop as drop_analysis
+from parachute_sim.analysis.drop import DROP_OUTPUT_COLUMNS
 from parachute_sim.physics import batch as batch_module
 from parachute_sim.physics import registry, spatial
 from parachute_sim.physics.batch import simulate_batch
@@ -151,12 +153,22 @@ class Spec:
         dist = self.parameters.get("model")
         return dist.args["value"] if dist is not None else parameter_specs()["model"].default
 
+    @property
+    def releases(self) -> bool:
+        """Whether a case may start at release (``start: release``, constant or a choice)."""
+        dist = self.parameters.get("start")
+        values = () if dist is None else (
+            dist.args["values"] if dist.kind == "choice" else [dist.args["value"]])
+        return "release" in values
+
     def output_columns(self) -> list[str]:
-        """The output columns of the table (before ``status``): :data:`OUTPUT_COLUMNS`, and for the
-        model with a swing in space :data:`SPATIAL_OUTPUT_COLUMNS`."""
+        """The output columns of the table (before ``status``): :data:`OUTPUT_COLUMNS`, for the
+        model with a swing in space :data:`SPATIAL_OUTPUT_COLUMNS`, and for a drop from release
+        :data:`~parachute_sim.analysis.drop.DROP_OUTPUT_COLUMNS`."""
         analysis = registry.kind(self.model).analysis
         spatial = analysis.in_space and analysis.swing is not None
-        return [*OUTPUT_COLUMNS, *(SPATIAL_OUTPUT_COLUMNS if spatial else ())]
+        return [*OUTPUT_COLUMNS, *(SPATIAL_OUTPUT_COLUMNS if spatial else ()),
+                *(DROP_OUTPUT_COLUMNS if self.releases else ())]
 
     def scattered(self) -> list[str]:
         """The inputs that differ from case to case: the parameters and event values with a
@@ -508,7 +520,8 @@ def descent_case_outputs(result) -> dict:
     """The per-case outputs (:data:`OUTPUT_COLUMNS`, :data:`OSCILLATION_COLUMN` 'none' and
     ``status``) of one flight of a model without swing: the landing point its (east, north) in m,
     drift_mps the load's mean horizontal speed over the flight, max_lateral_speed_mps its largest
-    horizontal speed; the swing's figures NaN."""
+    horizontal speed; the swing's figures NaN; a drop from release adds its opening
+    (:func:`~parachute_sim.analysis.drop.opening`)."""
     out = {**dict.fromkeys(OUTPUT_COLUMNS, math.nan), OSCILLATION_COLUMN: "none"}
     analysis, names, table = registry.kind(result.params.model).analysis, result.output_names, result.table
     position = [table[:, names.index(n)] for n in analysis.position]
@@ -517,6 +530,9 @@ def descent_case_outputs(result) -> dict:
         out["status"] = "diverged"
         return out
     out["max_lateral_speed_mps"] = float(np.max(np.hypot(velocity[:, 0], velocity[:, 1])))
+    if result.params.start == "release" and drop_analysis.has_phases(names):
+        out.update(drop_analysis.opening(table, names, result.params.altitude,
+                                         registry.model_of(result.params).density))
     t = table[:, 0]
     span = float(t[-1] - t[0])
     out["drift_mps"] = (float(math.hypot(*(p[-1] - p[0] for p in position)) / span) if span > 0
@@ -774,7 +790,8 @@ def summary(frame) -> dict:
                                  for e in footprint.containment_ellipses(east, north)})
     return {"cases": int(len(frame)), "landing": landing,
             "outputs": {c: _statistics(frame[c].to_numpy(float))
-                        for c in (*OUTPUT_COLUMNS, *SPATIAL_OUTPUT_COLUMNS) if c in frame},
+                        for c in (*OUTPUT_COLUMNS, *SPATIAL_OUTPUT_COLUMNS, *DROP_OUTPUT_COLUMNS)
+                        if c in frame},
             "status": {s: int((frame["status"] == s).sum()) for s in STATUSES}}
 
 

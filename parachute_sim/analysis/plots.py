@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from parachute_sim.physics.files import replacing
+from parachute_sim.physics.inflation import OPEN
 
 
 def pyplot():
@@ -288,8 +289,44 @@ def spatial_run_figures(run: dict, out_dir, label: str = "run", segments: list |
                                "Period and damping per oscillation of the swing angle")]
 
 
+def drop_histories(run: dict, filename, title: str = "") -> Path:
+    """A drop's drag area (m^2), line tension (kN) and speed (m/s) against t (s), its phases
+    shaded and named, from release to twice the time of full open plus 5 s."""
+    from parachute_sim.physics.inflation import PHASE_NAMES
+    plt = pyplot()
+    t, phase = run["t"], run["phase"]
+    speed = np.sqrt(run["v_east"] ** 2 + run["v_north"] ** 2 + run["v_up"] ** 2)
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    for ax, values, label in zip(axes, (run["drag_area"], run["line_tension"] / 1000.0, speed),
+                                 ("drag area [m^2]", "line tension [kN]", "speed [m/s]"),
+                                 strict=True):
+        ax.plot(t, values, color="C0")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    from matplotlib.patches import Patch
+    bounds = np.r_[0, np.flatnonzero(np.diff(phase) != 0) + 1, len(t) - 1]
+    shown = {}
+    for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
+        color = f"C{int(phase[lo]) + 1}"
+        for ax in axes:
+            ax.axvspan(t[lo], t[hi], color=color, alpha=0.15, lw=0)
+        shown.setdefault(PHASE_NAMES[int(phase[lo])], color)
+    axes[0].legend(handles=[Patch(color=c, alpha=0.3, label=n) for n, c in shown.items()],
+                   loc="upper right", fontsize=8, ncol=len(shown))
+    opened = np.flatnonzero(phase >= OPEN)
+    if len(opened):                              # the opening, and as long again of the descent
+        axes[-1].set_xlim(t[0], min(t[-1], 2.0 * t[opened[0]] + 5.0))
+    axes[-1].set_xlabel("time t [s]")
+    fig.suptitle(title or "The drop: drag area, line tension and speed")
+    fig.tight_layout()
+    return save_figure(fig, filename)
+
+
 def descent_figures(run: dict, out_dir, label: str = "run", segments: list | None = None) -> list[Path]:
-    """The figure of one run of a model without swing: its ground track (``segments``: unused, a
-    run without swing has none)."""
-    return [ground_track({label: run}, Path(out_dir) / "ground_track.png", f"Ground track: {label}",
-                         canopy=False)]
+    """The figures of one run of a model without swing: its ground track (``segments``: unused, a
+    run without swing has none) and, for a drop from release, drop.png (:func:`drop_histories`)."""
+    out = [ground_track({label: run}, Path(out_dir) / "ground_track.png", f"Ground track: {label}",
+                        canopy=False)]
+    if "phase" in run and np.any(run["phase"] < OPEN):
+        out.append(drop_histories(run, Path(out_dir) / "drop.png", f"The drop: {label}"))
+    return out

@@ -215,12 +215,28 @@ def print_spatial(summary: dict) -> None:
               f"{td['v_up_mps']:.3f}) m/s (east, north, up)")
 
 
+def print_phases(summary: dict) -> None:
+    """The phases of a drop and its opening (a summary with ``phases``)."""
+    print("phases:")
+    for p in summary["phases"]:
+        print(f"  {p['phase']:<13s} t = {p['start_s']:8.3f} to {p['end_s']:8.3f} s "
+              f"({p['duration_s']:7.3f} s): altitude lost {p['altitude_lost_m']:8.2f} m, peak "
+              f"deceleration {p['peak_deceleration_g']:6.2f} g, peak line tension "
+              f"{p['peak_line_tension_N']:10.1f} N")
+    o = summary["opening"]
+    print(f"opening: force {o['opening_force_N']:.1f} N, shock factor "
+          f"{o['opening_shock_factor']:.4f}, full open at {o['altitude_at_full_open_m']:.2f} m")
+
+
 def print_descent(summary: dict) -> None:
     """The text output of the summary of a run without swing."""
+    if "phases" in summary:
+        print_phases(summary)
     print(f"oscillations: {summary['swing']}")
-    print(f"mean horizontal drift velocity: {summary['drift_velocity_mps']:.4f} m/s (east "
-          f"{summary['drift_east_mps']:.4f}, north {summary['drift_north_mps']:.4f}); descent rate "
-          f"{summary['descent_rate_mps']:.4f} m/s at the end")
+    print(f"mean horizontal drift velocity{' (open canopy)' if 'phases' in summary else ''}: "
+          f"{summary['drift_velocity_mps']:.4f} m/s (east {summary['drift_east_mps']:.4f}, north "
+          f"{summary['drift_north_mps']:.4f}); descent rate {summary['descent_rate_mps']:.4f} m/s "
+          "at the end")
     g = summary["ground_track"]
     print(f"ground track: ends at east {g['east_end_m']:.2f} m, north {g['north_end_m']:.2f} m, "
           f"{g['distance_m']:.2f} m from the start")

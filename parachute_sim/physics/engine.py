@@ -27,7 +27,7 @@ from parachute_sim.physics.scenario import ScenarioEvent
 from parachute_sim.physics.stepper import GammaLimitError, Simulator, model_of
 
 #: The event kinds, each with one name in code, on ``~/events`` and in scenario files.
-EVENT_KINDS = ("kick", "wind_gust", "wind_input", "set", "reset")
+EVENT_KINDS = ("kick", "wind_gust", "wind_input", "set", "reset", "deploy")
 #: Tolerance (s) of an event's time against a step boundary.
 EVENT_TIME_TOLERANCE = 1e-9
 #: Publish periods computed ahead in one call of the compiled integrator, and the most RK4 steps
@@ -142,6 +142,8 @@ class FlightEngine:
         self.failure: str | None = None
         self._ahead: _Lookahead | None = None
         self._reset_due = False
+        #: the drop's transitions so far (:class:`~parachute_sim.physics.drop.DropEvent`)
+        self.drop_log: list = []
         self._names = tuple(s.model.output_names)
         self._t_col = self._names.index("t")
         #: the flight starts on the ground: the first advance reports the contact
@@ -286,6 +288,21 @@ class FlightEngine:
         self._use(setup)
         return dict(v)
 
+    def _do_deploy(self, v: dict, source: str) -> dict:
+        self._sim.drop.deploy(self._sim.t)
+        self._ahead = None
+        return {}
+
+    def _report_drop(self) -> None:
+        """Report the drop's transitions the last steps took (deploy by its trigger, line stretch,
+        the end of a fill, a disreef) to ``on_event``, each at its own time."""
+        for taken in self._sim.drop.taken():
+            self.drop_log.append(taken)
+            if self.on_event is not None:
+                self.on_event(Occurrence(int(round(taken.t * 1e9)),
+                                         ScenarioEvent(taken.t, taken.kind, {}), "drop", True, "",
+                                         dict(taken.values)))
+
     def _do_reset(self, v: dict, source: str) -> dict:
         self._sim.reset(t=self._now())
         self._ahead = None
@@ -325,11 +342,12 @@ class FlightEngine:
 
     # -- the step grid -------------------------------------------------------------------------
 
-    def advance(self) -> list | None:
+    def advance(self, want_row: bool = True) -> list | None:
         """Fly one publish period (shorter at the end of ``duration``; it stops at ground contact)
         and return the output row at its end (t = :attr:`t_ns` s); None when nothing was flown:
         the flight has ended (:attr:`ended`) or the period failed (:attr:`failure`; the state is
-        the last good one, a reset recovers)."""
+        the last good one, a reset recovers). ``want_row`` False: a period stepped without its
+        row (an empty list) unless it reached the ground (a table's flight between its rows)."""
         self._catch_up()
         self.contact, self.failure = self._landed_at_start, None
         self._landed_at_start = False
@@ -351,14 +369,14 @@ class FlightEngine:
             if not self._stepper_time:
                 row[self._t_col] = self.t_ns * 1e-9
         else:
-            row = self._step(period_ns, whole)
+            row = self._step(period_ns, whole, want_row)
             if row is None:
                 return None
         if s.duration_ns > 0 and self.t_ns >= s.duration_ns and self.ended is None:
             self.ended = "duration"
         return row
 
-    def _step(self, period_ns: int, whole: int) -> list | None:
+    def _step(self, period_ns: int, whole: int, want_row: bool = True) -> list | None:
         """The period taken by the stepper (and checked here)."""
         sim = self._sim
         sim.settle()
@@ -376,12 +394,15 @@ class FlightEngine:
             self._ahead = None
             self.failure = f"{problem} in the step after t = {self.t_ns * 1e-9:.6f} s"
             return None
+        self._report_drop()
         if sim.ground_contact is not None:
             contact_ns = self.t_ns + int(round((sim.t - before[0]) * 1e9))
             self.t_ns = max(contact_ns, self.t_ns + 1)
             self._landed()
         else:
             self.t_ns += period_ns
+        if not (want_row or self.contact):
+            return []
         return list(sim.model.output_row(self._now(), sim.state))
 
     def _landed(self) -> None:
@@ -469,15 +490,16 @@ def table_engine(params: Parameters, model: Model, integration_step: float, even
 
 
 def fly_rk4(params: Parameters, model: Model, outputs: int, per_output: int,
-            integration_step: float, events) -> tuple[np.ndarray, float | None]:
-    """(table, contact time or None): ``outputs`` rows after the first, each ``per_output``
-    integration steps apart, flown by the engine (a last row at ground contact)."""
+            integration_step: float, events) -> tuple[np.ndarray, float | None, list]:
+    """(table, contact time or None, the drop's transitions): ``outputs`` rows after the first,
+    each ``per_output`` integration steps apart, flown by the engine (a last row at ground
+    contact)."""
     engine = table_engine(params, model, integration_step, events)
     rows = [engine.row()]
     for _ in range(outputs):
         row = None
-        for _ in range(per_output):
-            row = engine.advance()
+        for k in range(per_output):
+            row = engine.advance(want_row=k == per_output - 1)
             if row is None or engine.contact:
                 break
         if row is None:
@@ -487,7 +509,7 @@ def fly_rk4(params: Parameters, model: Model, outputs: int, per_output: int,
             break
     if engine.failure is not None:
         raise ParachuteSimError(engine.failure)
-    return np.array(rows), engine.first_contact
+    return np.array(rows), engine.first_contact, engine.drop_log
 
 
 def _left_domain(model: Model, sol, t: float, stop: float) -> str:
@@ -500,17 +522,41 @@ def _left_domain(model: Model, sol, t: float, stop: float) -> str:
     return f"{problem} at t = {t:.6f} s"
 
 
-def fly_adaptive(params: Parameters, model: Model, times: np.ndarray, integration_step: float,
-                 rtol: float, atol: float, events) -> tuple[np.ndarray, float | None]:
-    """(table at ``times``, contact time or None): scipy's DOP853 between event times (and the
-    turbulence grid's points), the events through the engine's dispatcher."""
+def _adaptive_segment(model: Model, sim, stop: float, args, rtol: float, atol: float,
+                      deploy_altitude: float | None):
+    """scipy's DOP853 from the stepper's state to ``stop`` (s), stopping at ground contact, at
+    leaving the model's domain and (``deploy_altitude`` m, or None) at the deploy altitude."""
     from scipy.integrate import solve_ivp
+
+    def ground(t, y, args=None):
+        return model.altitude0 - y[model.depth_index]
+
+    def in_domain(t, y, args=None):                # +1 inside, -1 outside (model.domain_problem)
+        return 1.0 if model.domain_problem(tuple(y)) is None else -1.0
+
+    def deploy(t, y, args=None):
+        return model.altitude0 - y[model.depth_index] - deploy_altitude
+    for watched in (ground, in_domain, deploy):
+        watched.terminal, watched.direction = True, -1
+    watch = (ground, in_domain) + ((deploy,) if deploy_altitude is not None else ())
+    sol = solve_ivp(model.derivatives, (sim.t, stop), np.array(sim.state), method="DOP853",
+                    rtol=rtol, atol=atol, dense_output=True, events=watch, args=(args,))
+    if sol.status == -1:
+        raise RuntimeError(f"integration failed: {sol.message}")
+    return sol
+
+
+def fly_adaptive(params: Parameters, model: Model, times: np.ndarray, integration_step: float,
+                 rtol: float, atol: float, events) -> tuple[np.ndarray, float | None, list]:
+    """(table at ``times``, contact time or None, the drop's transitions): scipy's DOP853 between
+    event times (the timeline's, the drop's and the turbulence grid's points), the events through
+    the engine's dispatcher."""
     engine = table_engine(params, model, integration_step, ())
     sim, timeline = engine._sim, list(events)
     end = float(times[-1])
     rows, next_out, contact = [engine.row()], 1, None
     if sim.ground_contact is not None:             # it starts on the ground
-        return np.array(rows), sim.ground_contact
+        return np.array(rows), sim.ground_contact, engine.drop_log
     while sim.t < end - 1e-12:
         while timeline and timeline[0].t <= sim.t + 1e-12:
             engine.apply_at_step(timeline.pop(0))
@@ -518,36 +564,36 @@ def fly_adaptive(params: Parameters, model: Model, times: np.ndarray, integratio
             contact = sim.ground_contact
             rows.append(sim.model.output_row(contact, sim.state))
             break
+        drop = sim.drop
+        if drop.released:
+            sim.drop_boundary()
+            engine._report_drop()
         model, air = sim.model, sim.air
         stop = min(end, timeline[0].t) if timeline else end
+        drop_stop = drop.next_stop(sim.t)
+        stop = min(stop, drop_stop)
         if air.turbulence is not None:             # to the next grid point
             stop = min(stop, (math.floor(sim.t / integration_step + 1e-9) + 1) * integration_step)
         args = (air.steady, air.gust_table, air.prepare_step(sim.t, stop - sim.t, sim.state))
-
-        def ground(t, y, args=None):
-            return model.altitude0 - y[model.depth_index]
-
-        def in_domain(t, y, args=None):            # +1 inside, -1 outside (model.domain_problem)
-            return 1.0 if model.domain_problem(tuple(y)) is None else -1.0
-        ground.terminal, ground.direction = True, -1
-        in_domain.terminal, in_domain.direction = True, -1
-        sol = solve_ivp(model.derivatives, (sim.t, stop), np.array(sim.state), method="DOP853",
-                        rtol=rtol, atol=atol, dense_output=True, events=(ground, in_domain),
-                        args=(args,))
-        if sol.status == -1:
-            raise RuntimeError(f"integration failed: {sol.message}")
+        sol = _adaptive_segment(model, sim, stop, args, rtol, atol,
+                                params.deploy_altitude if drop.awaits_altitude else None)
         if len(sol.t_events[1]) and not (len(sol.t_events[0])
                                          and sol.t_events[0][0] <= sol.t_events[1][0]):
             raise ParachuteSimError(_left_domain(model, sol, float(sol.t_events[1][0]), stop))
         if len(sol.t_events[0]):
             contact = stop = float(sol.t_events[0][0])
-        while next_out < len(times) and times[next_out] <= stop + 1e-12 and (
+        elif len(sol.t_events) > 2 and len(sol.t_events[2]):
+            stop = drop_stop = float(sol.t_events[2][0])   # the deploy altitude: deploy there
+        # a row at a drop's transition shows it (it is written after the transition)
+        last = stop - 1e-12 if stop == drop_stop else stop + 1e-12
+        while next_out < len(times) and times[next_out] <= last and (
                 contact is None or times[next_out] < contact):
             t_out = float(times[next_out])
             rows.append(model.output_row(t_out, tuple(float(v) for v in sol.sol(t_out))))
             next_out += 1
         sim.t, sim.state = stop, tuple(float(v) for v in sol.sol(stop))
         if contact is not None:
+            drop.landed(contact)
             rows.append(model.output_row(contact, sim.state))
             break
-    return np.array(rows), contact
+    return np.array(rows), contact, engine.drop_log

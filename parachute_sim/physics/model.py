@@ -21,6 +21,7 @@ import numpy as np
 from parachute_sim.physics.aerodynamics import CoefficientTable, CoefficientTableError
 from parachute_sim.physics.air import AirState
 from parachute_sim.physics.atmosphere import isa_density_scalar
+from parachute_sim.physics.drop import DROP_PARAMETERS
 from parachute_sim.physics.equations import (
     HALF_PI,
     MAX_OMEGA,
@@ -383,4 +384,4 @@ register(ModelKind(
                              in_space=False),
     identifiable=True,
     ignored_parameters=frozenset({"wind_direction", "axial_inertia_radius_sq", "azimuth0",
-                                  "omega0_vertical", "gust.azimuth"})))
+                                  "omega0_vertical", "gust.azimuth", *DROP_PARAMETERS})))

@@ -203,6 +203,21 @@ class Parameters:
     origin_latitude                    deg     WGS-84 latitude of the world origin's ground point
     origin_longitude                   deg     WGS-84 longitude of it (the flight ignores both)
     origin_height                      m       its height above the ellipsoid
+    start                                      'steady' (open canopy) or 'release' (the drop)
+    release_speed                      m/s     airspeed at release
+    release_heading                    deg     heading at release, clockwise from north
+    release_flight_path                deg     flight-path angle at release, positive climbing
+    load_drag_area            C_D S    m^2     load and pack in free fall and deployment
+    deploy_trigger                             'time', 'altitude' or 'manual'
+    deploy_delay                       s       release to deploy ('time')
+    deploy_altitude                    m       altitude of deploy ('altitude')
+    deployment_time                    s       deploy to line stretch
+    pilot_drag_area           C_D S    m^2     pilot chute in deployment, canopy at line stretch
+    nominal_diameter          D0       m       the canopy's nominal diameter
+    fill_constant             n        1       fill time t_f = n D0 / v_ls
+    inflation_exponent        j        1       drag-area growth ((t - t_ls) / t_f)^j
+    overinflation             C_k      1       peak drag area over the open one
+    overinflation_time                 s       ramp back from the peak
     ========================  =========  ======  ===================================================
     """
 
@@ -234,6 +249,21 @@ class Parameters:
     origin_latitude: float
     origin_longitude: float
     origin_height: float
+    start: str
+    release_speed: float
+    release_heading: float
+    release_flight_path: float
+    load_drag_area: float
+    deploy_trigger: str
+    deploy_delay: float
+    deploy_altitude: float
+    deployment_time: float
+    pilot_drag_area: float
+    nominal_diameter: float
+    fill_constant: float
+    inflation_exponent: float
+    overinflation: float
+    overinflation_time: float
 
     @classmethod
     def create(cls, values: Mapping[str, Any] | None = None, **kwargs: Any) -> Parameters:
@@ -265,6 +295,13 @@ class Parameters:
                 raise ParameterError("porosity", f"{out['porosity']:g} has no shipped coefficient "
                                      f"table; expected one of {', '.join(f'{e:g}' for e in shipped)}"
                                      " (or set coefficients_file to a table of your own)")
+        if out["start"] == "release":
+            from parachute_sim.physics import registry
+            if not registry.kind(out["model"]).releases:
+                takers = " or ".join(repr(k.name) for k in registry.kinds() if k.releases)
+                raise ParameterError("start", f"'release' needs model {takers} (model "
+                                     f"'{out['model']}' starts at steady descent: use start "
+                                     "'steady')")
         return cls(**out)
 
     def as_dict(self) -> dict[str, Any]:

@@ -21,6 +21,7 @@ import math
 import numpy as np
 
 from parachute_sim.physics.atmosphere import isa_density_scalar
+from parachute_sim.physics.drop import DropFlight, release_velocity
 from parachute_sim.physics.errors import InputError
 from parachute_sim.physics.integrators import rk4
 from parachute_sim.physics.model import MAX_SPEED, Model, load_coefficients
@@ -40,8 +41,13 @@ from parachute_sim.physics.wind import NO_GUSTS
 STATE_NAMES = ("east", "north", "depth", "v_east", "v_north", "v_up")
 DEPTH = 2
 #: The output row (the CSV and ``~/state`` columns): time, the load's position (m, up from the
-#: start) and velocity (m/s), the air velocity at the canopy centre (m/s).
-OUTPUT_NAMES = ("t", "east", "north", "up", "v_east", "v_north", "v_up", "w_east", "w_north", "w_up")
+#: start) and velocity (m/s), the air velocity at the canopy centre (m/s), the drop's phase (0-5,
+#: :data:`~parachute_sim.physics.inflation.PHASE_NAMES`), the drag area whose force goes through
+#: the lines (m^2) and the line tension (N).
+OUTPUT_NAMES = ("t", "east", "north", "up", "v_east", "v_north", "v_up", "w_east", "w_north", "w_up",
+                "phase", "drag_area", "line_tension")
+#: The air velocity's columns.
+AIR_NAMES = ("w_east", "w_north", "w_up")
 #: The orientation of the load and of the canopy: none (the identity quaternion x, y, z, w).
 IDENTITY = (0.0, 0.0, 0.0, 1.0)
 
@@ -63,6 +69,7 @@ class PointMassModel(Model):
 
     state_names = STATE_NAMES
     output_names = OUTPUT_NAMES
+    air_names = AIR_NAMES
     depth_index = DEPTH
     air_components = 3
 
@@ -80,7 +87,11 @@ class PointMassModel(Model):
                             1.0 if params.wind_profile == "power_law" else 0.0, params.wind_vertical)
         #: The run's air (:class:`PointMassAirState`, set by the Simulator) or None.
         self.air = None
-        self.rhs = self._make_rhs()
+        #: The flight's drop (:class:`~parachute_sim.physics.drop.DropFlight`; the Simulator puts
+        #: its own in): the drag area, the apparent mass and the phase at a time.
+        self.drop = DropFlight(params, self.C_D0)
+        self.released = params.start == "release"
+        self.rhs = self._make_drop_rhs() if self.released else self._make_rhs()
 
     @property
     def compiled(self):
@@ -125,6 +136,53 @@ class PointMassModel(Model):
                     (m_c * dw_u - k * uu - m_l * g) / mass)
         return rhs
 
+    def _make_drop_rhs(self):
+        m_l, g, s = self.m_l, self.g, self.s
+        m_c_per_rho, altitude0, heading, lateral = (self.params.apparent_mass / RHO0, self.altitude0,
+                                                    self.heading, self.lateral)
+        steady0, density = self.steady_wind, self.density
+
+        def rhs(state, args=None, t=0.0) -> tuple:
+            """:meth:`_make_rhs`'s derivative with the drop's drag area (the canopy's and the
+            body's, m^2) and the canopy's apparent mass scale at ``t`` (s)."""
+            steady, gusts, turbulence = (steady0, NO_GUSTS, NO_TURBULENCE) if args is None else args
+            depth, ve, vn, vu = state[2], state[3], state[4], state[5]
+            w_e, w_n, w_u, dw_e, dw_n, dw_u = air_at(t, altitude0 - depth + s, steady, gusts,
+                                                     turbulence, heading, lateral)
+            rho = density(depth)
+            drag_area, mass_scale = self.drop.inputs(t)
+            ue, un, uu = ve - w_e, vn - w_n, vu - w_u
+            k = 0.5 * rho * drag_area * math.sqrt(ue * ue + un * un + uu * uu)
+            m_c = m_c_per_rho * rho * mass_scale
+            mass = m_l + m_c
+            return (ve, vn, -vu, (m_c * dw_e - k * ue) / mass, (m_c * dw_n - k * un) / mass,
+                    (m_c * dw_u - k * uu - m_l * g) / mass)
+        return rhs
+
+    def airspeed(self, t: float, state) -> float:
+        """|v - w| (m/s): the point's speed relative to the air at the canopy centre."""
+        w = self.wind(t, state)
+        return math.sqrt(sum((state[3 + i] - w[i]) ** 2 for i in range(3)))
+
+    def line_tension(self, t: float, state) -> float:
+        """The force in the lines (N) on the load, along the line from the load to the canopy
+        (against the relative wind): T = (m_l (a - g) - F_body) . e_LC, a the point's acceleration
+        and F_body the load's own drag (free fall and deployment). 0 in free fall; m_l g in a
+        steady descent."""
+        steady, gusts, turbulence = self.air_args()
+        w = air_at(t, self.altitude0 - state[DEPTH] + self.s, steady, gusts, turbulence,
+                   self.heading, self.lateral)
+        u = [state[3 + i] - w[i] for i in range(3)]
+        speed = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+        if speed == 0.0:
+            return 0.0
+        a = self.rhs(state, (steady, gusts, turbulence), t)[3:6]
+        body = self.drop.drop.at(t).body_drag_area if self.released else 0.0
+        k_body = 0.5 * self.density(state[DEPTH]) * body * speed
+        force = [self.m_l * a[i] + k_body * u[i] for i in range(3)]
+        force[2] += self.m_l * self.g
+        return 0.0 - (force[0] * u[0] + force[1] * u[1] + force[2] * u[2]) / speed
+
     def air_args(self) -> tuple:
         """The :attr:`rhs` argument of the air as it is now: (steady, gust table, turbulence)."""
         air = self.air
@@ -149,8 +207,14 @@ class PointMassModel(Model):
         return (0.0, 0.0, 0.0, w[0], w[1], w[2] - v0)
 
     def initial_state(self) -> tuple:
-        """The steady descent (:meth:`steady_state`): a point has no initial deflection."""
-        return self.steady_state()
+        """The steady descent (:meth:`steady_state`; a point has no initial deflection), or with
+        ``start: release`` the release: the aircraft's velocity relative to the air
+        (:func:`~parachute_sim.physics.drop.release_velocity`) plus the wind."""
+        if not self.released:
+            return self.steady_state()
+        w = self.wind(0.0, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+        v = release_velocity(self.params)
+        return (0.0, 0.0, 0.0, v[0] + w[0], v[1] + w[1], v[2] + w[2])
 
     def domain_problem(self, state) -> str | None:
         """Why ``state`` is outside the model, or None: non-finite, or a speed beyond
@@ -164,22 +228,18 @@ class PointMassModel(Model):
 
     def output_row(self, t: float, state) -> tuple:
         """The values of :data:`OUTPUT_NAMES` for one state, in the run's air as it is now."""
-        return self._row(t, state, self.wind(t, state))
-
-    @staticmethod
-    def _row(t, state, w) -> tuple:
-        return (t, state[0], state[1], 0.0 - state[2], state[3], state[4], state[5]) + tuple(w)
+        return (t, state[0], state[1], 0.0 - state[2], state[3], state[4], state[5]) + tuple(
+            self.wind(t, state)) + self.drop.row_values(t) + (self.line_tension(t, state),)
 
     def outputs(self, t, states, wind=None) -> np.ndarray:
-        """The columns of :data:`OUTPUT_NAMES` for times ``t`` (n,) and states (n, 6); ``wind``
-        (n, 3) at each row in m/s (default: the parameters' steady wind there)."""
-        t = np.atleast_1d(np.asarray(t, float))
-        y = np.atleast_2d(np.asarray(states, float)).tolist()
-        if wind is None:
-            wind = [air_at(0.0, self.altitude0 - row[DEPTH] + self.s, self.steady_wind, NO_GUSTS,
-                           NO_TURBULENCE, self.heading, self.lateral)[:3] for row in y]
-        return np.array([self._row(float(ti), row, tuple(w))
-                         for ti, row, w in zip(t, y, np.asarray(wind, float).tolist(), strict=True)])
+        """The rows of :meth:`output_row` for times ``t`` (n,) and states (n, 6), in the run's air
+        as it is now; ``wind`` (n, 3) in m/s replaces their air columns."""
+        t = np.atleast_1d(np.asarray(t, float)).tolist()
+        rows = np.array([self.output_row(ti, tuple(y)) for ti, y in
+                         zip(t, np.atleast_2d(np.asarray(states, float)).tolist(), strict=True)])
+        if wind is not None:
+            rows[:, 7:10] = wind
+        return rows
 
     def world_motion(self, row) -> tuple:
         """(load_pose, load_twist, canopy_pose, canopy_twist) in the world frame (ENU): the load at
@@ -193,11 +253,12 @@ class PointMassModel(Model):
     def world_vectors(self, row) -> tuple:
         """The vectors of :meth:`~parachute_sim.physics.model.Model.world_vectors`: the load's and
         the canopy centre's positions, their velocity relative to the air (the same), the air
-        velocity and the drag -rho/2 C_D0 S |u| u (N), the density at the load."""
+        velocity and the drag -rho/2 (C_D S) |u| u (N) of the row's drag area (C_D0 S open), the
+        density at the load."""
         load, twist, canopy, _ = self.world_motion(row)
         w = tuple(row[7:10])
         u = tuple(twist[i] - w[i] for i in range(3))
-        k = 0.5 * self.density(-row[3]) * self.S * self.C_D0 * math.sqrt(sum(x * x for x in u))
+        k = 0.5 * self.density(-row[3]) * row[11] * math.sqrt(sum(x * x for x in u))
         return load[:3], canopy[:3], u, u, w, tuple(-k * x for x in u)
 
 
@@ -210,4 +271,5 @@ register(ModelKind(
     identifiable=False,
     ignored_parameters=frozenset({"canopy_radius", "inertia_radius_sq", "axial_inertia_radius_sq",
                                   "gamma0", "omega0", "azimuth0", "omega0_vertical",
-                                  "gust.delta_gamma", "gust.delta_omega", "gust.azimuth"})))
+                                  "gust.delta_gamma", "gust.delta_omega", "gust.azimuth"}),
+    releases=True))

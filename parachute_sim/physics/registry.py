@@ -68,6 +68,9 @@ class ModelKind:
     identifiable: bool
     #: The parameters its flight does not depend on (a recording may lack them without a warning).
     ignored_parameters: frozenset = frozenset()
+    #: Whether it flies ``start: release`` (the drop: free fall, deployment, inflation); False: it
+    #: starts at steady descent only.
+    releases: bool = False
 
     @property
     def state_names(self) -> tuple[str, ...]:

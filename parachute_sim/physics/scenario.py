@@ -4,8 +4,9 @@ A scenario is a YAML mapping with optional ``parameters`` (start values of any p
 ``config/parameters.yaml`` except ``scenario_file``) and ``events``, each a mapping of ``t`` (s,
 increasing) and one kind: ``kick`` (the gamma kick: ``delta_gamma`` rad, ``delta_omega`` rad/s,
 optionally ``azimuth`` rad in the spatial model), ``wind_gust`` (``amplitude`` m/s, ``duration`` s,
-``direction`` horizontal or vertical), ``set`` (new values of live parameters) or ``reset``
-(``{}``). :func:`load_scenario` reads a file into a :class:`Scenario`. A bad file raises
+``direction`` horizontal or vertical), ``set`` (new values of live parameters), ``reset``
+(``{}``) or ``deploy`` (``{}``: the parachute of a ``start: release`` flight deploys now).
+:func:`load_scenario` reads a file into a :class:`Scenario`. A bad file raises
 :class:`ScenarioError` with one line naming the file, the event's index and line and the problem
 with what is allowed. The format is in docs/wind.md.
 """
@@ -33,6 +34,7 @@ EVENT_FIELDS: dict[str, dict[str, str] | None] = {
     "wind_input": {"w_y": "wind_speed", "w_up": "wind_vertical"},
     "set": None,                                         # NAME: VALUE of live parameters
     "reset": {},
+    "deploy": {},                                        # start 'release': deploy now
 }
 #: Fields an event may leave out (then absent from its values), with the parameter whose range each
 #: takes: the kick's direction (model 'spatial'; 0 = toward east, the planar model's plane).

@@ -32,7 +32,8 @@ from parachute_sim.physics.stepper import (  # noqa: F401 (re-exported)
 @dataclass
 class SimulationResult:
     """Output of :func:`simulate`: ``table`` (n, len(output_names)) with the columns of the model's
-    ``output_names``; ``ground_contact`` its time (s) or None; ``method`` and its tolerances."""
+    ``output_names``; ``ground_contact`` its time (s) or None; ``method`` and its tolerances;
+    ``drop_events`` the drop's transitions (:class:`~parachute_sim.physics.drop.DropEvent`)."""
 
     table: np.ndarray
     params: Parameters
@@ -41,6 +42,7 @@ class SimulationResult:
     output_names: tuple = OUTPUT_NAMES
     rtol: float = DEFAULT_RTOL
     atol: float = DEFAULT_ATOL
+    drop_events: tuple = ()
 
     def column(self, name: str) -> np.ndarray:
         """One output column by name."""
@@ -96,14 +98,16 @@ def simulate(params: Parameters, duration: float = 60.0, output_dt: float = 0.1,
                 f"a kick's azimuth {refusal.reason}" if refusal.of_azimuth else refusal.reason))
     model = model_kind.build(params)
     if method == "adaptive":
-        table, contact = fly_adaptive(params, model, times, integration_step, rtol, atol, events)
+        table, contact, drop_events = fly_adaptive(params, model, times, integration_step, rtol,
+                                                   atol, events)
     elif method == "rk4":
         per_output = output_dt / integration_step
         if abs(per_output - round(per_output)) > 1e-9 * per_output:
             raise InputError(f"output_dt ({output_dt}) must be a multiple of integration_step "
                              f"({integration_step}) for method 'rk4'")
-        table, contact = fly_rk4(params, model, len(times) - 1, int(round(per_output)),
-                                 integration_step, events)
+        table, contact, drop_events = fly_rk4(params, model, len(times) - 1, int(round(per_output)),
+                                              integration_step, events)
     else:
         raise InputError(f"method must be 'adaptive' or 'rk4', got {method!r}")
-    return SimulationResult(table, params, contact, method, tuple(model.output_names), rtol, atol)
+    return SimulationResult(table, params, contact, method, tuple(model.output_names), rtol, atol,
+                            tuple(drop_events))

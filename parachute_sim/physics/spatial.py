@@ -21,6 +21,7 @@ import numpy as np
 
 from parachute_sim.physics.air import AirState
 from parachute_sim.physics.atmosphere import isa_density_scalar
+from parachute_sim.physics.drop import DROP_PARAMETERS
 from parachute_sim.physics.equations import HALF_PI, MAX_OMEGA, MAX_SPEED
 from parachute_sim.physics.model import Kick, Model, ParachuteModel
 from parachute_sim.physics.parameters import RHO0
@@ -564,4 +565,4 @@ register(ModelKind(
     world_axes=SPACE_AXES, kicks=True, kick_azimuth=True, batch_kernels=False,
     analysis=AnalysisColumns(position=("east", "north"), velocity=("v_east", "v_north", "v_up"),
                              swing="gamma", in_space=True),
-    identifiable=True))
+    identifiable=True, ignored_parameters=frozenset(DROP_PARAMETERS)))

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 from parachute_sim.physics import registry
 from parachute_sim.physics.air import AirState
+from parachute_sim.physics.drop import DropFlight
 from parachute_sim.physics.equations import HALF_PI
 from parachute_sim.physics.errors import InputError, ParachuteSimError
 from parachute_sim.physics.integrators import locate_contact
@@ -59,6 +60,8 @@ class Simulator:
     t: float = field(init=False, default=0.0)
     _state: tuple = field(init=False, repr=False)
     ground_contact: float | None = field(init=False, default=None)
+    #: The flight's drop (its phases, drag area and apparent mass at a time; start 'steady': open).
+    drop: DropFlight = field(init=False, repr=False, compare=False)
     air: AirState = field(init=False, repr=False, compare=False)
     _rk4: tuple = field(init=False, default=(None, None), repr=False, compare=False)
     _ahead: list | None = field(init=False, default=None, repr=False, compare=False)
@@ -72,6 +75,7 @@ class Simulator:
             self.model = model_of(self.params)
         self.air = self.model.make_air(self.integration_step)
         self.model.air = self.air
+        self._new_drop(0.0)
         self._state = self.model.initial_state()
         self._contact_at_start()
 
@@ -106,16 +110,27 @@ class Simulator:
         stays in force."""
         self.t = t
         self._ahead = None
+        self._new_drop(t)
         self.state = self.model.initial_state()
         self.ground_contact = None
         self.air.forget_gusts_before(t)
         self.air.restart_turbulence_if_before(t, self.model.altitude0 - self.model.s)
         self._contact_at_start()
 
+    def _new_drop(self, t: float) -> None:
+        """The drop of a flight that starts (is released) at ``t`` (s)."""
+        self.drop = DropFlight(self.params, self.model.table.C_D0, release_t=t)
+        self.model.drop = self.drop
+
     def _contact_at_start(self) -> None:
         """A start at or below the ground (``altitude`` 0) is a ground contact at its time."""
         if self.altitude <= 0.0:
-            self.ground_contact = self.t
+            self._land(self.t)
+
+    def _land(self, t: float) -> None:
+        """Ground contact at ``t`` (s)."""
+        self.ground_contact = t
+        self.drop.landed(t)
 
     def set_params(self, params: Parameters, model: ParachuteModel | None = None) -> None:
         """Change the parameters, keeping the current state (applies from the next step); the
@@ -129,10 +144,12 @@ class Simulator:
         self.params = params
         self.air.set_params(params, self.t, self.model.altitude0, self.model.s)
         self.model.air = self.air
+        self.drop.set_params(params, self.model.table.C_D0)
+        self.model.drop = self.drop
         self._ahead = None
         if self.ground_contact is None and self.altitude <= 0.0:
             # a new altitude that puts the ground at or above the load: contact now
-            self.ground_contact = self.t
+            self._land(self.t)
 
     def set_integration_step(self, integration_step: float) -> None:
         """The longest RK4 step from now on (s, > 0)."""
@@ -163,11 +180,13 @@ class Simulator:
     def snapshot(self) -> tuple:
         """(t, state, ground_contact): what :meth:`restore` puts back (e.g. the last good state
         after a step that left the model's domain)."""
-        return self.t, self.state, self.ground_contact
+        return self.t, self.state, self.ground_contact, self.drop.snapshot()
 
     def restore(self, snapshot: tuple) -> None:
-        """Put back a :meth:`snapshot` (time, state, ground contact; the air's gusts are kept)."""
-        self.t, self._state, self.ground_contact = snapshot
+        """Put back a :meth:`snapshot` (time, state, ground contact, the drop's schedule; the air's
+        gusts are kept)."""
+        self.t, self._state, self.ground_contact, drop = snapshot
+        self.drop.restore(drop)
         self._ahead = None
 
     def apply_gust(self, delta_gamma: float, delta_omega: float = 0.0, azimuth: float = 0.0) -> None:
@@ -233,7 +252,7 @@ class Simulator:
             if altitude0 - y[depth] <= 0.0 < altitude0 - previous[depth]:
                 args = (air.steady, air.gust_table, interval)
                 self.t, self.state = self._locate_contact(previous, t, h, args)
-                self.ground_contact = self.t
+                self._land(self.t)
             else:
                 self.t = t + h
                 self.state = y
@@ -242,18 +261,54 @@ class Simulator:
         if rk4_model is not model:               # the RK4 step of this model, made once
             rk4_step_ = model.fixed_step()
             self._rk4 = model, rk4_step_
+        if self.drop.active:
+            return self._step_drop(rk4_step_, h, n)
         y, t = self.state, self.t
         for i in range(n):
             args = (air.steady, air.gust_table, air.prepare_step(t, h, y))
             y_new = rk4_step_(y, h, args, t)
             if altitude0 - y_new[depth] <= 0.0 < altitude0 - y[depth]:
                 self.t, self.state = self._locate_contact(y, t, h, args)
-                self.ground_contact = self.t
+                self._land(self.t)
                 return i + 1
             y, t = y_new, t + h
             self.t = t
             self.state = y
         return n
+
+    def _step_drop(self, rk4_step_, h: float, n: int) -> int:
+        """:meth:`step`'s n steps of ``h`` s of a drop: at each step boundary the transitions due
+        (:meth:`~parachute_sim.physics.drop.DropFlight.at_boundary`), and a step that holds one of
+        the schedule's events taken in two, to it and from it (the drag area has a kink there);
+        the step grid is kept."""
+        model, air, drop = self.model, self.air, self.drop
+        altitude0, depth = model.altitude0, model.depth_index
+        y, t = self.state, self.t
+        for i in range(n):
+            t_end = t + h
+            args = (air.steady, air.gust_table, air.prepare_step(t, h, y))
+            while True:
+                drop.at_boundary(t, altitude0 - y[depth], lambda t=t, y=y: model.airspeed(t, y))
+                inside = drop.next_inside(t, t_end)
+                t_next = t_end if inside is None else inside
+                y_new = rk4_step_(y, t_next - t, args, t)
+                if altitude0 - y_new[depth] <= 0.0 < altitude0 - y[depth]:
+                    self.t, self.state = self._locate_contact(y, t, t_next - t, args)
+                    self._land(self.t)
+                    return i + 1
+                y, t = y_new, t_next
+                if inside is None:
+                    break
+            # what falls due at the step's end is taken there: its row shows it
+            drop.at_boundary(t, altitude0 - y[depth], lambda t=t, y=y: model.airspeed(t, y))
+            self.t = t
+            self.state = y
+        return n
+
+    def drop_boundary(self) -> None:
+        """Take the drop's transitions due now (a flight stepped from outside: the adaptive one)."""
+        t, y = self.t, self.state
+        self.drop.at_boundary(t, self.altitude, lambda: self.model.airspeed(t, y))
 
     def _substeps(self, duration: float | None) -> tuple[float, int]:
         """(h, n): ``duration`` as n equal steps no longer than ``integration_step``."""

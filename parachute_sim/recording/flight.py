@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from parachute_sim.physics import registry
+from parachute_sim.physics.drop import DROP_PARAMETERS
 from parachute_sim.physics.engine import EVENT_TIME_TOLERANCE, FlightEngine  # noqa: F401
 from parachute_sim.physics.errors import InputError
 from parachute_sim.physics.model import OUTPUT_NAMES
@@ -29,12 +30,12 @@ from parachute_sim.recording.runs import RecordedRun, read_run
 #: Recorded event kinds that changed the flight -> the event kind of the flight (a scenario's, and
 #: ``wind_input``, which a scenario cannot hold).
 FLIGHT_EVENT_KINDS = {"kick": "kick", "wind_gust": "wind_gust", "wind_input": "wind_input",
-                      "set": "set", "reset": "reset",
+                      "set": "set", "reset": "reset", "deploy": "deploy",
                       "gust": "kick", "parameter": "set"}          # as older builds named them
 #: The fields each kept event carries (a set carries its changed parameters).
 EVENT_VALUES = {"kick": ("delta_gamma", "delta_omega", "azimuth"),
                 "wind_gust": ("amplitude", "duration", "direction"),
-                "wind_input": ("w_y", "w_up"), "reset": ()}
+                "wind_input": ("w_y", "w_up"), "reset": (), "deploy": ()}
 #: The fields of :data:`EVENT_VALUES` a recorded event may lack (recordings of the planar model and
 #: of older builds): their values then.
 OPTIONAL_VALUES = {"kick": {"azimuth": 0.0}}
@@ -132,11 +133,13 @@ def _flight_event(e: dict, path, in_plane: bool) -> ScenarioEvent:
 
 def flight_events(run: RecordedRun, path) -> list:
     """The recorded events of ``run`` that changed the flight, as :class:`ScenarioEvent` s in
-    recorded order (not the auto_reset's resets: a flight with auto_reset makes its own)."""
+    recorded order (not the auto_reset's resets nor the deploy triggers' deploys: the flight makes
+    its own)."""
     in_plane = not registry.kind(run.model).kick_azimuth
     return [_flight_event(e, path, in_plane) for e in run.events
             if FLIGHT_EVENT_KINDS.get(e["kind"]) is not None
-            and not (e["kind"] == "reset" and e["message"].startswith("auto_reset"))]
+            and not (e["kind"] == "reset" and e["message"].startswith("auto_reset"))
+            and not (e["kind"] == "deploy" and "trigger" in e["values"])]
 
 
 def recorded_flight(path, node_name: str | None = None) -> RecordedFlight:
@@ -158,7 +161,8 @@ def recorded_flight(path, node_name: str | None = None) -> RecordedFlight:
             values[name] = _typed(name, text, f"{path}: the start event")
     model_kind = registry.kind(values["model"])  # parameters its dynamics ignore: no warning
     missing = [n for n in missing
-               if n not in model_kind.ignored_parameters and n not in PLACE_PARAMETERS]
+               if n not in model_kind.ignored_parameters and n not in PLACE_PARAMETERS
+               and not (values["start"] == "steady" and n in DROP_PARAMETERS)]
     method = start["values"].get("method", "")
     if method:                             # a simulate --mcap recording: a table's flight
         missing = [n for n in missing if specs[n].group == "physics"]

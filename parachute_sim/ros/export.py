@@ -13,6 +13,8 @@ from __future__ import annotations
 import math
 
 from parachute_sim.physics import registry
+from parachute_sim.physics.drop import DROP_EVENT_KINDS
+from parachute_sim.physics.drop import event_text as drop_event_text
 from parachute_sim.physics.files import replacing
 from parachute_sim.physics.simulator import model_of
 from parachute_sim.recording.rosbag2 import McapRecorder
@@ -58,6 +60,8 @@ def _event_record(event, model: str) -> tuple[str, str, dict]:
         return "wind_input", wind_input_text(v["w_y"], v["w_up"]), dict(v)
     if event.kind == "reset":
         return "reset", "scenario reset", {}
+    if event.kind in DROP_EVENT_KINDS:              # a scenario's deploy, or the drop's own
+        return event.kind, drop_event_text(event.kind, v, "scenario"), dict(v)
     raise ValueError(f"no event record for a {event.kind!r} event")
 
 
@@ -78,6 +82,7 @@ def write_result_mcap(path, result, node_name: str = NODE_NAME, frame_id: str = 
         start_values = {**result.params.as_dict(), "method": result.method, "rtol": result.rtol,
                         "atol": result.atol, "output_dt": output_dt, "duration": duration,
                         "integration_step": integration_step}
+    events = sorted([*events, *((e.t, e) for e in result.drop_events)], key=lambda te: te[0])
     with replacing(path) as tmp, McapRecorder(tmp) as rec:
         writer = _ResultWriter(rec, result, node_name, frame_id)
         writer.event(0, "start", "batch run started", **start_values)

@@ -83,7 +83,7 @@ class ParachuteSimNode(Node):
         self._thread = RunThread(self.run)
 
         group, service_qos = ReentrantCallbackGroup(), qos_profile(SERVICE_QOS)
-        for name in ("apply_gust", "apply_wind_gust", "reset", "step", "set_paused"):
+        for name in ("apply_gust", "apply_wind_gust", "reset", "step", "set_paused", "deploy"):
             self.create_service(SetBool if name == "set_paused" else Trigger, f"~/{name}",
                                 getattr(self, f"_srv_{name}"), qos_profile=service_qos,
                                 callback_group=group)
@@ -196,6 +196,10 @@ class ParachuteSimNode(Node):
     @guarded
     def _srv_set_paused(self, request, response):
         return self._answer("pause", bool(request.data), response)
+
+    @guarded
+    def _srv_deploy(self, request, response):
+        return self._answer("deploy", None, response)
 
     @guarded
     def _on_gust(self, msg: Float64) -> None:

@@ -171,9 +171,11 @@ class RunOutput:
         self._visualization_settings = s
         return self._visualization
 
-    def event(self, kind: str, message: str, level: str = "OK", **values) -> None:
-        """Send one ``~/events`` message (docs/node.md, "Events")."""
-        t_ns = self.run.t_ns
+    def event(self, kind: str, message: str, level: str = "OK", t_ns: int | None = None,
+              **values) -> None:
+        """Send one ``~/events`` message (docs/node.md, "Events"), stamped ``t_ns`` (default: the
+        run's time)."""
+        t_ns = self.run.t_ns if t_ns is None else t_ns
         self.outlet([("~/events", event_message(t_ns, kind, message, level, values), t_ns)])
 
     def _out_of_table(self, row) -> bool:

@@ -13,6 +13,8 @@ import math
 import time
 
 from parachute_sim.physics import registry
+from parachute_sim.physics.drop import DROP_EVENT_KINDS
+from parachute_sim.physics.drop import event_text as drop_event_text
 from parachute_sim.physics.engine import FlightEngine, Occurrence
 from parachute_sim.physics.scenario import ScenarioEvent
 from parachute_sim.physics.stepper import GammaLimitError
@@ -147,6 +149,9 @@ class SimulationRun(RequestQueue):
                 self.on_parameters(dict(v))
         elif e.kind == "reset":
             self._after_reset(occ)
+        elif e.kind in DROP_EVENT_KINDS:
+            out.event(e.kind, drop_event_text(e.kind, occ.values, occ.source), t_ns=occ.t_ns,
+                      **occ.values)
 
     def _settings_in_force(self, settings: Settings, changes: dict) -> None:
         old, self.settings = self.settings, settings
@@ -289,6 +294,12 @@ def _reset(run: SimulationRun, req: Request) -> bool:
     return True
 
 
+def _deploy(run: SimulationRun, req: Request) -> bool:
+    """~/deploy: the parachute of a ``start: release`` flight deploys now."""
+    return run.event_request(req, "deploy", {}, "~/deploy",
+                             lambda occ: f"deployed at t = {run.t_ns * 1e-9:.6f} s")
+
+
 def _pause(run: SimulationRun, req: Request) -> bool:
     """payload: True to pause, False to resume."""
     paused = req.payload
@@ -330,4 +341,5 @@ def _parameters(run: SimulationRun, req: Request) -> bool:
 
 
 _HANDLERS = {"refused": _refused, "kick": _kick, "reset": _reset, "pause": _pause, "step": _step,
-             "parameters": _parameters, "wind_gust": _wind_gust, "wind_input": _wind_input}
+             "parameters": _parameters, "wind_gust": _wind_gust, "wind_input": _wind_input,
+             "deploy": _deploy}

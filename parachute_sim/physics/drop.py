@@ -1,0 +1,265 @@
+"""A flight's drop: the schedule of :mod:`~parachute_sim.physics.inflation` built from its
+parameters, with the deploy triggers and the transitions the stepper takes at its events.
+
+:func:`drop_of` is the :class:`~parachute_sim.physics.inflation.Drop` of a parameter set (``start:
+release`` released at a time; ``start: steady`` open from the start). :class:`DropFlight` holds a
+flight's drop: :meth:`DropFlight.at_boundary` takes the transitions due at a step boundary (the
+deploy trigger, line stretch, the end of a fill, a disreef), :meth:`DropFlight.next_inside` names
+the next one inside a step (where the stepper splits it: the drag area has a kink there) and
+:meth:`DropFlight.deploy` is the manual deploy. Each transition is a :class:`DropEvent`.
+Equations and sources: docs/drop.md.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from parachute_sim.physics.errors import ParachuteSimError
+from parachute_sim.physics.inflation import (
+    APPARENT_MASS_EXPONENT,
+    CanopyInflation,
+    Drop,
+    DropSettings,
+    apparent_mass_scale,
+)
+
+#: The parameters of the drop (a flight with ``start: steady`` does not depend on them, except
+#: the canopy's open drag area, which is the model's).
+DROP_PARAMETERS = ("start", "release_speed", "release_heading", "release_flight_path",
+                   "load_drag_area", "deploy_trigger", "deploy_delay", "deploy_altitude",
+                   "deployment_time", "pilot_drag_area", "nominal_diameter", "fill_constant",
+                   "inflation_exponent", "overinflation", "overinflation_time")
+#: The events of a drop: ``deploy`` (a trigger, a scenario's or the node's ~/deploy), then those the
+#: schedule sets itself.
+DROP_EVENT_KINDS = ("deploy", "line_stretch", "full_open", "disreef")
+#: Tolerance (s) of a transition's time against a step boundary, and (m) of the load's altitude
+#: against deploy_altitude (an adaptive flight's located crossing).
+TIME_TOLERANCE = 1e-9
+ALTITUDE_TOLERANCE = 1e-6
+
+
+def canopy_inflation(params, drag_coefficient: float) -> CanopyInflation:
+    """The opening's inputs of ``params``: (C_D S)_open = ``drag_coefficient`` C_D0 times the
+    reference area pi R^2 (m^2), the nominal diameter, fill constant, exponent and over-inflation."""
+    return CanopyInflation(drag_coefficient * params.reference_area, params.nominal_diameter,
+                           params.fill_constant, params.inflation_exponent, params.overinflation,
+                           params.overinflation_time)
+
+
+def drop_of(params, drag_coefficient: float) -> Drop:
+    """The drop of ``params`` at its start: released (``start: release``: free fall) or open
+    (``start: steady``); ``drag_coefficient`` C_D0 of the canopy's table."""
+    settings = DropSettings(params.load_drag_area, params.pilot_drag_area, params.deployment_time)
+    canopy = canopy_inflation(params, drag_coefficient)
+    if params.start == "release":
+        return Drop(settings, (canopy,))
+    return Drop.open_at_start(settings, canopy)
+
+
+@dataclass(frozen=True)
+class DropEvent:
+    """A transition of the drop as the flight took it: at ``t`` (s), its ``kind`` (one of
+    :data:`DROP_EVENT_KINDS`) and ``values`` (the airspeed at line stretch or a disreef, the fill
+    time, the drag area reached)."""
+
+    t: float
+    kind: str
+    values: dict = field(default_factory=dict)
+
+
+class DropFlight:
+    """The drop of one flight (see the module docstring): ``drop`` (the schedule now), the time of
+    release ``release_t`` (s) and the deploy trigger of ``params``. :meth:`inputs` is what the
+    derivative reads at a time, kept ready for each stretch between transitions."""
+
+    def __init__(self, params, drag_coefficient: float, release_t: float = 0.0):
+        self.params = params
+        self.release_t = release_t
+        self.released = params.start == "release"
+        #: the transitions taken so far and not yet handed on (:meth:`taken`)
+        self._taken: list[DropEvent] = []
+        #: the schedule's events up to this time (s) are taken
+        self._done = -math.inf
+        self.drop = drop_of(params, drag_coefficient)
+
+    @property
+    def drop(self) -> Drop:
+        """The schedule now."""
+        return self._drop
+
+    @drop.setter
+    def drop(self, drop: Drop) -> None:
+        self._drop = drop
+        self._changed()
+
+    def _changed(self) -> None:
+        """Make ready what the stepper and the derivative read until the next transition: the
+        schedule's next event and the inputs (constant from ``_steady_from`` on)."""
+        drop = self._drop
+        self._next = drop.next_event(self._done) if self.released else None
+        self._fill, self._steady_from = None, -math.inf
+        s = drop.settings
+        if drop.ground_time is not None:
+            now = drop.at(drop.ground_time)
+            self._steady = (now.drag_area + now.body_drag_area, now.apparent_mass_scale)
+        elif drop.deploy_time is None:
+            self._steady = (s.load_drag_area, 0.0)
+        elif drop.opening is None:
+            self._steady = (s.pilot_drag_area + s.load_drag_area, 0.0)
+        else:
+            fill, open_area = drop.opening.fills[-1], drop.opening.canopy.open_drag_area
+            self._fill, self._open_area = fill, open_area
+            self._steady = (fill.target_drag_area,
+                            apparent_mass_scale(fill.target_drag_area, open_area))
+            self._steady_from = fill.settled_time
+        if self._steady_from == -math.inf:
+            now = drop.at(drop.ground_time if drop.ground_time is not None else math.inf)
+        else:
+            now = drop.at(self._steady_from)
+        self._row_steady = (float(now.phase), now.drag_area)
+
+    def row_values(self, t: float) -> tuple[float, float]:
+        """(phase, drag area m^2 at the lines' far end) at ``t`` (s): an output row's."""
+        if t >= self._steady_from:
+            return self._row_steady
+        now = self._drop.at(t)
+        return float(now.phase), now.drag_area
+
+    def inputs(self, t: float) -> tuple[float, float]:
+        """(drag area m^2 of the canopy side and the body together, the canopy's apparent mass
+        over its open value) at ``t`` (s), not before the last transition: what
+        :meth:`~parachute_sim.physics.inflation.Drop.at` gives, without building its record."""
+        if t >= self._steady_from:
+            return self._steady
+        area = self._fill._drag_area_at(t)
+        ratio = area / self._open_area
+        return area, (ratio if ratio > 0.0 else 0.0) ** APPARENT_MASS_EXPONENT
+
+    def set_params(self, params, drag_coefficient: float) -> None:
+        """New parameters during the flight: the schedule keeps its transitions, the canopy's open
+        drag area and the triggers follow (``start`` cannot change)."""
+        self.params = params
+        canopy = canopy_inflation(params, drag_coefficient)
+        if self.released and self.drop.opening is None:
+            settings = DropSettings(params.load_drag_area, params.pilot_drag_area,
+                                    params.deployment_time)
+            self.drop = Drop(settings, (canopy,), self.drop.canopy, self.drop.deploy_time)
+
+    @property
+    def active(self) -> bool:
+        """True while a transition may still come (the stepper then checks each step)."""
+        drop = self._drop
+        return self.released and drop.ground_time is None and (
+            drop.deploy_time is None or self._next is not None)
+
+    def taken(self) -> list[DropEvent]:
+        """The transitions taken since the last call, in time order."""
+        out, self._taken = self._taken, []
+        return out
+
+    def deploy(self, t: float) -> None:
+        """Deploy now at ``t`` (s), a deploy event's (the caller reports it); ParachuteSimError when
+        the parachute is deployed already or the flight is not a release."""
+        if not self.released:
+            raise ParachuteSimError("deploy: the flight starts with the canopy open (start "
+                                    "'steady'); a deploy needs start 'release'")
+        if self.drop.deploy_time is not None:
+            raise ParachuteSimError(f"deploy: the parachute is deployed already (at t = "
+                                    f"{self.drop.deploy_time:.6f} s)")
+        self.drop = self.drop.deployed(t)
+
+    def _trigger_due(self, t: float, altitude: float) -> bool:
+        p = self.params
+        if not self.released or self._drop.deploy_time is not None:
+            return False
+        if p.deploy_trigger == "time":
+            return t >= self.release_t + p.deploy_delay - TIME_TOLERANCE
+        if p.deploy_trigger == "altitude":
+            return altitude <= p.deploy_altitude + ALTITUDE_TOLERANCE
+        return False
+
+    def at_boundary(self, t: float, altitude: float, airspeed) -> None:
+        """Take what is due at the step boundary ``t`` (s) with the load at ``altitude`` (m):
+        the deploy trigger, then the schedule's events up to ``t``; ``airspeed()`` gives the
+        load's airspeed (m/s) there."""
+        if self._trigger_due(t, altitude):
+            self.drop = self.drop.deployed(t)
+            self._take(t, "deploy", {"trigger": self.params.deploy_trigger})
+        while self._next is not None and self._next[0] <= t + TIME_TOLERANCE:
+            time, kind = self._next
+            self._done = time
+            self._event(time, kind, airspeed)
+            self._changed()
+
+    def next_inside(self, t: float, t_end: float) -> float | None:
+        """The time (s) of the schedule's next event strictly inside the step (t, t_end), or None
+        (the events up to ``t`` taken)."""
+        nxt = self._next
+        if nxt is None or nxt[0] >= t_end - TIME_TOLERANCE:
+            return None
+        return nxt[0]
+
+    def next_stop(self, t: float) -> float:
+        """The time (s) of the next transition after ``t`` that a time gives (the deploy trigger
+        'time', the schedule's events); inf when none (an adaptive flight stops there)."""
+        if not self.released or self._drop.ground_time is not None:
+            return math.inf
+        if self._drop.deploy_time is None:
+            due = self.release_t + self.params.deploy_delay
+            return due if self.params.deploy_trigger == "time" and due > t else math.inf
+        return math.inf if self._next is None else self._next[0]
+
+    @property
+    def awaits_altitude(self) -> bool:
+        """True while the deploy trigger 'altitude' is still to come."""
+        return (self.released and self._drop.deploy_time is None
+                and self.params.deploy_trigger == "altitude")
+
+    def _event(self, time: float, kind: str, airspeed) -> None:
+        if kind in ("line_stretch", "disreef"):
+            speed = airspeed()
+            self._drop = (self._drop.stretched(time, speed) if kind == "line_stretch"
+                          else self._drop.disreefed(time, speed))
+            self._take(time, kind, {"airspeed": speed,
+                                    "fill_time": self._drop.opening.fills[-1].fill_time})
+        else:                                   # full_open: the schedule's curve goes on by itself
+            self._take(time, kind, {"drag_area": self._drop.opening.drag_area(time)})
+
+    def _take(self, t: float, kind: str, values: dict) -> None:
+        self._taken.append(DropEvent(t, kind, values))
+
+    def snapshot(self) -> tuple:
+        """What :meth:`restore` puts back (a step that failed takes its transitions back)."""
+        return self._drop, self._done, len(self._taken)
+
+    def restore(self, snapshot: tuple) -> None:
+        drop, self._done, n = snapshot
+        del self._taken[n:]
+        self.drop = drop
+
+    def landed(self, t: float) -> None:
+        """Ground contact at ``t`` (s): the phase is ON_GROUND from then on."""
+        self.drop = self.drop.landed(t)
+
+
+def release_velocity(params) -> tuple[float, float, float]:
+    """The load's velocity relative to the air at release (m/s, east, north, up): release_speed
+    toward release_heading (clockwise from north) at release_flight_path (positive climbing)."""
+    heading, path = math.radians(params.release_heading), math.radians(params.release_flight_path)
+    v = params.release_speed
+    return (v * math.cos(path) * math.sin(heading), v * math.cos(path) * math.cos(heading),
+            v * math.sin(path))
+
+
+def event_text(kind: str, values: dict, source: str = "") -> str:
+    """The message of a drop event on ``~/events`` (``source``: who asked for a deploy)."""
+    if kind == "deploy":
+        trigger = values.get("trigger")
+        return f"deploy ({'trigger ' + trigger if trigger else source or 'deploy event'})"
+    if kind in ("line_stretch", "disreef"):
+        what = "line stretch" if kind == "line_stretch" else "disreef"
+        return (f"{what} at an airspeed of {values['airspeed']:.3f} m/s: fill time "
+                f"{values['fill_time']:.3f} s")
+    return f"canopy filled: drag area {values['drag_area']:.4g} m^2"
+
