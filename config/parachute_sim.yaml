@@ -31,6 +31,7 @@
     origin_latitude: 0.0  # [deg]
     origin_longitude: 0.0  # [deg]
     origin_height: 0.0  # [m]
+    canopy: ""
     start: "steady"
     release_speed: 60.0  # [m/s]
     release_heading: 0.0  # [deg]

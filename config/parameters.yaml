@@ -217,6 +217,15 @@ physics:
     description: >-
       Height of the ground point under the world frame's origin above the WGS-84 ellipsoid (the
       ground's, not the release altitude, which is altitude above it).
+  canopy:
+    default: ""
+    unit: ""
+    read_only: true
+    description: >-
+      A parachute file (config/canopies/README.md): a shipped canopy's name (guide_surface, t10) or
+      a file's path. Its geometry, coefficients, apparent mass, fill constant, exponent,
+      over-inflation and reefing stages take the place of those parameters' defaults (a value given
+      beside it wins; a drag-body canopy flies its own table). "": the parameters as given.
   start:
     default: steady
     unit: ""

@@ -278,3 +278,62 @@ def test_monte_carlo_scatters_the_drop_and_gives_its_opening(tmp_path):
     # a larger fill constant: a longer fill, a lower opening force
     by_fill = sorted(rows, key=lambda r: r["fill_constant"])
     assert by_fill[0]["opening_force_N"] > by_fill[-1]["opening_force_N"]
+
+
+def test_a_parachute_file_flies_the_t10_at_its_published_rate_of_descent():
+    """The T-10-class canopy's file (a drag body, C_D0 from the published rate of descent) with
+    163 kg at sea level: 6.7-7.3 m/s, after a release and from a steady start, in every model."""
+    for model in ("point_mass", "planar", "spatial"):
+        p = Parameters.create(model=model, canopy="t10", load_mass=163.0, altitude=3000.0)
+        assert (p.canopy_radius, p.nominal_diameter) == (3.92, 10.7)
+        r = simulate(p, 60.0, 0.1, method="rk4")
+        speed = -r["v_up"][-1] if "v_up" in r.output_names else r["v"][-1]
+        assert 6.7 < speed < 7.3, (model, speed)
+    r = simulate(release(canopy="t10", load_mass=163.0, altitude=3000.0), 60.0, 0.1, method="rk4")
+    assert 6.7 < -r["v_up"][-1] < 7.3
+    assert Parameters.create(canopy="t10", canopy_radius=4.0).canopy_radius == 4.0   # given wins
+
+
+def test_a_reefed_canopy_fills_stage_by_stage_at_its_disreef_times(tmp_path):
+    from parachute_sim.physics.canopy import canopies_dir
+    from parachute_sim.physics.inflation import REEFED
+    reefed = tmp_path / "reefed.yaml"
+    reefed.write_text((canopies_dir() / "guide_surface.yaml").read_text()
+                      + "reefing:\n  - {drag_area_ratio: 0.2, disreef_time: 3.0}\n"
+                      "  - {drag_area_ratio: 0.5, disreef_time: 6.0}\n")
+    p = release(canopy=str(reefed), altitude=2000.0)
+    r = simulate(p, 40.0, 0.01, method="rk4", integration_step=0.01)
+    events = [(e.kind, e.t) for e in r.drop_events]
+    assert [k for k, _ in events] == ["deploy", "line_stretch", "full_open", "disreef", "full_open",
+                                      "disreef", "full_open"], events
+    stretch, disreefs = 2.0, [e for e in r.drop_events if e.kind == "disreef"]
+    assert [e.t for e in disreefs] == [pytest.approx(stretch + 3.0), pytest.approx(stretch + 6.0)]
+    area, nd0 = open_drag_area(p), p.fill_constant * p.nominal_diameter
+    ls = r.drop_events[1]
+    assert ls.values["fill_time"] == pytest.approx(nd0 * math.sqrt(0.2) / ls.values["airspeed"],
+                                                   rel=1e-12)
+    for e, rise in zip(disreefs, (0.3, 0.5), strict=True):       # sqrt of the ratio's rise
+        assert e.values["fill_time"] == pytest.approx(nd0 * math.sqrt(rise) / e.values["airspeed"],
+                                                      rel=1e-12)
+    fills_end = [e.t for e in r.drop_events if e.kind == "full_open"]
+    assert fills_end[1] == pytest.approx(disreefs[0].t + disreefs[0].values["fill_time"], rel=1e-12)
+    held = r["phase"] == REEFED
+    first = held & (r["t"] < disreefs[0].t - 1e-9)
+    second = held & (r["t"] > disreefs[0].t + 1e-9)
+    np.testing.assert_allclose(r["drag_area"][first], 0.2 * area, rtol=1e-12)
+    np.testing.assert_allclose(r["drag_area"][second], 0.5 * area, rtol=1e-12)
+    assert first.sum() > 50 and second.sum() > 50
+    assert r["phase"][-1] == OPEN and r["drag_area"][-1] == pytest.approx(area, rel=1e-12)
+
+
+def test_a_canopy_that_cannot_be_used_is_refused_with_one_line(cli, tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: bad\n")
+    for canopy, problem in (("nope", "no such file; expected a shipped canopy's name "
+                                     "(guide_surface, t10) or a parachute file's path"),
+                            (bad, "field 'nominal_diameter': missing; expected a number in m")):
+        out = tmp_path / "out.csv"
+        r = cli("simulate", "-p", f"canopy={canopy}", "--duration", "1", "--csv", out)
+        assert r.returncode == 2 and not out.exists()
+        assert r.stderr.strip().splitlines() == [
+            f"parachute-sim: error: parameter 'canopy': canopy file {canopy}: {problem}"]

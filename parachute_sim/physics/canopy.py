@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -115,6 +116,17 @@ class Canopy:
                                self.inflation_exponent, self.overinflation, self.overinflation_time,
                                self.reefing)
 
+    def flight_values(self) -> dict:
+        """The model parameters this file sets for a flight (:meth:`parameter_values`) and its
+        opening's (nominal_diameter, fill_constant, inflation_exponent, overinflation,
+        overinflation_time); a drag body's coefficients are its :meth:`table` (no porosity or
+        coefficients file)."""
+        return {**self.parameter_values(),
+                **{k: getattr(self, k) for k in ("nominal_diameter", "fill_constant",
+                                                 "inflation_exponent", "overinflation",
+                                                 "overinflation_time")},
+                **({"coefficients_file": ""} if self.drag_coefficient is not None else {})}
+
     def parameter_values(self) -> dict:
         """The model parameters this file sets (config/parameters.yaml names); the coefficients as
         ``porosity`` or ``coefficients_file``, not at all for a drag body (use :meth:`table`)."""
@@ -135,6 +147,31 @@ def canopies_dir() -> Path:
 def shipped_canopies() -> tuple[Path, ...]:
     """The shipped parachute files, by name."""
     return tuple(sorted(canopies_dir().glob("*.yaml")))
+
+
+def canopy_path(canopy: str) -> Path:
+    """The file of ``canopy``: a shipped canopy's name (``t10``: config/canopies/t10.yaml) or a
+    path."""
+    shipped = canopies_dir() / f"{canopy}.yaml"
+    if "/" not in canopy and not canopy.endswith((".yaml", ".yml")) and shipped.is_file():
+        return shipped
+    return Path(canopy)
+
+
+def canopy_of(canopy: str) -> Canopy:
+    """The parachute file ``canopy`` (:func:`canopy_path`), read once while it is unchanged;
+    raises :class:`CanopyFileError`."""
+    path = canopy_path(canopy)
+    if not path.is_file():
+        names = ", ".join(p.stem for p in shipped_canopies())
+        raise CanopyFileError(path, None, f"no such file; expected a shipped canopy's name "
+                              f"({names}) or a parachute file's path")
+    return _canopy_at(str(path.resolve()), path.stat().st_mtime_ns)
+
+
+@lru_cache(maxsize=32)
+def _canopy_at(path: str, stamp) -> Canopy:
+    return load_canopy(path)
 
 
 def load_canopy(path) -> Canopy:

@@ -41,10 +41,15 @@ ALTITUDE_TOLERANCE = 1e-6
 
 def canopy_inflation(params, drag_coefficient: float) -> CanopyInflation:
     """The opening's inputs of ``params``: (C_D S)_open = ``drag_coefficient`` C_D0 times the
-    reference area pi R^2 (m^2), the nominal diameter, fill constant, exponent and over-inflation."""
+    reference area pi R^2 (m^2), the nominal diameter, fill constant, exponent and over-inflation,
+    and the reefing stages of its parachute file (``canopy``; none without one)."""
+    reefing = ()
+    if params.canopy:
+        from parachute_sim.physics.canopy import canopy_of
+        reefing = canopy_of(params.canopy).reefing
     return CanopyInflation(drag_coefficient * params.reference_area, params.nominal_diameter,
                            params.fill_constant, params.inflation_exponent, params.overinflation,
-                           params.overinflation_time)
+                           params.overinflation_time, reefing)
 
 
 def drop_of(params, drag_coefficient: float) -> Drop:

@@ -56,8 +56,14 @@ def load_coefficients(params: Parameters) -> CoefficientTable:
     """The coefficient table selected by ``params`` (user file, or the shipped one for its porosity).
 
     A user table that cannot be used raises :class:`ParameterError` for ``coefficients_file``, with
-    the file, line and problem.
+    the file, line and problem. A drag-body canopy (``canopy`` a file with ``drag_coefficient``)
+    flies its own table.
     """
+    if params.canopy and not params.coefficients_file:
+        from parachute_sim.physics.canopy import canopy_of
+        canopy = canopy_of(params.canopy)
+        if canopy.drag_coefficient is not None:
+            return canopy.table()
     if params.coefficients_file:
         try:
             return CoefficientTable.load(params.coefficients_file)

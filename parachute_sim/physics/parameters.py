@@ -203,6 +203,7 @@ class Parameters:
     origin_latitude                    deg     WGS-84 latitude of the world origin's ground point
     origin_longitude                   deg     WGS-84 longitude of it (the flight ignores both)
     origin_height                      m       its height above the ellipsoid
+    canopy                                     a parachute file ('' = the parameters as given)
     start                                      'steady' (open canopy) or 'release' (the drop)
     release_speed                      m/s     airspeed at release
     release_heading                    deg     heading at release, clockwise from north
@@ -249,6 +250,7 @@ class Parameters:
     origin_latitude: float
     origin_longitude: float
     origin_height: float
+    canopy: str
     start: str
     release_speed: float
     release_heading: float
@@ -273,11 +275,16 @@ class Parameters:
         """
         specs = parameter_specs()
         merged = {n: s.default for n, s in specs.items() if s.group == "physics"}
-        return cls._validated(merged, {**(values or {}), **kwargs})
+        changes = {**(values or {}), **kwargs}
+        return cls._validated(_with_canopy(merged, changes.get("canopy")), changes)
 
     def replace(self, **changes: Any) -> Parameters:
-        """A copy with ``changes`` applied and validated (this object is unchanged)."""
-        return self._validated(dataclasses.asdict(self), changes)
+        """A copy with ``changes`` applied and validated (this object is unchanged); a new
+        ``canopy`` brings its file's values (beneath ``changes``)."""
+        base = dataclasses.asdict(self)
+        if changes.get("canopy", self.canopy) != self.canopy:
+            base = _with_canopy(base, changes["canopy"])
+        return self._validated(base, changes)
 
     @classmethod
     def _validated(cls, base: dict, changes: Mapping[str, Any]) -> Parameters:
@@ -312,6 +319,21 @@ class Parameters:
     def reference_area(self) -> float:
         """S = pi R^2 in m^2."""
         return math.pi * self.canopy_radius ** 2
+
+
+def _with_canopy(base: dict, canopy) -> dict:
+    """``base`` with the values of the parachute file ``canopy`` (a name or path; '' or None:
+    ``base`` as it is); a file that cannot be used raises ParameterError for ``canopy``."""
+    if not canopy:
+        return base
+    from parachute_sim.physics.canopy import CanopyFileError, canopy_of
+    if not isinstance(canopy, str):
+        raise ParameterError("canopy", f"got {type(canopy).__name__} {canopy!r}; expected a "
+                             "parachute file's name or path")
+    try:
+        return {**base, **canopy_of(canopy).flight_values()}
+    except CanopyFileError as exc:
+        raise ParameterError("canopy", str(exc)) from None
 
 
 def parse_assignments(items: list[str] | None) -> dict[str, str]:

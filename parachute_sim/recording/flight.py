@@ -162,6 +162,7 @@ def recorded_flight(path, node_name: str | None = None) -> RecordedFlight:
     model_kind = registry.kind(values["model"])  # parameters its dynamics ignore: no warning
     missing = [n for n in missing
                if n not in model_kind.ignored_parameters and n not in PLACE_PARAMETERS
+               and n != "canopy"                   # before parachute files: the values as given
                and not (values["start"] == "steady" and n in DROP_PARAMETERS)]
     method = start["values"].get("method", "")
     if method:                             # a simulate --mcap recording: a table's flight
