@@ -42,6 +42,10 @@
     deploy_altitude: 300.0  # [m]
     deployment_time: 1.0  # [s]
     pilot_drag_area: 0.1  # [m^2]
+    drogue: ""
+    main_trigger: "time"
+    main_delay: 5.0  # [s]
+    main_altitude: 300.0  # [m]
     nominal_diameter: 9.7  # [m]
     fill_constant: 8.0  # [1]
     inflation_exponent: 2.0  # [1]

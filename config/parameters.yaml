@@ -301,6 +301,34 @@ physics:
     description: >-
       start 'release': drag area of the pilot chute (or deployment bag) pulling the lines out during
       deployment, and the canopy's drag area at line stretch, where its fill starts.
+  drogue:
+    default: ""
+    unit: ""
+    read_only: true
+    description: >-
+      start 'release': a drogue's parachute file (a shipped canopy's name or a path; "": none). The
+      drogue deploys first, at deploy_trigger; at main_trigger it is released and the main canopy
+      deploys at once.
+  main_trigger:
+    default: time
+    unit: ""
+    choices: [time, altitude, manual]
+    description: >-
+      With a drogue: what releases it and deploys the main: 'time', main_delay after the drogue's
+      deploy; 'altitude', at the first integration step at or below main_altitude; 'manual', a
+      deploy event (a scenario's, or the node's ~/deploy).
+  main_delay:
+    default: 5.0
+    unit: s
+    min: 0.0
+    max: 600.0
+    description: "main_trigger 'time': time from the drogue's deploy to the main's."
+  main_altitude:
+    default: 300.0
+    unit: m
+    min: 0.0
+    max: 20000.0
+    description: "main_trigger 'altitude': the load's altitude above the ground at the main's deploy."
   nominal_diameter:
     default: 9.7
     unit: m

@@ -337,3 +337,53 @@ def test_a_canopy_that_cannot_be_used_is_refused_with_one_line(cli, tmp_path):
         assert r.returncode == 2 and not out.exists()
         assert r.stderr.strip().splitlines() == [
             f"parachute-sim: error: parameter 'canopy': canopy file {canopy}: {problem}"]
+
+
+def _drogue_file(tmp_path):
+    """A small drogue: the T-10 file's drag body scaled to R = 1 m, D0 = 2.5 m, 5 kg of air."""
+    from parachute_sim.physics.canopy import canopies_dir
+    text = (canopies_dir() / "t10.yaml").read_text()
+    path = tmp_path / "drogue.yaml"
+    import yaml
+    data = yaml.safe_load(text)
+    data.update(name="drogue", canopy_radius=1.0, nominal_diameter=2.5, apparent_mass=5.0)
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.mark.parametrize("method", ["rk4", "adaptive"])
+def test_a_drogue_opens_first_and_hands_over_to_the_main(tmp_path, method):
+    drogue = _drogue_file(tmp_path)
+    p = release(altitude=3000.0, drogue=str(drogue), main_trigger="altitude", main_altitude=2000.0,
+                release_speed=80.0)
+    r = simulate(p, 400.0, 0.02, method=method)
+    kinds = [e.kind for e in r.drop_events]
+    assert kinds == ["deploy", "line_stretch", "full_open", "drogue_release", "deploy",
+                     "line_stretch", "full_open"], kinds
+    release_t = r.drop_events[3].t
+    assert r.drop_events[4].t == release_t and r.drop_events[5].t == pytest.approx(release_t + 1.0)
+    height = p.altitude + np.interp(release_t, r["t"], r["up"])
+    assert 2000.0 - 0.6 < height <= 2000.0 + 1e-6          # at (rk4: the first step below) it
+    phases = r["phase"][np.r_[True, np.diff(r["phase"]) != 0]]
+    assert phases.tolist() == [FREE_FALL, DEPLOYMENT, INFLATION, OPEN, DEPLOYMENT, INFLATION, OPEN,
+                               ON_GROUND]
+    drogue_area = 1.10 * math.pi * 1.0 ** 2                      # the file's C_D0 on pi R^2
+    under_drogue = (r["t"] > r.drop_events[2].t + 1e-9) & (r["t"] < release_t - 1e-9)
+    np.testing.assert_allclose(r["drag_area"][under_drogue], drogue_area, rtol=1e-12)
+    # settled under the drogue: v = sqrt(2 m g / (rho (C_D S)_drogue)) before it is released
+    v_drogue = math.sqrt(2.0 * p.load_mass * G / (RHO * drogue_area))
+    assert -np.interp(release_t - 0.02, r["t"], r["v_up"]) == pytest.approx(v_drogue, rel=1e-4)
+    assert r["drag_area"][-1] == pytest.approx(open_drag_area(p), rel=1e-12)
+
+
+def test_a_manual_main_deploys_on_the_second_deploy_event(tmp_path):
+    drogue = _drogue_file(tmp_path)
+    p = release(altitude=3000.0, drogue=str(drogue), main_trigger="manual")
+    events = (ScenarioEvent(20.0, "deploy", {}),)
+    r = simulate(p, 60.0, 0.02, method="rk4", scenario=Scenario(events=events))
+    assert [(e.kind, round(e.t, 6)) for e in r.drop_events][2:5] == [
+        ("full_open", pytest.approx(r.drop_events[2].t)), ("drogue_release", 20.0),
+        ("line_stretch", 21.0)]
+    twice = Scenario(events=events + (ScenarioEvent(30.0, "deploy", {}),))
+    with pytest.raises(ParachuteSimError, match="deployed already"):
+        simulate(p, 60.0, 0.02, method="rk4", scenario=twice)

@@ -48,8 +48,8 @@ def summarize_descent(table, names, events=(), params=None) -> dict:
     (the mean of -v_up over the run's last tenth); ``touchdown`` (:func:`touchdown_of`); ``events``.
     A drop from release: the drift and the descent rate of its open part, and ``phases``
     (:func:`~parachute_sim.analysis.drop.phases`) and ``opening``
-    (:func:`~parachute_sim.analysis.drop.opening`, the density and start altitude of ``params``,
-    default the parameters' defaults)."""
+    (:func:`~parachute_sim.analysis.drop.opening`, the density and start altitude of ``params``;
+    without them the default density, and the altitude unknown)."""
     kind = registry.kind_of_columns(names)
     a = kind.analysis
     table = np.asarray(table, float)
@@ -80,13 +80,13 @@ def summarize_descent(table, names, events=(), params=None) -> dict:
         "touchdown": touchdown_of(col, a, events),
         "events": list(events),
     }
-    if released:
+    if released:                   # a CSV carries no parameters: the default density
         from parachute_sim.physics.parameters import Parameters
-        params = params if params is not None else Parameters.create(model=kind.name)
+        known = params if params is not None else Parameters.create(model=kind.name)
         out["duration_s"] = float(col["t"][-1] - col["t"][0])
         out["phases"] = drop_analysis.phases(table, names, STANDARD_GRAVITY)
-        out["opening"] = drop_analysis.opening(table, names, params.altitude,
-                                               registry.model_of(params).density)
+        out["opening"] = drop_analysis.opening(table, names, known.altitude if params is not None
+                                               else math.nan, registry.model_of(known).density)
     return out
 
 

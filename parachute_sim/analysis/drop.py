@@ -10,7 +10,13 @@ import math
 
 import numpy as np
 
-from parachute_sim.physics.inflation import INFLATION, ON_GROUND, OPEN, PHASE_NAMES, REEFED
+from parachute_sim.physics.inflation import (
+    DEPLOYMENT,
+    INFLATION,
+    ON_GROUND,
+    OPEN,
+    PHASE_NAMES,
+)
 
 #: Monte Carlo's per-case outputs of a drop, after the others.
 DROP_OUTPUT_COLUMNS = ("opening_force_N", "opening_shock_factor", "altitude_at_full_open_m")
@@ -27,26 +33,31 @@ def has_phases(names) -> bool:
 
 def opening(table, names, altitude0: float, density) -> dict:
     """:data:`DROP_OUTPUT_COLUMNS` of a flight's rows (n, len(names)) of the point-mass model
-    started at ``altitude0`` (m), ``density(depth)`` the air's (kg/m^3) with the load ``depth`` m
-    below its start: the largest line tension in the fill (N), that over q_ls (C_D S)_open (q_ls
-    of the first row after line stretch, (C_D S)_open the drag area of the first row after the
-    fill), the altitude (m) of that row; NaN where the rows do not get there."""
+    started at ``altitude0`` (m; NaN: unknown), ``density(depth)`` the air's (kg/m^3) with the
+    load ``depth`` m below its start, of the last canopy's opening (the main's, after a drogue):
+    the largest line tension in its fills (N), that over q_ls (C_D S)_open (q_ls of its first row
+    after line stretch, (C_D S)_open the drag area of the last row: the open canopy's), the
+    altitude (m) of its first row fully open and how far below the release
+    (``below_release_at_full_open_m``); NaN where the rows do not get there."""
     out = dict.fromkeys(DROP_OUTPUT_COLUMNS, math.nan)
     c = _columns(table, names)
     phase = c["phase"]
-    filling = phase == INFLATION
-    if not filling.any():
+    deployments = np.flatnonzero(phase == DEPLOYMENT)
+    after = deployments[-1] + 1 if len(deployments) else 0      # the last canopy's deployment
+    filling = np.flatnonzero(phase[after:] == INFLATION) + after
+    if not len(filling):
         return out
+    first = int(filling[0])
     out["opening_force_N"] = force = float(np.max(c["line_tension"][filling]))
-    filled = (phase == REEFED) | (phase == OPEN)
-    if not filled.any():
+    opened = np.flatnonzero(phase[first:] == OPEN)
+    if not len(opened):
         return out
-    first, full = int(np.argmax(phase >= INFLATION)), int(np.argmax(filled))
     airspeed = math.sqrt(sum((c[f"v_{a}"][first] - c[f"w_{a}"][first]) ** 2
                              for a in ("east", "north", "up")))
     q_ls = 0.5 * density(-c["up"][first]) * airspeed ** 2
-    out["opening_shock_factor"] = force / (q_ls * c["drag_area"][full])
-    out["altitude_at_full_open_m"] = float(altitude0 + c["up"][full])
+    out["opening_shock_factor"] = force / (q_ls * c["drag_area"][-1])
+    out["altitude_at_full_open_m"] = float(altitude0 + c["up"][first + int(opened[0])])
+    out["below_release_at_full_open_m"] = float(-c["up"][first + int(opened[0])])
     return out
 
 

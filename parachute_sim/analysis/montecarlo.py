@@ -531,8 +531,9 @@ def descent_case_outputs(result) -> dict:
         return out
     out["max_lateral_speed_mps"] = float(np.max(np.hypot(velocity[:, 0], velocity[:, 1])))
     if result.params.start == "release" and drop_analysis.has_phases(names):
-        out.update(drop_analysis.opening(table, names, result.params.altitude,
-                                         registry.model_of(result.params).density))
+        opening = drop_analysis.opening(table, names, result.params.altitude,
+                                        registry.model_of(result.params).density)
+        out.update({k: opening[k] for k in DROP_OUTPUT_COLUMNS})
     t = table[:, 0]
     span = float(t[-1] - t[0])
     out["drift_mps"] = (float(math.hypot(*(p[-1] - p[0] for p in position)) / span) if span > 0

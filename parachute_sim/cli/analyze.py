@@ -224,8 +224,11 @@ def print_phases(summary: dict) -> None:
               f"deceleration {p['peak_deceleration_g']:6.2f} g, peak line tension "
               f"{p['peak_line_tension_N']:10.1f} N")
     o = summary["opening"]
+    where = f"{o['below_release_at_full_open_m']:.2f} m below the release"
+    if math.isfinite(o["altitude_at_full_open_m"]):
+        where += f", at {o['altitude_at_full_open_m']:.2f} m"
     print(f"opening: force {o['opening_force_N']:.1f} N, shock factor "
-          f"{o['opening_shock_factor']:.4f}, full open at {o['altitude_at_full_open_m']:.2f} m")
+          f"{o['opening_shock_factor']:.4f}, full open {where}")
 
 
 def print_descent(summary: dict) -> None:

@@ -28,11 +28,12 @@ from parachute_sim.physics.inflation import (
 #: the canopy's open drag area, which is the model's).
 DROP_PARAMETERS = ("start", "release_speed", "release_heading", "release_flight_path",
                    "load_drag_area", "deploy_trigger", "deploy_delay", "deploy_altitude",
-                   "deployment_time", "pilot_drag_area", "nominal_diameter", "fill_constant",
-                   "inflation_exponent", "overinflation", "overinflation_time")
-#: The events of a drop: ``deploy`` (a trigger, a scenario's or the node's ~/deploy), then those the
-#: schedule sets itself.
-DROP_EVENT_KINDS = ("deploy", "line_stretch", "full_open", "disreef")
+                   "deployment_time", "pilot_drag_area", "drogue", "main_trigger", "main_delay",
+                   "main_altitude", "nominal_diameter", "fill_constant", "inflation_exponent",
+                   "overinflation", "overinflation_time")
+#: The events of a drop: ``deploy`` (a trigger, a scenario's or the node's ~/deploy), the drogue's
+#: release before the main's deploy, then those the schedule sets itself.
+DROP_EVENT_KINDS = ("deploy", "drogue_release", "line_stretch", "full_open", "disreef")
 #: Tolerance (s) of a transition's time against a step boundary, and (m) of the load's altitude
 #: against deploy_altitude (an adaptive flight's located crossing).
 TIME_TOLERANCE = 1e-9
@@ -52,13 +53,23 @@ def canopy_inflation(params, drag_coefficient: float) -> CanopyInflation:
                            params.overinflation_time, reefing)
 
 
+def drogue_of(params):
+    """The drogue's :class:`~parachute_sim.physics.canopy.Canopy` of ``params``, or None."""
+    if not (params.drogue and params.start == "release"):
+        return None
+    from parachute_sim.physics.canopy import canopy_of
+    return canopy_of(params.drogue)
+
+
 def drop_of(params, drag_coefficient: float) -> Drop:
-    """The drop of ``params`` at its start: released (``start: release``: free fall) or open
-    (``start: steady``); ``drag_coefficient`` C_D0 of the canopy's table."""
+    """The drop of ``params`` at its start: released (``start: release``: free fall; a drogue's
+    canopy first when ``drogue`` names one) or open (``start: steady``); ``drag_coefficient``
+    C_D0 of the canopy's table."""
     settings = DropSettings(params.load_drag_area, params.pilot_drag_area, params.deployment_time)
     canopy = canopy_inflation(params, drag_coefficient)
     if params.start == "release":
-        return Drop(settings, (canopy,))
+        drogue = drogue_of(params)
+        return Drop(settings, (canopy,) if drogue is None else (drogue.inflation(), canopy))
     return Drop.open_at_start(settings, canopy)
 
 
@@ -86,6 +97,12 @@ class DropFlight:
         self._taken: list[DropEvent] = []
         #: the schedule's events up to this time (s) are taken
         self._done = -math.inf
+        drogue = drogue_of(params)
+        #: the canopies' apparent mass at sea level (kg), in the order they deploy
+        self._apparent_masses = ((params.apparent_mass,) if drogue is None
+                                 else (drogue.apparent_mass, params.apparent_mass))
+        #: when the first canopy deployed (s), None before
+        self._first_deploy: float | None = None
         self.drop = drop_of(params, drag_coefficient)
 
     @property
@@ -105,9 +122,10 @@ class DropFlight:
         self._next = drop.next_event(self._done) if self.released else None
         self._fill, self._steady_from = None, -math.inf
         s = drop.settings
+        self._mass = mass = self._apparent_masses[drop.canopy]
         if drop.ground_time is not None:
             now = drop.at(drop.ground_time)
-            self._steady = (now.drag_area + now.body_drag_area, now.apparent_mass_scale)
+            self._steady = (now.drag_area + now.body_drag_area, mass * now.apparent_mass_scale)
         elif drop.deploy_time is None:
             self._steady = (s.load_drag_area, 0.0)
         elif drop.opening is None:
@@ -116,7 +134,7 @@ class DropFlight:
             fill, open_area = drop.opening.fills[-1], drop.opening.canopy.open_drag_area
             self._fill, self._open_area = fill, open_area
             self._steady = (fill.target_drag_area,
-                            apparent_mass_scale(fill.target_drag_area, open_area))
+                            mass * apparent_mass_scale(fill.target_drag_area, open_area))
             self._steady_from = fill.settled_time
         if self._steady_from == -math.inf:
             now = drop.at(drop.ground_time if drop.ground_time is not None else math.inf)
@@ -132,14 +150,14 @@ class DropFlight:
         return float(now.phase), now.drag_area
 
     def inputs(self, t: float) -> tuple[float, float]:
-        """(drag area m^2 of the canopy side and the body together, the canopy's apparent mass
-        over its open value) at ``t`` (s), not before the last transition: what
+        """(drag area m^2 of the canopy side and the body together, the canopy's apparent mass in
+        kg at sea level) at ``t`` (s), not before the last transition: what
         :meth:`~parachute_sim.physics.inflation.Drop.at` gives, without building its record."""
         if t >= self._steady_from:
             return self._steady
         area = self._fill._drag_area_at(t)
         ratio = area / self._open_area
-        return area, (ratio if ratio > 0.0 else 0.0) ** APPARENT_MASS_EXPONENT
+        return area, self._mass * (ratio if ratio > 0.0 else 0.0) ** APPARENT_MASS_EXPONENT
 
     def set_params(self, params, drag_coefficient: float) -> None:
         """New parameters during the flight: the schedule keeps its transitions, the canopy's open
@@ -154,9 +172,8 @@ class DropFlight:
     @property
     def active(self) -> bool:
         """True while a transition may still come (the stepper then checks each step)."""
-        drop = self._drop
-        return self.released and drop.ground_time is None and (
-            drop.deploy_time is None or self._next is not None)
+        return self.released and self._drop.ground_time is None and (
+            self._next is not None or self._pending() is not None)
 
     def taken(self) -> list[DropEvent]:
         """The transitions taken since the last call, in time order."""
@@ -164,33 +181,59 @@ class DropFlight:
         return out
 
     def deploy(self, t: float) -> None:
-        """Deploy now at ``t`` (s), a deploy event's (the caller reports it); ParachuteSimError when
-        the parachute is deployed already or the flight is not a release."""
+        """Deploy now at ``t`` (s), a deploy event's (the caller reports it): the first canopy,
+        or with a drogue deployed the main (the drogue released: a ``drogue_release`` event);
+        ParachuteSimError when every canopy is deployed already or the flight is not a release."""
         if not self.released:
             raise ParachuteSimError("deploy: the flight starts with the canopy open (start "
                                     "'steady'); a deploy needs start 'release'")
-        if self.drop.deploy_time is not None:
+        if self._pending() is None:
             raise ParachuteSimError(f"deploy: the parachute is deployed already (at t = "
                                     f"{self.drop.deploy_time:.6f} s)")
-        self.drop = self.drop.deployed(t)
+        self._deploy(t)
 
-    def _trigger_due(self, t: float, altitude: float) -> bool:
-        p = self.params
-        if not self.released or self._drop.deploy_time is not None:
-            return False
-        if p.deploy_trigger == "time":
-            return t >= self.release_t + p.deploy_delay - TIME_TOLERANCE
-        if p.deploy_trigger == "altitude":
-            return altitude <= p.deploy_altitude + ALTITUDE_TOLERANCE
-        return False
+    def _deploy(self, t: float) -> None:
+        """The next canopy deploys at ``t`` (s)."""
+        if self._drop.deploy_time is None:
+            self._first_deploy = t
+            self.drop = self._drop.deployed(t)
+        else:
+            self._take(t, "drogue_release", {})
+            self._done = t
+            self.drop = self._drop.handed_over(t)
+
+    def _pending(self):
+        """(trigger, time due s, altitude m) of the next deploy, or None: the first canopy's
+        (deploy_trigger), then with a drogue the main's (main_trigger)."""
+        p, drop = self.params, self._drop
+        if not self.released or drop.ground_time is not None:
+            return None
+        if drop.deploy_time is None:
+            return p.deploy_trigger, self.release_t + p.deploy_delay, p.deploy_altitude
+        if drop.canopy + 1 < len(drop.canopies):
+            return p.main_trigger, self._first_deploy + p.main_delay, p.main_altitude
+        return None
+
+    def _trigger_due(self, t: float, altitude: float) -> str | None:
+        """The trigger that deploys a canopy at ``t`` (s) and ``altitude`` (m), or None."""
+        pending = self._pending()
+        if pending is None:
+            return None
+        trigger, due, height = pending
+        if trigger == "time" and t >= due - TIME_TOLERANCE:
+            return trigger
+        if trigger == "altitude" and altitude <= height + ALTITUDE_TOLERANCE:
+            return trigger
+        return None
 
     def at_boundary(self, t: float, altitude: float, airspeed) -> None:
         """Take what is due at the step boundary ``t`` (s) with the load at ``altitude`` (m):
-        the deploy trigger, then the schedule's events up to ``t``; ``airspeed()`` gives the
+        a deploy trigger, then the schedule's events up to ``t``; ``airspeed()`` gives the
         load's airspeed (m/s) there."""
-        if self._trigger_due(t, altitude):
-            self.drop = self.drop.deployed(t)
-            self._take(t, "deploy", {"trigger": self.params.deploy_trigger})
+        trigger = self._trigger_due(t, altitude)
+        if trigger is not None:
+            self._deploy(t)
+            self._take(t, "deploy", {"trigger": trigger})
         while self._next is not None and self._next[0] <= t + TIME_TOLERANCE:
             time, kind = self._next
             self._done = time
@@ -206,20 +249,19 @@ class DropFlight:
         return nxt[0]
 
     def next_stop(self, t: float) -> float:
-        """The time (s) of the next transition after ``t`` that a time gives (the deploy trigger
+        """The time (s) of the next transition after ``t`` that a time gives (a deploy trigger
         'time', the schedule's events); inf when none (an adaptive flight stops there)."""
-        if not self.released or self._drop.ground_time is not None:
-            return math.inf
-        if self._drop.deploy_time is None:
-            due = self.release_t + self.params.deploy_delay
-            return due if self.params.deploy_trigger == "time" and due > t else math.inf
-        return math.inf if self._next is None else self._next[0]
+        stops = [math.inf if self._next is None else self._next[0]]
+        pending = self._pending()
+        if pending is not None and pending[0] == "time" and pending[1] > t:
+            stops.append(pending[1])
+        return min(stops)
 
     @property
-    def awaits_altitude(self) -> bool:
-        """True while the deploy trigger 'altitude' is still to come."""
-        return (self.released and self._drop.deploy_time is None
-                and self.params.deploy_trigger == "altitude")
+    def awaited_altitude(self) -> float | None:
+        """The altitude (m) of the next deploy while its trigger is 'altitude', else None."""
+        pending = self._pending()
+        return pending[2] if pending is not None and pending[0] == "altitude" else None
 
     def _event(self, time: float, kind: str, airspeed) -> None:
         if kind in ("line_stretch", "disreef"):
@@ -236,10 +278,10 @@ class DropFlight:
 
     def snapshot(self) -> tuple:
         """What :meth:`restore` puts back (a step that failed takes its transitions back)."""
-        return self._drop, self._done, len(self._taken)
+        return self._drop, self._done, len(self._taken), self._first_deploy
 
     def restore(self, snapshot: tuple) -> None:
-        drop, self._done, n = snapshot
+        drop, self._done, n, self._first_deploy = snapshot
         del self._taken[n:]
         self.drop = drop
 
@@ -262,6 +304,8 @@ def event_text(kind: str, values: dict, source: str = "") -> str:
     if kind == "deploy":
         trigger = values.get("trigger")
         return f"deploy ({'trigger ' + trigger if trigger else source or 'deploy event'})"
+    if kind == "drogue_release":
+        return "drogue released: the main deploys"
     if kind in ("line_stretch", "disreef"):
         what = "line stretch" if kind == "line_stretch" else "disreef"
         return (f"{what} at an airspeed of {values['airspeed']:.3f} m/s: fill time "

@@ -291,6 +291,7 @@ class FlightEngine:
     def _do_deploy(self, v: dict, source: str) -> dict:
         self._sim.drop.deploy(self._sim.t)
         self._ahead = None
+        self._report_drop()                 # a drogue's release, before the main's deploy
         return {}
 
     def _report_drop(self) -> None:
@@ -575,8 +576,7 @@ def fly_adaptive(params: Parameters, model: Model, times: np.ndarray, integratio
         if air.turbulence is not None:             # to the next grid point
             stop = min(stop, (math.floor(sim.t / integration_step + 1e-9) + 1) * integration_step)
         args = (air.steady, air.gust_table, air.prepare_step(sim.t, stop - sim.t, sim.state))
-        sol = _adaptive_segment(model, sim, stop, args, rtol, atol,
-                                params.deploy_altitude if drop.awaits_altitude else None)
+        sol = _adaptive_segment(model, sim, stop, args, rtol, atol, drop.awaited_altitude)
         if len(sol.t_events[1]) and not (len(sol.t_events[0])
                                          and sol.t_events[0][0] <= sol.t_events[1][0]):
             raise ParachuteSimError(_left_domain(model, sol, float(sol.t_events[1][0]), stop))

@@ -214,6 +214,10 @@ class Parameters:
     deploy_altitude                    m       altitude of deploy ('altitude')
     deployment_time                    s       deploy to line stretch
     pilot_drag_area           C_D S    m^2     pilot chute in deployment, canopy at line stretch
+    drogue                                     a drogue's parachute file ('' = none)
+    main_trigger                               'time', 'altitude' or 'manual' (with a drogue)
+    main_delay                         s       drogue's deploy to the main's ('time')
+    main_altitude                      m       altitude of the main's deploy ('altitude')
     nominal_diameter          D0       m       the canopy's nominal diameter
     fill_constant             n        1       fill time t_f = n D0 / v_ls
     inflation_exponent        j        1       drag-area growth ((t - t_ls) / t_f)^j
@@ -261,6 +265,10 @@ class Parameters:
     deploy_altitude: float
     deployment_time: float
     pilot_drag_area: float
+    drogue: str
+    main_trigger: str
+    main_delay: float
+    main_altitude: float
     nominal_diameter: float
     fill_constant: float
     inflation_exponent: float
@@ -302,6 +310,12 @@ class Parameters:
                 raise ParameterError("porosity", f"{out['porosity']:g} has no shipped coefficient "
                                      f"table; expected one of {', '.join(f'{e:g}' for e in shipped)}"
                                      " (or set coefficients_file to a table of your own)")
+        if out["drogue"]:
+            from parachute_sim.physics.canopy import CanopyFileError, canopy_of
+            try:
+                canopy_of(out["drogue"])
+            except CanopyFileError as exc:
+                raise ParameterError("drogue", str(exc)) from None
         if out["start"] == "release":
             from parachute_sim.physics import registry
             if not registry.kind(out["model"]).releases:

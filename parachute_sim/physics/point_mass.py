@@ -138,22 +138,21 @@ class PointMassModel(Model):
 
     def _make_drop_rhs(self):
         m_l, g, s = self.m_l, self.g, self.s
-        m_c_per_rho, altitude0, heading, lateral = (self.params.apparent_mass / RHO0, self.altitude0,
-                                                    self.heading, self.lateral)
+        altitude0, heading, lateral = self.altitude0, self.heading, self.lateral
         steady0, density = self.steady_wind, self.density
 
         def rhs(state, args=None, t=0.0) -> tuple:
             """:meth:`_make_rhs`'s derivative with the drop's drag area (the canopy's and the
-            body's, m^2) and the canopy's apparent mass scale at ``t`` (s)."""
+            body's, m^2) and the canopy's apparent mass (kg at sea level) at ``t`` (s)."""
             steady, gusts, turbulence = (steady0, NO_GUSTS, NO_TURBULENCE) if args is None else args
             depth, ve, vn, vu = state[2], state[3], state[4], state[5]
             w_e, w_n, w_u, dw_e, dw_n, dw_u = air_at(t, altitude0 - depth + s, steady, gusts,
                                                      turbulence, heading, lateral)
             rho = density(depth)
-            drag_area, mass_scale = self.drop.inputs(t)
+            drag_area, apparent_mass = self.drop.inputs(t)
             ue, un, uu = ve - w_e, vn - w_n, vu - w_u
             k = 0.5 * rho * drag_area * math.sqrt(ue * ue + un * un + uu * uu)
-            m_c = m_c_per_rho * rho * mass_scale
+            m_c = apparent_mass / RHO0 * rho
             mass = m_l + m_c
             return (ve, vn, -vu, (m_c * dw_e - k * ue) / mass, (m_c * dw_n - k * un) / mass,
                     (m_c * dw_u - k * uu - m_l * g) / mass)

@@ -82,7 +82,10 @@ def write_result_mcap(path, result, node_name: str = NODE_NAME, frame_id: str = 
         start_values = {**result.params.as_dict(), "method": result.method, "rtol": result.rtol,
                         "atol": result.atol, "output_dt": output_dt, "duration": duration,
                         "integration_step": integration_step}
-    events = sorted([*events, *((e.t, e) for e in result.drop_events)], key=lambda te: te[0])
+    # at one time the drop's own first (a drogue's release before the deploy that released it)
+    events = [te for *_, te in sorted([*((t, 1, (t, e)) for t, e in events),
+                                       *((e.t, 0, (e.t, e)) for e in result.drop_events)],
+                                      key=lambda k: k[:2])]
     with replacing(path) as tmp, McapRecorder(tmp) as rec:
         writer = _ResultWriter(rec, result, node_name, frame_id)
         writer.event(0, "start", "batch run started", **start_values)
