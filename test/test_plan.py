@@ -115,3 +115,30 @@ def test_a_target_by_latitude_needs_a_placed_spec(tmp_path):
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "origin_latitude" in r.stderr, r.stderr
     assert not (tmp_path / "plan").exists()
 
+
+
+def test_a_drop_from_release_plans_on_its_own_aircraft_and_throw(tmp_path):
+    """A SPEC that starts at release: the planned point is the target minus the release flight's
+    ground track (its throw included: a flight of its own, checked here), and plan.json's
+    aircraft is the SPEC's heading at its release speed (still air, level: the ground speed)."""
+    release = {"model": "point_mass", "start": "release", "altitude": 800.0, "release_speed": 70.0,
+               "release_heading": 250.0}
+    spec = {"cases": 2, "seed": 1, "duration": 300.0, "output_dt": 0.1,
+            "parameters": {**release, **ORIGIN}}
+    got = _plan(tmp_path, spec, "--target-east", "300", "--target-north", "-100")
+    r = _cli("simulate", "--duration", "300", "--output-dt", "0.1", "--method", "rk4",
+             *(a for k, v in release.items() for a in ("-p", f"{k}={v}")))
+    assert r.returncode == 0, r.stderr
+    last = list(csv.DictReader(io.StringIO(r.stdout)))[-1]
+    throw = (float(last["east"]), float(last["north"]))
+    assert math.hypot(*throw) > 100.0                          # the throw, along 250 deg
+    assert got["release"]["east_m"] == pytest.approx(300 - throw[0], abs=1e-6)
+    assert got["release"]["north_m"] == pytest.approx(-100 - throw[1], abs=1e-6)
+    aircraft = got["aircraft"]
+    assert aircraft["heading_deg"] == 250.0 and aircraft["speed_mps"] == pytest.approx(70.0)
+    assert aircraft["time_before_target_s"] == pytest.approx(aircraft["along_track_m"] / 70.0)
+    path = tmp_path / "spec.yaml"
+    r = _cli("plan", str(path), "--target-east", "0", "--target-north", "0", "--release-heading", "90",
+             "--out", str(tmp_path / "other"))
+    assert r.returncode == 2 and not (tmp_path / "other").exists()
+    assert "the SPEC flies start 'release' on its own release_heading" in r.stderr

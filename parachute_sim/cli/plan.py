@@ -57,6 +57,19 @@ def heading(text: str) -> float:
     return value
 
 
+def release_aircraft(spec) -> tuple[float, float]:
+    """(heading deg, ground speed m/s) of the aircraft of a SPEC that starts at release: its
+    nominal release_heading, and the nominal release's ground speed along it (release_speed at
+    release_flight_path, and the wind at the release along the heading)."""
+    from parachute_sim.analysis.montecarlo import case_inputs, case_parameters
+    from parachute_sim.physics.registry import model_of
+    params = case_parameters(case_inputs(spec.nominal(), 0))
+    heading_deg = params.release_heading % 360.0
+    state = model_of(params).initial_state()
+    h = math.radians(heading_deg)
+    return heading_deg, state[3] * math.sin(h) + state[4] * math.cos(h)
+
+
 def add_arguments(parser) -> None:
     """Options of ``parachute-sim plan``."""
     parser.add_argument("spec", metavar="SPEC.yaml", help="the drop's Monte Carlo SPEC (YAML)")
@@ -71,7 +84,8 @@ def add_arguments(parser) -> None:
                         help="the largest distance of the aim point from the target, m (default 1)")
     parser.add_argument("--release-heading", type=heading, metavar="DEG",
                         help="the aircraft's heading at the release (deg toward, clockwise from north): "
-                             "plan.json gives the target's along- and cross-track distances")
+                             "plan.json gives the target's along- and cross-track distances (a SPEC "
+                             "with start 'release' flies its own release_heading)")
     parser.add_argument("--release-speed", type=positive(1e3), metavar="M/S",
                         help="the aircraft's ground speed (m/s, with --release-heading): the time from "
                              "the release to abeam the target")
@@ -122,6 +136,13 @@ def run(args) -> int:
     if args.release_speed is not None and args.release_heading is None:
         raise UsageError("--release-speed needs --release-heading (the time is along the track)")
     spec = load_spec(args.spec, args.cases, args.seed)
+    aircraft = (args.release_heading, args.release_speed)
+    if spec.releases:
+        if args.release_heading is not None:
+            raise UsageError("--release-heading: the SPEC flies start 'release' on its own "
+                             "release_heading and release_speed; leave the options out (set them "
+                             "in the SPEC)")
+        aircraft = release_aircraft(spec)
     target = _target(args, spec)
     for line in regime_warnings_of(spec):
         print(f"parachute-sim: warning: {line}", file=sys.stderr)
@@ -133,7 +154,7 @@ def run(args) -> int:
     planned, wall = fly_in(out, spec.cases, args.scheduler, args.workers, fly,
                            lambda: f"nothing written to {out}")
     summary_document = summary(planned.frame)
-    document = plan_json(planned, summary_document["landing"], args.release_heading, args.release_speed)
+    document = plan_json(planned, summary_document["landing"], *aircraft)
     try:
         with user_path("--out", out):
             paths = write_outputs(planned.frame, out, with_figures=not args.no_figures,
