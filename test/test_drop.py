@@ -202,7 +202,8 @@ def test_simulate_records_the_drop_events_and_the_recording_reruns(cli, tmp_path
     assert r.returncode == 0 and r.stdout.startswith("reproduced"), r.stdout + r.stderr
 
 
-def test_the_node_deploys_on_its_service_and_refuses_a_second(start_node, ros_client, tmp_path):
+def test_the_node_deploys_on_its_service_and_refuses_a_second(start_node, ros_client, tmp_path,
+                                                                cli):
     from diagnostic_msgs.msg import DiagnosticStatus
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from std_srvs.srv import Trigger
@@ -226,6 +227,9 @@ def test_the_node_deploys_on_its_service_and_refuses_a_second(start_node, ros_cl
     names = [e.name for e in events]
     assert names.index("deploy") < names.index("line_stretch") < names.index("full_open"), names
     assert at("line_stretch") == pytest.approx(at("deploy") + 1.0, abs=1e-6)   # deployment_time
+    # the recording flies again with the service's deploy at its recorded time
+    r = cli("rerun", tmp_path / "run0.mcap")
+    assert r.returncode == 0 and r.stdout.startswith("reproduced"), r.stdout + r.stderr
 
 
 def test_analyze_gives_each_phase_and_the_opening_and_draws_the_drop(cli, tmp_path):
