@@ -178,8 +178,8 @@ class Simulator:
             self._follow_ahead()
 
     def snapshot(self) -> tuple:
-        """(t, state, ground_contact): what :meth:`restore` puts back (e.g. the last good state
-        after a step that left the model's domain)."""
+        """(t, state, ground_contact, the drop's): what :meth:`restore` puts back (e.g. the last
+        good state after a step that left the model's domain)."""
         return self.t, self.state, self.ground_contact, self.drop.snapshot()
 
     def restore(self, snapshot: tuple) -> None:
