@@ -440,16 +440,21 @@ def test_visualization_topics_live_and_in_the_recording(start_node, ros_client, 
     assert tfs[-1].header.frame_id == "earth" and tfs[-1].child_frame_id == "drop1/load"
     assert ctfs[-1].child_frame_id == "drop1/canopy"
     assert paths[-1].header.frame_id == cpaths[-1].header.frame_id == "earth"
+    # the topics arrive each on its own: wait for the poses of the last markers' stamps
+    last, path = markers[-5:], paths[-1]
+    want = {stamp_s(a.markers[0].header) for a in last} | {stamp_s(path.header)}
+    assert c.wait_for(lambda: want <= {stamp_s(p.header) for p in poses}
+                      and want <= {stamp_s(p.header) for p in cposes}, 30), sorted(want)
     at = {stamp_s(p.header): p.pose for p in poses}
     cat = {stamp_s(p.header): p.pose for p in cposes}
-    for array in markers[-5:]:
+    for array in last:
         t = stamp_s(array.markers[0].header)
         assert [(m.ns, m.id) for m in array.markers] == [
             ("canopy", 0), ("lines", 0), ("load", 0), ("velocity", 0), ("velocity", 1), ("wind", 0),
             ("force", 0)]
         assert {m.header.frame_id for m in array.markers} == {"earth"}
         assert array.markers[2].pose == at[t] and array.markers[0].pose == cat[t]
-    assert paths[-1].poses[-1].pose == at[stamp_s(paths[-1].header)]
+    assert path.poses[-1].pose == at[stamp_s(path.header)]
     assert node.signal() == 0, node.log
 
     counts, tf_values = Counter(), []
