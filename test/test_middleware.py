@@ -79,21 +79,26 @@ def wakeups_per_sample(start_node, ros_client, **kw) -> float:
     assert ros_client.wait_for(lambda: received[-1].data[0] - t0 >= 50.0, timeout=120), node.log
     w1, t1 = event_thread_wakeups(node.proc.pid), received[-1].data[0]
     node.stop()
+    assert f"Fast DDS profile: {config_dir() / 'fastdds_profile.xml'}" in node.log, node.log
     return (w1 - w0) / ((t1 - t0) * 50.0)
 
 
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
-def test_the_profile_stops_the_per_sample_wakeups(start_node, ros_client, tmp_path):
-    """With the shipped profile the event thread sleeps through the samples; the contrast (and
-    the user's own profile winning): with an empty profile of the user's in the working directory,
-    Fast DDS's default window of 0 s wakes it several times as often. How often exactly is Fast
-    DDS's timing (fewer wake-ups a sample on a loaded machine, which batches them), so the
-    contrast is a ratio, not a rate."""
+def test_the_node_runs_with_its_profile_and_the_event_thread_sleeps_through_the_samples(
+        start_node, ros_client, tmp_path):
+    """In a real node process: the shipped profile is the one in force (the node says which), and
+    with it the event thread wakes far less than once a ~/state sample (a reliable reader at full
+    speed; a count from /proc, which a loaded machine only lowers, as Fast DDS then batches); a
+    profile of the user's in the working directory wins. How often the default profile wakes it
+    is Fast DDS's timing (BENCHMARKS.md), not asserted here."""
     shipped = wakeups_per_sample(start_node, ros_client)
+    assert shipped < 0.1, shipped
     users = tmp_path / "users"
     users.mkdir()
     (users / WORKING_DIRECTORY_PROFILE).write_text(
         '<?xml version="1.0" encoding="UTF-8" ?>\n'
         '<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"/>\n')
-    default = wakeups_per_sample(start_node, ros_client, cwd=users)
-    assert shipped < 0.1 and default > 3.0 * shipped, (shipped, default)
+    node = start_node("-p", "duration:=1.0", "-p", "real_time_factor:=0.0", "-p", "record:=false",
+                      cwd=users)
+    assert node.wait(60) == 0, node.log
+    assert "Fast DDS profile: the user's own" in node.log, node.log

@@ -150,7 +150,10 @@ def test_stamps_monotonic_across_ground_contact_and_auto_reset(start_node, ros_c
     def resets_seen():                        # the latched history may arrive after t0
         return sum(e.name == "reset" and float(e.values[0].value) > t0 for e in events)
     assert c.wait_for(lambda: resets_seen() >= 3, 30), [e.name for e in events]
-    time.sleep(0.1)
+
+    def restarts():                           # ~/state arrives on its own, after the events
+        return sum(m.data[COL["x"]] == 0.0 for m in list(states)[2:])
+    assert c.wait_for(lambda: restarts() >= 3, 30), restarts()
     t = np.array([m.data[0] for m in list(states)])
     assert np.all(np.diff(t) >= 0), "simulation time ran backwards"
     assert np.all(np.diff([stamp_s(m.header) for m in list(poses)]) >= 0)

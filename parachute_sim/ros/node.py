@@ -250,7 +250,7 @@ def main(args=None) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, on_signal)
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
-    use_fastdds_profile()                         # before rclpy.init creates the participant
+    profile = use_fastdds_profile()               # before rclpy.init creates the participant
     node = None
     status = 0
     try:
@@ -260,6 +260,9 @@ def main(args=None) -> int:
         except (ParameterError, ScenarioError, RecordingWriteError) as exc:
             print(f"parachute_sim_node: error: {exc}", file=sys.stderr)
             return 2
+        if os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp").startswith("rmw_fastrtps"):
+            node.get_logger().info(f"Fast DDS profile: {profile}" if profile else
+                                   "Fast DDS profile: the user's own")
         executor = MultiThreadedExecutor(num_threads=4)
         executor.add_node(node)
         node.start()
