@@ -391,3 +391,19 @@ def test_a_manual_main_deploys_on_the_second_deploy_event(tmp_path):
     twice = Scenario(events=events + (ScenarioEvent(30.0, "deploy", {}),))
     with pytest.raises(ParachuteSimError, match="deployed already"):
         simulate(p, 60.0, 0.02, method="rk4", scenario=twice)
+
+
+def test_a_live_change_in_free_fall_keeps_the_drogue_and_takes_the_new_values(tmp_path):
+    """A set event before line stretch: the canopies stay the drogue's and the main, and the
+    main's new apparent mass is the one its fill grows (the line tension with it)."""
+    drogue = _drogue_file(tmp_path)
+    p = release(altitude=3000.0, drogue=str(drogue), main_delay=8.0)
+    changed = Scenario(events=(ScenarioEvent(0.5, "set", {"apparent_mass": 300.0}),))
+    r = simulate(p, 40.0, 0.02, method="rk4", scenario=changed)
+    assert [e.kind for e in r.drop_events] == ["deploy", "line_stretch", "full_open",
+                                               "drogue_release", "deploy", "line_stretch",
+                                               "full_open"]
+    heavier = simulate(p.replace(apparent_mass=300.0), 40.0, 0.02, method="rk4")
+    after = r["t"] > 0.5 + 1e-9
+    np.testing.assert_allclose(r["line_tension"][after], heavier["line_tension"][after],
+                               rtol=1e-9, atol=1e-6)

@@ -13,7 +13,7 @@ Equations and sources: docs/drop.md.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from parachute_sim.physics.errors import ParachuteSimError
 from parachute_sim.physics.inflation import (
@@ -61,16 +61,33 @@ def drogue_of(params):
     return canopy_of(params.drogue)
 
 
+def drop_settings(params) -> DropSettings:
+    """The drop's inputs before line stretch of ``params``."""
+    return DropSettings(params.load_drag_area, params.pilot_drag_area, params.deployment_time)
+
+
+def canopies_of(params, drag_coefficient: float) -> tuple[CanopyInflation, ...]:
+    """The canopies of a release in the order they deploy: the drogue's (when ``drogue`` names
+    one), then the main (:func:`canopy_inflation`)."""
+    drogue = drogue_of(params)
+    canopy = canopy_inflation(params, drag_coefficient)
+    return (canopy,) if drogue is None else (drogue.inflation(), canopy)
+
+
+def apparent_masses_of(params) -> tuple[float, ...]:
+    """The apparent mass at sea level (kg) of each canopy of :func:`canopies_of`."""
+    drogue = drogue_of(params)
+    return ((params.apparent_mass,) if drogue is None
+            else (drogue.apparent_mass, params.apparent_mass))
+
+
 def drop_of(params, drag_coefficient: float) -> Drop:
     """The drop of ``params`` at its start: released (``start: release``: free fall; a drogue's
     canopy first when ``drogue`` names one) or open (``start: steady``); ``drag_coefficient``
     C_D0 of the canopy's table."""
-    settings = DropSettings(params.load_drag_area, params.pilot_drag_area, params.deployment_time)
-    canopy = canopy_inflation(params, drag_coefficient)
     if params.start == "release":
-        drogue = drogue_of(params)
-        return Drop(settings, (canopy,) if drogue is None else (drogue.inflation(), canopy))
-    return Drop.open_at_start(settings, canopy)
+        return Drop(drop_settings(params), canopies_of(params, drag_coefficient))
+    return Drop.open_at_start(drop_settings(params), canopy_inflation(params, drag_coefficient))
 
 
 @dataclass(frozen=True)
@@ -97,10 +114,8 @@ class DropFlight:
         self._taken: list[DropEvent] = []
         #: the schedule's events up to this time (s) are taken
         self._done = -math.inf
-        drogue = drogue_of(params)
         #: the canopies' apparent mass at sea level (kg), in the order they deploy
-        self._apparent_masses = ((params.apparent_mass,) if drogue is None
-                                 else (drogue.apparent_mass, params.apparent_mass))
+        self._apparent_masses = apparent_masses_of(params)
         #: when the first canopy deployed (s), None before
         self._first_deploy: float | None = None
         self.drop = drop_of(params, drag_coefficient)
@@ -160,14 +175,14 @@ class DropFlight:
         return area, self._mass * (ratio if ratio > 0.0 else 0.0) ** APPARENT_MASS_EXPONENT
 
     def set_params(self, params, drag_coefficient: float) -> None:
-        """New parameters during the flight: the schedule keeps its transitions, the canopy's open
-        drag area and the triggers follow (``start`` cannot change)."""
+        """New parameters during the flight: the schedule keeps its transitions; before line
+        stretch the canopies (a drogue's and the main), their apparent masses and the drop's
+        settings follow, and the triggers always do (``start`` cannot change)."""
         self.params = params
-        canopy = canopy_inflation(params, drag_coefficient)
-        if self.released and self.drop.opening is None:
-            settings = DropSettings(params.load_drag_area, params.pilot_drag_area,
-                                    params.deployment_time)
-            self.drop = Drop(settings, (canopy,), self.drop.canopy, self.drop.deploy_time)
+        if self.released and self._drop.opening is None:
+            self._apparent_masses = apparent_masses_of(params)
+            self.drop = replace(self._drop, settings=drop_settings(params),
+                                canopies=canopies_of(params, drag_coefficient))
 
     @property
     def active(self) -> bool:
