@@ -91,7 +91,7 @@ class PointMassModel(Model):
         #: its own in): the drag area, the apparent mass and the phase at a time.
         self.drop = DropFlight(params, self.C_D0)
         self.released = params.start == "release"
-        self.rhs = self._make_drop_rhs() if self.released else self._make_rhs()
+        self.rhs = self._make_rhs()
 
     @property
     def compiled(self):
@@ -115,43 +115,25 @@ class PointMassModel(Model):
         return isa_density_scalar(self.altitude0 - depth) if self.isa else self.params.air_density
 
     def _make_rhs(self):
-        m_l, g, half_S_CD0, s = self.m_l, self.g, 0.5 * self.S * self.C_D0, self.s
-        m_c_per_rho, altitude0, heading, lateral = (self.params.apparent_mass / RHO0, self.altitude0,
-                                                    self.heading, self.lateral)
-        steady0, density = self.steady_wind, self.density
+        m_l, g, s = self.m_l, self.g, self.s
+        altitude0, heading, lateral = self.altitude0, self.heading, self.lateral
+        steady0, density, released = self.steady_wind, self.density, self.released
+        open_drag_area, open_apparent_mass = self.C_D0 * self.S, self.params.apparent_mass
 
         def rhs(state, args=None, t=0.0) -> tuple:
             """Time derivative of the state (:data:`STATE_NAMES`) at time ``t`` (s); ``args``: the
-            air (steady wind, gust table, turbulence interval), or None: the steady wind only."""
+            air (steady wind, gust table, turbulence interval), or None: the steady wind only. The
+            drag area (C_D0 S open; the canopy's and the body's in a drop, m^2) and the canopy's
+            apparent mass (kg at sea level) are the drop's at ``t``."""
             steady, gusts, turbulence = (steady0, NO_GUSTS, NO_TURBULENCE) if args is None else args
             depth, ve, vn, vu = state[2], state[3], state[4], state[5]
             w_e, w_n, w_u, dw_e, dw_n, dw_u = air_at(t, altitude0 - depth + s, steady, gusts,
                                                      turbulence, heading, lateral)
             rho = density(depth)
+            drag_area, apparent_mass = (self.drop.inputs(t) if released
+                                        else (open_drag_area, open_apparent_mass))
             ue, un, uu = ve - w_e, vn - w_n, vu - w_u
-            k = half_S_CD0 * rho * math.sqrt(ue * ue + un * un + uu * uu)
-            m_c = m_c_per_rho * rho
-            mass = m_l + m_c
-            return (ve, vn, -vu, (m_c * dw_e - k * ue) / mass, (m_c * dw_n - k * un) / mass,
-                    (m_c * dw_u - k * uu - m_l * g) / mass)
-        return rhs
-
-    def _make_drop_rhs(self):
-        m_l, g, s = self.m_l, self.g, self.s
-        altitude0, heading, lateral = self.altitude0, self.heading, self.lateral
-        steady0, density = self.steady_wind, self.density
-
-        def rhs(state, args=None, t=0.0) -> tuple:
-            """:meth:`_make_rhs`'s derivative with the drop's drag area (the canopy's and the
-            body's, m^2) and the canopy's apparent mass (kg at sea level) at ``t`` (s)."""
-            steady, gusts, turbulence = (steady0, NO_GUSTS, NO_TURBULENCE) if args is None else args
-            depth, ve, vn, vu = state[2], state[3], state[4], state[5]
-            w_e, w_n, w_u, dw_e, dw_n, dw_u = air_at(t, altitude0 - depth + s, steady, gusts,
-                                                     turbulence, heading, lateral)
-            rho = density(depth)
-            drag_area, apparent_mass = self.drop.inputs(t)
-            ue, un, uu = ve - w_e, vn - w_n, vu - w_u
-            k = 0.5 * rho * drag_area * math.sqrt(ue * ue + un * un + uu * uu)
+            k = 0.5 * drag_area * rho * math.sqrt(ue * ue + un * un + uu * uu)
             m_c = apparent_mass / RHO0 * rho
             mass = m_l + m_c
             return (ve, vn, -vu, (m_c * dw_e - k * ue) / mass, (m_c * dw_n - k * un) / mass,
